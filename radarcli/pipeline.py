@@ -9,7 +9,6 @@ two pieces with the state carried across equals processing it whole.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli import dsp
-from radarcli.dsp.cfar import Detections, detect, merge_detections
+from radarcli.dsp.cfar import Detections, detect_rows, merge_detections
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.radar import RadarConfig
@@ -169,23 +168,36 @@ class Pipeline:
             )
         except DspError as err:
             raise ConfigError(f"pipeline {config.name!r}: {err}") from None
-        # Warm-up plans: same grid, fewer effective snapshots (see warmup_snapshots).
-        self._warmup_plans: dict[int, dsp.DoaPlan] = {}
+        # Effective snapshots during warm-up, by cycles averaged (see warmup_snapshots).
+        self._warmup_cache: dict[int, float] = {}
         self.first_bin = int(np.ceil(config.detection.min_range_m / radar.range_resolution_m))
+        #: (N, K, S) of one ADC cycle.
+        self.adc_shape = (radar.chirps_per_cycle, radar.num_channels, radar.samples_per_chirp)
+        #: Cycles per :meth:`step_block` call in :func:`radarcli.process.run_pipeline`:
+        #: enough to share the per-call cost, few enough that a block's
+        #: intermediate arrays (the image block is cycles x bins x angles x 8 B)
+        #: stay in cache-friendly sizes.
+        self.block_cycles = 8 if image else 64
 
-    def plan_for(self, cycles_averaged: int) -> dsp.DoaPlan:
-        """The DOA plan whose order rule uses the snapshots averaged so far."""
+    def snapshots_for(self, cycles_averaged: NDArray[np.int64]) -> NDArray[np.float64] | None:
+        """Effective snapshots for the order rule per cycle, from the cycles averaged so far.
+
+        None when the plan's own count applies to every cycle (a fixed number of
+        waves, or no time averaging); cycles past the warm-up (within 1 % of the
+        steady state) get the steady-state count.
+        """
         if not isinstance(self.config.sources, str) or self.config.alpha == 0:
-            return self.plan
-        n = warmup_snapshots(self._snapshots_per_cycle, self.config.alpha, cycles_averaged)
-        if n >= 0.99 * self.snapshots_effective:
-            return self.plan
-        plan = self._warmup_plans.get(cycles_averaged)
-        if plan is None:
-            plan = copy.copy(self.plan)
-            plan.snapshots_effective = n
-            self._warmup_plans[cycles_averaged] = plan
-        return plan
+            return None
+        steady = self.snapshots_effective
+        out = np.empty(len(cycles_averaged))
+        for j, c in enumerate(np.asarray(cycles_averaged).tolist()):
+            n = self._warmup_cache.get(c)
+            if n is None:
+                n = warmup_snapshots(self._snapshots_per_cycle, self.config.alpha, c)
+                n = steady if n >= 0.99 * steady else n
+                self._warmup_cache[c] = n
+            out[j] = n
+        return out
 
     # ---- state -----------------------------------------------------------
     def initial_state(self) -> PipelineState:
@@ -203,27 +215,28 @@ class Pipeline:
             max_gap_factor=self.config.reset_gap_factor,
         )
 
-    # ---- one cycle -------------------------------------------------------
-    def covariance(
+    # ---- cycles --------------------------------------------------------
+    def _check_adc(self, adc: NDArray[np.generic], block: bool) -> None:
+        expected = self.adc_shape
+        shape = adc.shape[1:] if block else adc.shape
+        if adc.ndim != len(expected) + int(block) or shape != expected:
+            raise RecordingError(
+                f"ADC cycle shape {shape} does not match the radar config {expected}"
+            )
+
+    def _covariance(
         self, adc: NDArray[np.generic]
     ) -> tuple[NDArray[np.complexfloating], NDArray[np.generic]]:
-        """Range cube (N, K, bins) and this cycle's covariance (bins, M, M) per the pipeline."""
-        expected = (
-            self.radar.chirps_per_cycle,
-            self.radar.num_channels,
-            self.radar.samples_per_chirp,
-        )
-        if adc.shape != expected:
-            raise RecordingError(
-                f"ADC cycle shape {adc.shape} does not match the radar config {expected}"
-            )
+        """Range cubes (B, N, K, bins) and covariances (B, bins, M, M) of a block of cycles."""
         cube = dsp.range_fft(
             adc,
             window=self.config.window,
             adc_kind=self.radar.adc_kind,
             remove_dc=self.config.remove_dc,
         )
-        x = dsp.snapshots(cube)
+        b, n, k, nb = cube.shape
+        # Snapshots (B * bins, K, N): bin-major, then channels, then chirps.
+        x = np.ascontiguousarray(cube.transpose(0, 3, 2, 1)).reshape(b * nb, k, n)
         r: NDArray[np.generic]
         if self.config.unitary and not self.config.spatial_smoothing:
             r = dsp.unitary_sample_covariance(x)  # eq. 22 in real arithmetic
@@ -233,39 +246,95 @@ class Pipeline:
                 r = dsp.spatial_smoothing(r, self.config.spatial_smoothing, forward_backward=False)
             if self.config.unitary:
                 r = dsp.unitary_covariance(r)
-        return cube, r
+        return cube, r.reshape(b, nb, *r.shape[1:])
+
+    def covariance(
+        self, adc: NDArray[np.generic]
+    ) -> tuple[NDArray[np.complexfloating], NDArray[np.generic]]:
+        """Range cube (N, K, bins) and this cycle's covariance (bins, M, M) per the pipeline."""
+        adc = np.asarray(adc)
+        self._check_adc(adc, block=False)
+        cube, r = self._covariance(adc[None])
+        return cube[0], r[0]
 
     def step(
         self, index: int, time_s: float, adc: NDArray[np.generic], state: PipelineState
     ) -> tuple[CycleResult, PipelineState]:
         """Process one ADC cycle (N, K, S) and return its products and the new state."""
-        cube, r_new = self.covariance(adc)
-        reset = self._needs_reset(state, index, time_s)
-        prev = None if reset else state.covariance
-        if self.config.alpha > 0:
-            r = dsp.time_average(prev, r_new, self.config.alpha)
-        else:
-            r = r_new
-        new_state = PipelineState(
-            covariance=r if self.config.alpha > 0 else None,
-            last_index=index,
-            last_time_s=time_s,
-            cycles_averaged=1 if prev is None else state.cycles_averaged + 1,
-            resets=state.resets + int(reset),
-        )
+        adc = np.asarray(adc)
+        self._check_adc(adc, block=False)
+        results, states = self.step_block([index], [time_s], adc[None], state)
+        return results[0], states[0]
+
+    def step_block(
+        self,
+        indices: Any,
+        times_s: Any,
+        adc: NDArray[np.generic],
+        state: PipelineState,
+    ) -> tuple[list[CycleResult], list[PipelineState]]:
+        """Process consecutive cycles at once: the same products as :meth:`step` cycle by cycle.
+
+        Parameters
+        ----------
+        indices, times_s : (B,) cycle indices and times (s), in recording order.
+        adc : (B, N, K, S) the cycles' ADC samples.
+        state : the state before the first of them.
+
+        Returns
+        -------
+        results : one :class:`CycleResult` per cycle.
+        states : the state after each cycle (the last one carries on).
+
+        Every range bin of every cycle is computed on its own (batching only
+        shares the per-call cost), so any split of a recording into blocks gives
+        the same numbers; the time average is the only link between cycles.
+        """
+        idx = [int(i) for i in np.asarray(indices).reshape(-1)]
+        tim = [float(t) for t in np.asarray(times_s, dtype=np.float64).reshape(-1)]
+        adc = np.asarray(adc)
+        self._check_adc(adc, block=True)
+        if not len(idx) == len(tim) == adc.shape[0]:
+            raise ValueError(
+                f"{len(idx)} indices, {len(tim)} times and {adc.shape[0]} ADC cycles differ"
+            )
+        cube, r_new = self._covariance(adc)
+        B = len(idx)
+        alpha = self.config.alpha
+
+        # Time averaging (eq. 23), cycle by cycle: the only sequential part.
+        r: NDArray[Any] = np.empty_like(r_new) if alpha > 0 else r_new
+        states: list[PipelineState] = []
+        resets: list[bool] = []
+        st = state
+        for j in range(B):
+            reset = self._needs_reset(st, idx[j], tim[j])
+            prev = None if reset else st.covariance
+            if alpha > 0:
+                r[j] = dsp.time_average(prev, r_new[j], alpha)
+            st = PipelineState(
+                covariance=r[j] if alpha > 0 else None,
+                last_index=idx[j],
+                last_time_s=tim[j],
+                cycles_averaged=1 if prev is None else st.cycles_averaged + 1,
+                resets=st.resets + int(reset),
+            )
+            states.append(st)
+            resets.append(reset)
+        snaps = self.snapshots_for(np.array([s.cycles_averaged for s in states]))
 
         det_cfg = self.config.detection
         # Detection profiles in priority order (see DetectionConfig): this cycle's
         # power first (where objects are now), then the mean element power from
         # the time-averaged covariance, which adds the echoes that faded this cycle.
         profiles = []
-        if det_cfg.profile == "cycle" or (det_cfg.profile == "both" and self.config.alpha > 0):
-            profiles.append(np.mean(np.abs(cube) ** 2, axis=(0, 1)).astype(np.float64))
+        if det_cfg.profile == "cycle" or (det_cfg.profile == "both" and alpha > 0):
+            profiles.append(np.mean(np.abs(cube) ** 2, axis=(1, 2)).astype(np.float64))
         if det_cfg.profile in ("averaged", "both"):
             m = r.shape[-1]
-            profiles.append(np.real(np.einsum("bii->b", r)).astype(np.float64) / m)
+            profiles.append(np.real(np.einsum("cbii->cb", r)).astype(np.float64) / m)
         found = [
-            detect(
+            detect_rows(
                 p,
                 kind=det_cfg.cfar,
                 guard_cells=det_cfg.guard_cells,
@@ -278,41 +347,52 @@ class Pipeline:
             )
             for p in profiles
         ]
-        dets = found[0] if len(found) == 1 else merge_detections(*found)
-        # Sub-bin range from this cycle's profile where there is one (the averaged
-        # profile lags behind a moving object).
-        profile = profiles[0]
+        dets = [f[0] if len(f) == 1 else merge_detections(*f) for f in zip(*found, strict=True)]
 
-        plan = self.plan_for(new_state.cycles_averaged)
+        nb = self.num_bins
+        r_rows = r.reshape(B * nb, *r.shape[2:])
+        analysed = None
         image_db: NDArray[np.float32] | None = None
         if self.image:
-            spec, _ = plan.spectrum(r)
-            image_db = (10.0 * np.log10(np.maximum(spec, 1e-30))).astype(np.float32)
+            rows_snaps = None if snaps is None else np.repeat(snaps, nb)
+            analysed = self.plan.analyse(r_rows, snapshots_effective=rows_snaps)
+            p32 = np.maximum(analysed[0], 1e-30).astype(np.float32)
+            image_db = np.log10(p32, out=p32)
+            image_db *= np.float32(10.0)
+            image_db = image_db.reshape(B, nb, -1)
 
-        targets, num_sources = self._targets(plan, index, time_s, r, profile, dets)
-        return (
+        # Sub-bin range from this cycle's profile where there is one (the averaged
+        # profile lags behind a moving object).
+        targets, num_sources = self._targets(idx, tim, r_rows, profiles[0], dets, snaps, analysed)
+        results = [
             CycleResult(
-                index=index,
-                time_s=time_s,
-                image_db=image_db,
-                targets=targets,
-                detected_bins=dets.bins,
-                num_sources=num_sources,
-                reset=reset,
-            ),
-            new_state,
-        )
+                index=idx[j],
+                time_s=tim[j],
+                image_db=None if image_db is None else image_db[j],
+                targets=targets[j],
+                detected_bins=dets[j].bins,
+                num_sources=num_sources[j],
+                reset=resets[j],
+            )
+            for j in range(B)
+        ]
+        return results, states
 
     def _targets(
         self,
-        plan: dsp.DoaPlan,
-        index: int,
-        time_s: float,
+        index: list[int],
+        time_s: list[float],
         r: NDArray[np.generic],
         profile: NDArray[np.float64],
-        dets: Detections,
-    ) -> tuple[TargetList, NDArray[np.int64]]:
-        """Waves of the detected bins (and their neighbours) as targets.
+        dets: list[Detections],
+        snaps: NDArray[np.float64] | None,
+        analysed: tuple[Any, ...] | None,
+    ) -> tuple[list[TargetList], list[NDArray[np.int64]]]:
+        """Waves of the detected bins (and their neighbours) as targets, per cycle.
+
+        ``r``: (B * bins, M, M) averaged covariances, cycle-major; ``profile``:
+        (B, bins); ``dets``: each cycle's detections; ``analysed``: the output
+        of ``plan.analyse`` for all of ``r`` when the image was computed.
 
         An object between two range bins leaks into both, and two objects a
         bin apart share a detection; so the DOA runs on each detected bin and
@@ -320,139 +400,194 @@ class Pipeline:
         (almost) the same azimuth counts once, the strongest copy kept.
         """
         det_cfg = self.config.detection
-        if len(dets) == 0:
-            return TargetList.empty(), np.zeros(0, dtype=np.int64)
+        B = len(dets)
+        nbins = self.num_bins
+        res = self.radar.range_resolution_m
+        counts = [len(d) for d in dets]
+        D = sum(counts)
+        if D == 0:
+            return [TargetList.empty() for _ in range(B)], [
+                np.zeros(0, dtype=np.int64) for _ in range(B)
+            ]
+        det_row = np.repeat(np.arange(B), counts)
+        det_bin = np.concatenate([d.bins for d in dets]).astype(np.int64)
+        det_noise = np.concatenate([d.noise for d in dets])
+        det_key = det_row * nbins + det_bin  # increasing: cycles in order, bins sorted
         nb = det_cfg.neighbour_bins
         offsets = np.arange(-nb, nb + 1)
-        cand = np.unique(np.clip(dets.bins[:, None] + offsets[None, :], 0, self.num_bins - 1))
-        # Each candidate bin belongs to its nearest detection (noise, range, order).
-        parent = np.argmin(np.abs(cand[:, None] - dets.bins[None, :]), axis=1)
-        is_det = np.isin(cand, dets.bins)
+        near = np.clip(det_bin[:, None] + offsets[None, :], 0, nbins - 1)
+        cand = np.unique(det_row[:, None] * nbins + near)  # row keys into r
+        cand_row, cand_bin = np.divmod(cand, nbins)
+        # Each candidate bin belongs to its nearest detection of the same cycle
+        # (the lower one on a tie).
+        pos = np.searchsorted(det_key, cand)
+        left, right = np.clip(pos - 1, 0, D - 1), np.clip(pos, 0, D - 1)
+        far = 2 * nbins
+        d_left = np.where((pos > 0) & (det_row[left] == cand_row), cand_bin - det_bin[left], far)
+        d_right = np.where((pos < D) & (det_row[right] == cand_row), det_bin[right] - cand_bin, far)
+        parent = np.where(d_left <= d_right, left, right)  # index into the detections
+        det_pos = np.searchsorted(cand, det_key)  # each detection's row in cand
+        is_det = np.zeros(cand.size, dtype=bool)
+        is_det[det_pos] = True
 
-        az, _, num_src = plan.estimate(r[cand])
+        plan = self.plan
+        rc = r[cand]
+        n_cand = None if snaps is None else snaps[cand_row]
+        lmax = max(plan.max_sources, 1)
+        if analysed is not None:
+            P, L, c, ev = analysed
+            ev = None if ev is None else ev[cand]
+            az, _ = plan.peaks(P[cand], c[cand], L[cand], lmax)
+            num_src = L[cand]
+        else:
+            P, num_src, c, ev = plan.analyse(rc, snapshots_effective=n_cand)
+            az, _ = plan.peaks(P, c, num_src, lmax)
         num_src = np.asarray(num_src, dtype=np.int64)
         # A detected bin holds at least one wave even when the order rule says 0.
         need = is_det & (np.isnan(az[:, 0]) if az.shape[1] else True)
         if np.any(need):
-            az1, _, _ = plan.estimate(r[cand[need]], max_peaks=1, num_sources=1)
+            az1, _, _ = plan.estimate(rc[need], max_peaks=1, num_sources=1)
             if az.shape[1] == 0:
                 az = np.full((cand.size, 1), np.nan)
             az[need, 0] = az1[:, 0]
             num_src = np.where(need, 1, num_src)
 
         # Sub-bin range of each detection from a parabola through the log profile.
-        bins = dets.bins
-        lp = np.log(np.maximum(profile, 1e-300))
-        frac = _parabolic_offset(
-            lp[np.clip(bins - 1, 0, self.num_bins - 1)],
-            lp[bins],
-            lp[np.clip(bins + 1, 0, self.num_bins - 1)],
-        )
-        cand_range = cand.astype(np.float64) * self.radar.range_resolution_m
-        det_pos = np.searchsorted(cand, bins)
-        cand_range[det_pos] = (bins + frac) * self.radar.range_resolution_m
+        around = np.clip(det_bin[:, None] + np.array([-1, 0, 1]), 0, nbins - 1)
+        lp = np.log(np.maximum(profile[det_row[:, None], around], 1e-300))
+        frac = _parabolic_offset(lp[:, 0], lp[:, 1], lp[:, 2])
+        cand_range = cand_bin.astype(np.float64) * res
+        cand_range[det_pos] = (det_bin + frac) * res
 
-        powers = self._source_powers(r[cand], az)
-        noise = dets.noise[parent]
+        powers = self._source_powers(rc, az, ev)
+        noise = det_noise[parent]
         with np.errstate(divide="ignore", invalid="ignore"):
             wave_snr_db = 10.0 * np.log10(powers / noise[:, None])
+            power_db = 10.0 * np.log10(powers)
         ok = np.isfinite(az) & (wave_snr_db >= det_cfg.min_wave_snr_db)
         rows, cols = np.nonzero(ok)
-        # Waves of the detected bins first, strongest first; then drop copies of a
-        # kept wave in an adjacent bin. (The time-averaged covariance of the bin a
-        # moving object just left can hold more of its power than the bin it is in.)
-        order = np.lexsort((-powers[rows, cols], ~is_det[rows]))
+        # Per cycle: waves of the detected bins first, strongest first; then drop
+        # copies of a kept wave in an adjacent bin. (The time-averaged covariance of
+        # the bin a moving object just left can hold more of its power than the bin
+        # it is in.)
+        order = np.lexsort((-powers[rows, cols], ~is_det[rows], cand_row[rows]))
         rows, cols = rows[order], cols[order]
+        own = self._peaks_here_all(rc, cand_bin, az, rows, cols, is_det, det_pos[parent])
         keep: list[int] = []
+        kept_by_cycle: dict[int, list[int]] = {}
         strongest: dict[int, float] = {}
-        for i in range(rows.size):
-            ri, ci = int(rows[i]), int(cols[i])
-            pi = int(parent[ri])
-            p_db = float(10.0 * np.log10(powers[ri, ci]))
-            if pi in strongest and p_db < strongest[pi] - det_cfg.wave_dynamic_range_db:
+        w_rows = rows.tolist()
+        w_bin = cand_bin[rows].tolist()
+        w_az = az[rows, cols].tolist()
+        w_db = power_db[rows, cols].tolist()
+        w_parent = parent[rows].tolist()
+        w_cycle = cand_row[rows].tolist()
+        w_det = is_det[rows].tolist()
+        merge_deg = det_cfg.merge_azimuth_deg
+        for i in range(len(w_rows)):
+            pi = w_parent[i]
+            if pi in strongest and w_db[i] < strongest[pi] - det_cfg.wave_dynamic_range_db:
                 continue
-            dup = False
-            for k in keep:
-                rk, ck = int(rows[k]), int(cols[k])
-                if (
-                    abs(int(cand[rk]) - int(cand[ri])) <= 1
-                    and abs(az[rk, ck] - az[ri, ci]) < det_cfg.merge_azimuth_deg
-                ):
-                    dup = True
-                    break
-            if not dup and not is_det[ri]:
-                di = int(det_pos[pi])  # the parent detection's row in cand
-                dup = not self._peaks_here(
-                    r, int(cand[ri]), int(cand[di]), az[ri, ci], az[ri], az[di]
-                )
+            kept = kept_by_cycle.setdefault(w_cycle[i], [])
+            dup = any(
+                abs(w_bin[k] - w_bin[i]) <= 1 and abs(w_az[k] - w_az[i]) < merge_deg for k in kept
+            )
+            if not dup and not w_det[i]:
+                dup = not own[i]
             if not dup:
+                kept.append(i)
                 keep.append(i)
-                strongest.setdefault(pi, p_db)
-        sel = np.array(
-            sorted(keep, key=lambda k: (int(cand[rows[k]]), float(az[rows[k], cols[k]]))),
-            dtype=np.int64,
-        )
-        rr = rows[sel] if sel.size else np.zeros(0, dtype=np.int64)
-        cc = cols[sel] if sel.size else np.zeros(0, dtype=np.int64)
+                strongest.setdefault(pi, w_db[i])
+        keep.sort(key=lambda k: (w_cycle[k], w_bin[k], w_az[k]))
+        sel = np.array(keep, dtype=np.int64)
+        rr, cc = rows[sel], cols[sel]
         azv = az[rr, cc].astype(np.float64)
         rng = cand_range[rr]
         pw = powers[rr, cc]
         with np.errstate(divide="ignore"):
-            power_db = 10.0 * np.log10(np.maximum(pw, 1e-30))
+            p_db = 10.0 * np.log10(np.maximum(pw, 1e-30))
             snr_db = 10.0 * np.log10(np.maximum(pw, 1e-30) / noise[rr])
         rad = np.deg2rad(azv)
-        n = azv.size
-        return (
-            TargetList(
-                cycle=np.full(n, index, dtype=np.int64),
-                time=np.full(n, time_s, dtype=np.float64),
-                range=rng.astype(np.float64),
-                azimuth=azv,
-                x=(rng * np.cos(rad)).astype(np.float64),
-                y=(rng * np.sin(rad)).astype(np.float64),
-                power=power_db.astype(np.float64),
-                snr=snr_db.astype(np.float64),
-            ),
-            num_src[det_pos],
-        )
+        x, y = rng * np.cos(rad), rng * np.sin(rad)
+        cyc = cand_row[rr]
+        bounds = np.searchsorted(cyc, np.arange(B + 1))
+        det_bounds = np.concatenate(([0], np.cumsum(counts)))
+        src_det = num_src[det_pos]
+        targets, sources = [], []
+        for j in range(B):
+            a, b = bounds[j], bounds[j + 1]
+            n = int(b - a)
+            targets.append(
+                TargetList(
+                    cycle=np.full(n, index[j], dtype=np.int64),
+                    time=np.full(n, time_s[j], dtype=np.float64),
+                    range=rng[a:b],
+                    azimuth=azv[a:b],
+                    x=x[a:b],
+                    y=y[a:b],
+                    power=p_db[a:b],
+                    snr=snr_db[a:b],
+                )
+            )
+            sources.append(src_det[det_bounds[j] : det_bounds[j + 1]])
+        return targets, sources
 
-    def _peaks_here(
+    def _peaks_here_all(
         self,
         r: NDArray[np.generic],
-        bin_here: int,
-        bin_detected: int,
-        azimuth_deg: float,
-        waves_here: NDArray[np.floating[Any]],
-        waves_detected: NDArray[np.floating[Any]],
-    ) -> bool:
-        """Whether a wave found in a neighbour bin is its own object along range.
+        cand_bin: NDArray[np.int64],
+        az: NDArray[np.floating[Any]],
+        rows: NDArray[np.int64],
+        cols: NDArray[np.int64],
+        is_det: NDArray[np.bool_],
+        parent_row: NDArray[np.int64],
+    ) -> list[bool]:
+        """For each wave ``(rows[i], cols[i])`` of a neighbour bin: its own object along range?
 
         Its least-squares power (jointly with the other waves of each bin, as
-        already estimated: ``waves_here``, ``waves_detected``, NaN-padded) must
-        be at least as large in the neighbour bin as in the detected bin: an
-        object whose range peak is the detected bin only leaks into the
-        neighbour, and a different azimuth estimated there is a copy.
+        already estimated, NaN-padded in ``az``) must be at least as large in
+        the neighbour bin as in the detected bin (candidate row
+        ``parent_row[rows[i]]``): an object whose range peak is the detected bin
+        only leaks into the neighbour, and a different azimuth estimated there
+        is a copy. Waves of detected bins get True (not asked). All waves are
+        evaluated in one batch.
         """
-        rows = []
-        for waves in (waves_here, waves_detected):
-            others = waves[np.isfinite(waves)]
-            others = others[np.abs(others - azimuth_deg) >= self.config.detection.merge_azimuth_deg]
-            rows.append(np.concatenate([[azimuth_deg], others]))
-        width = max(len(x) for x in rows)
-        az2 = np.full((2, width), np.nan)
-        for j, x in enumerate(rows):
+        out = [True] * rows.size
+        todo = np.flatnonzero(~is_det[rows])
+        if todo.size == 0:
+            return out
+        merge_deg = self.config.detection.merge_azimuth_deg
+        az_rows: list[NDArray[np.float64]] = []
+        mats: list[int] = []
+        for i in todo.tolist():
+            ri, here = int(rows[i]), float(az[rows[i], cols[i]])
+            for row in (ri, int(parent_row[ri])):
+                waves = az[row]
+                others = waves[np.isfinite(waves)]
+                others = others[np.abs(others - here) >= merge_deg]
+                az_rows.append(np.concatenate([[here], others]))
+                mats.append(row)
+        width = max(len(x) for x in az_rows)
+        az2 = np.full((len(az_rows), width), np.nan)
+        for j, x in enumerate(az_rows):
             az2[j, : len(x)] = x
-        p = self._source_powers(r[np.array([bin_here, bin_detected])], az2)
-        return bool(p[0, 0] >= p[1, 0])
+        p = self._source_powers(r[np.array(mats)], az2)
+        for k, i in enumerate(todo.tolist()):
+            out[i] = bool(p[2 * k, 0] >= p[2 * k + 1, 0])
+        return out
 
     def _source_powers(
-        self, r: NDArray[np.generic], az: NDArray[np.floating[Any]]
+        self,
+        r: NDArray[np.generic],
+        az: NDArray[np.floating[Any]],
+        eigenvalues: NDArray[np.floating[Any]] | None = None,
     ) -> NDArray[np.float64]:
         """Least-squares power of each wave: diag(A+ (R - s2 I) A+^H), (D, L), linear.
 
         ``s2`` is the mean of the K - L smallest eigenvalues of each bin's
-        covariance (the noise level). Batched over the bins with the same
-        number L of waves; waves whose direction is NaN get NaN.
+        covariance (the noise level; ``eigenvalues``, ascending, when already
+        known). Batched over the bins with the same number L of waves; waves
+        whose direction is NaN get NaN.
         """
         d, m, _ = r.shape
         out = np.full(az.shape, np.nan)
@@ -460,7 +595,7 @@ class Pipeline:
             return out
         dtype = np.complex128 if np.iscomplexobj(r) else np.float64
         rr = np.asarray(r, dtype=dtype)
-        ev = np.linalg.eigvalsh(rr)  # ascending, (D, M)
+        ev = np.linalg.eigvalsh(rr) if eigenvalues is None else eigenvalues  # ascending, (D, M)
         valid = np.isfinite(az)
         nl = valid.sum(axis=1)
         eye = np.eye(m)
@@ -468,8 +603,10 @@ class Pipeline:
             if lcount == 0:
                 continue
             rows = np.flatnonzero(nl == lcount)
-            # Directions of these rows, valid ones first (NaNs are padding at the end).
-            angles = np.sort(np.where(valid[rows], az[rows], np.inf), axis=1)[:, :lcount]
+            # Columns of the valid directions of these rows, by increasing azimuth.
+            cols = np.argsort(np.where(valid[rows], az[rows], np.inf), axis=1, kind="stable")
+            cols = cols[:, :lcount]
+            angles = np.take_along_axis(az[rows], cols, 1)
             n = rows.size
             a_flat = dsp.steering_matrix(
                 m,
@@ -484,9 +621,5 @@ class Pipeline:
             pinv = np.linalg.pinv(a)  # (n, L, M)
             s = pinv @ (rr[rows] - s2[:, None, None] * eye) @ np.conj(np.swapaxes(pinv, 1, 2))
             p = np.maximum(np.real(np.diagonal(s, axis1=1, axis2=2)), 0.0)  # (n, L)
-            # Put the powers back in the columns of the (sorted) valid directions.
-            for j, row in enumerate(rows):
-                cols = np.flatnonzero(valid[row])
-                cols = cols[np.argsort(az[row, cols])]
-                out[row, cols] = p[j]
+            out[rows[:, None], cols] = p
         return out

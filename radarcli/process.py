@@ -56,16 +56,49 @@ def run_pipeline(
     pipeline: Pipeline,
     cycles: Iterator[Any],
     state: PipelineState | None = None,
+    *,
+    block_cycles: int | None = None,
 ) -> Iterator[tuple[CycleResult, Any, PipelineState]]:
     """Run ``pipeline`` over an iterator of recording cycles.
 
     Yields ``(result, truth, state)`` per cycle, the state being the one after
-    that cycle, so a caller can stop anywhere and resume with it.
+    that cycle, so a caller can stop anywhere and resume with it. Cycles are
+    processed ``block_cycles`` at a time (default ``pipeline.block_cycles``)
+    with :meth:`Pipeline.step_block`, which gives the same numbers as one at a
+    time but shares the per-call cost; memory stays bounded by one block.
     """
+    import numpy as np
+
     st = pipeline.initial_state() if state is None else state
+    size = pipeline.block_cycles if block_cycles is None else int(block_cycles)
+    if size < 1:
+        raise ValueError(f"block_cycles = {size} must be >= 1")
+    pending: list[Any] = []
+
+    def run_block() -> list[tuple[CycleResult, Any, PipelineState]]:
+        nonlocal st
+        results, states = pipeline.step_block(
+            [c.index for c in pending],
+            [c.time_s for c in pending],
+            np.stack([c.adc for c in pending]),
+            st,
+        )
+        st = states[-1]
+        out = [(res, c.truth, s) for res, c, s in zip(results, pending, states, strict=True)]
+        pending.clear()
+        return out
+
     for cyc in cycles:
-        result, st = pipeline.step(cyc.index, cyc.time_s, cyc.adc, st)
-        yield result, cyc.truth, st
+        if np.shape(cyc.adc) != pipeline.adc_shape:
+            yield from run_block() if pending else []
+            result, st = pipeline.step(cyc.index, cyc.time_s, cyc.adc, st)  # raises
+            yield result, cyc.truth, st
+            continue
+        pending.append(cyc)
+        if len(pending) >= size:
+            yield from run_block()
+    if pending:
+        yield from run_block()
 
 
 def process_recording(

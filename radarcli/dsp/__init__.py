@@ -2,7 +2,8 @@
 
 The DSP facade of radarcli, in the order of the paper's processing chain:
 
-- range processing: :func:`range_fft` ``(N, K, S) -> (N, K, bins)`` and :func:`range_axis_m`;
+- range processing: :func:`range_fft` ``(N, K, S) -> (N, K, bins)`` (or a block of
+  cycles ``(B, N, K, S)``) and :func:`range_axis_m`;
 - covariance of every range bin at once: :func:`snapshots` ``-> (bins, K, N)``,
   :func:`sample_covariance` (eq. 5) ``-> (bins, K, K)`` complex, the unitary
   transform :func:`unitary_matrix`, :func:`unitary_covariance` and

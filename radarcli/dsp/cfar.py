@@ -87,13 +87,14 @@ def os_threshold_factor(num_training: int, rank: int, pfa: float) -> float:
 
 
 def _training_windows(profile: NDArray[np.float64], guard: int, train: int) -> NDArray[np.float64]:
-    """(bins, 2*train) training cells either side of each cell; edges reflect."""
-    n = profile.size
+    """(..., bins, 2*train) training cells either side of each cell; edges reflect."""
+    n = profile.shape[-1]
     pad = guard + train
-    padded = np.pad(profile, pad, mode="reflect" if n > pad else "edge")
+    widths = [(0, 0)] * (profile.ndim - 1) + [(pad, pad)]
+    padded = np.pad(profile, widths, mode="reflect" if n > pad else "edge")
     idx = np.arange(n)[:, None] + pad
     offs = np.concatenate([np.arange(-pad, -guard), np.arange(guard + 1, pad + 1)])
-    return padded[idx + offs[None, :]]
+    return padded[..., idx + offs[None, :]]
 
 
 def cfar_noise(
@@ -108,26 +109,31 @@ def cfar_noise(
 
     Parameters
     ----------
-    profile : (bins,) float
-        Power (linear) per range bin.
+    profile : (bins,) or (rows, bins) float
+        Power (linear) per range bin; each row of a 2-D batch on its own.
     kind : {"ca", "os"}
         Cell averaging (mean) or ordered statistic (the rank-th smallest).
 
     Returns
     -------
-    (bins,) float64 noise power estimate per bin.
+    (bins,) or (rows, bins) float64 noise power estimate per bin.
     """
     p = np.asarray(profile, dtype=np.float64)
-    if p.ndim != 1 or p.size < 3:
-        raise DspError(f"profile shape {p.shape} must be (bins,) with bins >= 3")
+    if p.ndim not in (1, 2) or p.shape[-1] < 3:
+        raise DspError(f"profile shape {p.shape} must be (bins,) or (rows, bins) with bins >= 3")
     if kind not in ("ca", "os"):
         raise DspError(f"kind = {kind!r} must be 'ca' or 'os'")
     win = _training_windows(p, guard_cells, training_cells)
     if kind == "ca":
-        return win.mean(axis=1)
-    m = win.shape[1]
+        # Cell by cell in a fixed order: NumPy's own reduction rounds differently
+        # with the batch shape, and a row must not depend on the rows beside it.
+        acc = win[..., 0].copy()
+        for j in range(1, win.shape[-1]):
+            acc += win[..., j]
+        return acc / win.shape[-1]
+    m = win.shape[-1]
     k = max(1, min(m, round(os_rank_fraction * m)))
-    return np.partition(win, k - 1, axis=1)[:, k - 1]
+    return np.partition(win, k - 1, axis=-1)[..., k - 1]
 
 
 def detect(
@@ -150,6 +156,41 @@ def detect(
     ``max_detections`` bins are kept, strongest first, then sorted by bin.
     """
     p = np.asarray(profile, dtype=np.float64)
+    if p.ndim != 1:
+        raise DspError(f"profile shape {p.shape} must be (bins,); use detect_rows for a batch")
+    return detect_rows(
+        p[None, :],
+        kind=kind,
+        guard_cells=guard_cells,
+        training_cells=training_cells,
+        pfa=pfa,
+        os_rank_fraction=os_rank_fraction,
+        min_snr_db=min_snr_db,
+        first_bin=first_bin,
+        max_detections=max_detections,
+    )[0]
+
+
+def detect_rows(
+    profiles: NDArray[np.floating],
+    *,
+    kind: CfarKind = "ca",
+    guard_cells: int = 2,
+    training_cells: int = 8,
+    pfa: float = 1e-5,
+    os_rank_fraction: float = 0.75,
+    min_snr_db: float = 12.0,
+    first_bin: int = 0,
+    max_detections: int = 32,
+) -> list[Detections]:
+    """:func:`detect` on every row of ``profiles`` (rows, bins) at once (e.g. many cycles).
+
+    Each row is detected on its own, with the same result as :func:`detect`
+    on that row; the work is batched so the per-call cost is paid once.
+    """
+    p = np.asarray(profiles, dtype=np.float64)
+    if p.ndim != 2:
+        raise DspError(f"profiles shape {p.shape} must be (rows, bins)")
     if not np.all(np.isfinite(p)):
         raise DspError("profile has non-finite values")
     m = 2 * training_cells
@@ -167,18 +208,29 @@ def detect(
     noise = np.maximum(noise, np.finfo(np.float64).tiny)
     with np.errstate(divide="ignore", invalid="ignore"):
         snr_db = 10.0 * np.log10(np.maximum(p - noise, 0.0) / noise)
-    local_max = p >= maximum_filter1d(p, size=3, mode="nearest")
+    local_max = p >= maximum_filter1d(p, size=3, axis=-1, mode="nearest")
     ok = (p > factor * noise) & (snr_db >= min_snr_db) & local_max
-    ok[:first_bin] = False
-    bins = np.flatnonzero(ok)
-    if bins.size > max_detections:
-        bins = np.sort(bins[np.argsort(p[bins])[::-1][:max_detections]])
-    return Detections(
-        bins=bins.astype(np.int64),
-        power=p[bins],
-        noise=noise[bins],
-        snr_db=snr_db[bins],
-    )
+    ok[:, :first_bin] = False
+    rows, bins = np.nonzero(ok)
+    counts = np.bincount(rows, minlength=p.shape[0])
+    if np.any(counts > max_detections):  # keep the strongest of a crowded row
+        keep = np.ones(rows.size, dtype=bool)
+        ends = np.cumsum(counts)
+        for r in np.flatnonzero(counts > max_detections):
+            lo, hi = ends[r] - counts[r], ends[r]
+            weak = np.argsort(p[r, bins[lo:hi]])[::-1][max_detections:]
+            keep[lo + weak] = False
+        rows, bins = rows[keep], bins[keep]
+        counts = np.minimum(counts, max_detections)
+    bins = bins.astype(np.int64)
+    power, nse, snr = p[rows, bins], noise[rows, bins], snr_db[rows, bins]
+    out: list[Detections] = []
+    start = 0
+    for count in counts.tolist():
+        sl = slice(start, start + count)
+        start += count
+        out.append(Detections(bins=bins[sl], power=power[sl], noise=nse[sl], snr_db=snr[sl]))
+    return out
 
 
 def merge_detections(*sets: Detections, min_separation_bins: int = 2) -> Detections:

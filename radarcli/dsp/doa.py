@@ -60,6 +60,29 @@ def _coefficient_map(K: int, unitary: bool) -> NDArray[np.float64]:
     return np.concatenate((H.real, H[:, 1:].imag), axis=1)
 
 
+#: Rows per BLAS call in :func:`_row_product`.
+_ROW_CHUNK = 64
+
+
+def _row_product(a: NDArray[Any], b: NDArray[Any]) -> NDArray[Any]:
+    """``a @ b`` for a batch of rows ``a`` (n, k), each row's result independent of n.
+
+    BLAS rounds a row's sums differently depending on the product's shape
+    (OpenBLAS takes gemv for one row, a small-matrix kernel below about 10^6
+    multiply-adds and its blocked gemm above). So the rows go through BLAS in
+    chunks of exactly ``_ROW_CHUNK`` (the last one zero-padded): a bin's
+    spectrum is the same whether it is computed alone, with its cycle or with
+    a block of cycles, which makes block processing bit-identical to cycle by
+    cycle.
+    """
+    n, k = a.shape
+    pad = (-n) % _ROW_CHUNK
+    if pad:
+        a = np.concatenate((a, np.zeros((pad, k), dtype=a.dtype)))
+    out = np.matmul(a.reshape(-1, _ROW_CHUNK, k), b)
+    return out.reshape(n + pad, b.shape[1])[:n]
+
+
 def _basis(mu: NDArray[np.float64], K: int) -> NDArray[np.float64]:
     """``(2K-1, A)`` rows ``1, 2 cos(m mu), -2 sin(m mu)`` for ``m = 1..K-1``."""
     m = np.arange(1, K)[:, None]
@@ -168,12 +191,19 @@ class DoaPlan:
             self._cache[key] = (self._cmap.astype(key), self._basis.astype(key))
         return self._cache[key]
 
-    def num_sources(self, eigenvalues: NDArray[Any]) -> NDArray[np.int64]:
-        """L per bin from eigenvalues ``(bins, K)`` (fixed L or the plan's rule)."""
+    def num_sources(
+        self, eigenvalues: NDArray[Any], snapshots_effective: Any = None
+    ) -> NDArray[np.int64]:
+        """L per bin from eigenvalues ``(bins, K)`` (fixed L or the plan's rule).
+
+        ``snapshots_effective`` (float or ``(bins,)``) overrides the plan's count
+        for the rule, e.g. per cycle while a time average warms up.
+        """
         if isinstance(self.sources, int):
             return np.full(eigenvalues.shape[0], self.sources, dtype=np.int64)
-        assert self.snapshots_effective is not None
-        return estimate_num_sources(eigenvalues, self.snapshots_effective, self.sources)
+        n = self.snapshots_effective if snapshots_effective is None else snapshots_effective
+        assert n is not None
+        return estimate_num_sources(eigenvalues, n, self.sources)
 
     def _override(self, num_sources: Any, bins: int) -> NDArray[np.int64] | None:
         if num_sources is None:
@@ -191,47 +221,68 @@ class DoaPlan:
         return L.astype(np.int64)
 
     def quadratic_matrix(
-        self, R: Any, num_sources: Any = None, subspace: Any = None
+        self,
+        R: Any,
+        num_sources: Any = None,
+        subspace: Any = None,
+        *,
+        snapshots_effective: Any = None,
     ) -> tuple[NDArray[Any], NDArray[np.int64]]:
         """The per-bin ``C`` whose quadratic form is the spectrum, and L per bin.
 
         ``num_sources`` (int or ``(bins,)`` ints in 0..K-1) overrides the plan's L.
         ``subspace`` = ``(basis, values)`` from :func:`radarcli.dsp.track_subspace`
         replaces the eigendecomposition (MUSIC only; L is clamped to the tracked rank).
+        ``snapshots_effective`` (float or ``(bins,)``) overrides the plan's count
+        for the MDL/AIC rule.
 
         Returns
         -------
         C : ndarray, shape (bins, K, K), dtype of the (checked) ``R``
         num_sources : ndarray, shape (bins,), int64
         """
-        Rc = self._check(R)
+        C, L, _ = self._quadratic(self._check(R), num_sources, subspace, snapshots_effective)
+        return C, L
+
+    def _quadratic(
+        self, Rc: NDArray[Any], num_sources: Any, subspace: Any, snapshots_effective: Any
+    ) -> tuple[NDArray[Any], NDArray[np.int64], NDArray[Any] | None]:
+        """``(C, L, eigenvalues)``: ascending eigenvalues ``(bins, K)`` when computed, else None."""
         K = self.num_channels
         fixed = self._override(num_sources, Rc.shape[0])
+        n_eff = snapshots_effective
         if self.method == "bf":
             if fixed is not None:
                 L = fixed
             elif isinstance(self.sources, int):
                 L = self.num_sources(np.empty((Rc.shape[0], 0)))
             else:
-                L = self.num_sources(np.linalg.eigvalsh(Rc))
-            return Rc, L
+                w = np.linalg.eigvalsh(Rc)
+                return Rc, self.num_sources(w, n_eff), w
+            return Rc, L, None
         if subspace is not None:
-            return self._tracked_projector(Rc, fixed, subspace)
+            C, L = self._tracked_projector(Rc, fixed, subspace, n_eff)
+            return C, L, None
         w, V = np.linalg.eigh(Rc)  # ascending
-        L = self.num_sources(w) if fixed is None else fixed
+        L = self.num_sources(w, n_eff) if fixed is None else fixed
         if self.method == "music":
             noise = (np.arange(K) < (K - L)[:, None]).astype(w.dtype)
             Vn = V * noise[:, None, :]
-            return np.matmul(Vn, np.ascontiguousarray(Vn.conj().transpose(0, 2, 1))), L
+            return np.matmul(Vn, np.ascontiguousarray(Vn.conj().transpose(0, 2, 1))), L, w
         load = self.capon_loading * np.maximum(w.mean(axis=1, keepdims=True), 0)
         floor = np.finfo(w.dtype).tiny + np.finfo(w.dtype).eps * np.abs(w).max(
             axis=1, keepdims=True
         )
         inv = 1.0 / np.maximum(w + load, floor)
-        return np.matmul(V * inv[:, None, :], np.ascontiguousarray(V.conj().transpose(0, 2, 1))), L
+        C = np.matmul(V * inv[:, None, :], np.ascontiguousarray(V.conj().transpose(0, 2, 1)))
+        return C, L, w
 
     def _tracked_projector(
-        self, Rc: NDArray[Any], fixed: NDArray[np.int64] | None, subspace: Any
+        self,
+        Rc: NDArray[Any],
+        fixed: NDArray[np.int64] | None,
+        subspace: Any,
+        snapshots_effective: Any = None,
     ) -> tuple[NDArray[Any], NDArray[np.int64]]:
         if self.method != "music":
             raise DspError(f"subspace: tracking is for method='music', not {self.method!r}")
@@ -250,17 +301,20 @@ class DoaPlan:
         elif isinstance(self.sources, int):
             L = np.full(B, min(self.sources, r), dtype=np.int64)
         else:
-            assert self.snapshots_effective is not None
+            n = self.snapshots_effective if snapshots_effective is None else snapshots_effective
+            assert n is not None
+            n = np.asarray(n, dtype=np.float64)
             sign, logdet = np.linalg.slogdet(Rc)
             trace = np.real(np.trace(Rc, axis1=1, axis2=2))
             ok = (np.real(sign) > 0) & np.isfinite(logdet)
             L = np.zeros(B, dtype=np.int64)
             if np.any(ok):
                 L[ok] = estimate_num_sources_partial(
-                    values[ok], trace[ok], logdet[ok], K, self.snapshots_effective, self.sources
+                    values[ok], trace[ok], logdet[ok], K, n if n.ndim == 0 else n[ok], self.sources
                 )
             if not np.all(ok):  # singular covariance: exact eigenvalues, clamped to r
-                L[~ok] = np.minimum(self.num_sources(np.linalg.eigvalsh(Rc[~ok])), r)
+                n_bad = n if n.ndim == 0 else n[~ok]
+                L[~ok] = np.minimum(self.num_sources(np.linalg.eigvalsh(Rc[~ok]), n_bad), r)
         signal = (np.arange(r) < L[:, None]).astype(U.real.dtype)
         Us = U.astype(Rc.dtype, copy=False) * signal[:, None, :]
         C = np.eye(K, dtype=Rc.dtype) - np.matmul(
@@ -273,7 +327,7 @@ class DoaPlan:
         fdt = np.float32 if C.dtype in (np.float32, np.complex64) else np.float64
         cmap, _ = self._mats(fdt)
         flat = np.ascontiguousarray(C).view(fdt).reshape(C.shape[0], -1)
-        return flat @ cmap
+        return _row_product(flat, cmap)
 
     def _power(self, f: NDArray[Any]) -> NDArray[Any]:
         K = self.num_channels
@@ -286,7 +340,12 @@ class DoaPlan:
 
     # ---- public --------------------------------------------------------
     def spectrum(
-        self, R: Any, *, num_sources: Any = None, subspace: Any = None
+        self,
+        R: Any,
+        *,
+        num_sources: Any = None,
+        subspace: Any = None,
+        snapshots_effective: Any = None,
     ) -> tuple[NDArray[np.floating[Any]], NDArray[np.int64]]:
         """Spectrum of every bin on the plan's grid.
 
@@ -299,6 +358,8 @@ class DoaPlan:
         subspace : (basis, values), optional
             Tracked signal subspace from :func:`radarcli.dsp.track_subspace`
             (MUSIC only): replaces the eigendecomposition.
+        snapshots_effective : float or array_like, shape (bins,), optional
+            Override of the plan's effective snapshots for the MDL/AIC rule.
 
         Returns
         -------
@@ -307,25 +368,46 @@ class DoaPlan:
             dimensionless); an image is ``10 log10(P)``.
         num_sources : ndarray, shape (bins,), int64
         """
-        P, L, _ = self._spectrum(R, num_sources, subspace)
+        P, L, _, _ = self.analyse(
+            R, num_sources=num_sources, subspace=subspace, snapshots_effective=snapshots_effective
+        )
         return P, L
 
     def spectrum_from_matrix(self, C: NDArray[Any]) -> NDArray[Any]:
         """Spectrum ``(bins, A)`` from the quadratic-form matrices of :meth:`quadratic_matrix`."""
         c = self.coefficients(C)
         _, basis = self._mats(c.dtype)
-        return self._power(c @ basis)
+        return self._power(_row_product(c, basis))
 
-    def _spectrum(
-        self, R: Any, num_sources: Any = None, subspace: Any = None
-    ) -> tuple[NDArray[Any], NDArray[np.int64], NDArray[Any]]:
-        C, L = self.quadratic_matrix(R, num_sources, subspace)
+    def analyse(
+        self,
+        R: Any,
+        *,
+        num_sources: Any = None,
+        subspace: Any = None,
+        snapshots_effective: Any = None,
+    ) -> tuple[NDArray[Any], NDArray[np.int64], NDArray[Any], NDArray[Any] | None]:
+        """Everything :meth:`peaks` and a caller need from one eigendecomposition.
+
+        Same parameters as :meth:`spectrum`. Returns ``(P, L, c, eigenvalues)``:
+        the spectrum ``(bins, A)``, L per bin, the trigonometric coefficients
+        ``(bins, 2K-1)`` and the ascending eigenvalues ``(bins, K)`` of ``R``
+        (None when the method did not need them: BF with a fixed L, tracking).
+        Every bin is computed on its own, so rows do not depend on the batch.
+        """
+        C, L, w = self._quadratic(self._check(R), num_sources, subspace, snapshots_effective)
         c = self.coefficients(C)
         _, basis = self._mats(c.dtype)
-        return self._power(c @ basis), L, c
+        return self._power(_row_product(c, basis)), L, c, w
 
     def estimate(
-        self, R: Any, max_peaks: int | None = None, *, num_sources: Any = None, subspace: Any = None
+        self,
+        R: Any,
+        max_peaks: int | None = None,
+        *,
+        num_sources: Any = None,
+        subspace: Any = None,
+        snapshots_effective: Any = None,
     ) -> tuple[NDArray[np.floating[Any]], NDArray[np.floating[Any]], NDArray[np.int64]]:
         """The L strongest peaks of every bin, refined off the grid.
 
@@ -345,6 +427,8 @@ class DoaPlan:
             Override of the plan's L (0..K-1).
         subspace : (basis, values), optional
             Tracked signal subspace (see :meth:`spectrum`).
+        snapshots_effective : float or array_like, shape (bins,), optional
+            Override of the plan's effective snapshots for the MDL/AIC rule.
 
         Returns
         -------
@@ -356,12 +440,22 @@ class DoaPlan:
             L per bin (fixed or from MDL/AIC); a bin may have fewer peaks than L.
         """
         _, az, power, L = self.spectrum_and_peaks(
-            R, max_peaks, num_sources=num_sources, subspace=subspace
+            R,
+            max_peaks,
+            num_sources=num_sources,
+            subspace=subspace,
+            snapshots_effective=snapshots_effective,
         )
         return az, power, L
 
     def spectrum_and_peaks(
-        self, R: Any, max_peaks: int | None = None, *, num_sources: Any = None, subspace: Any = None
+        self,
+        R: Any,
+        max_peaks: int | None = None,
+        *,
+        num_sources: Any = None,
+        subspace: Any = None,
+        snapshots_effective: Any = None,
     ) -> tuple[NDArray[Any], NDArray[Any], NDArray[Any], NDArray[np.int64]]:
         """:meth:`spectrum` and :meth:`estimate` in one pass (one eigendecomposition).
 
@@ -371,16 +465,31 @@ class DoaPlan:
         azimuth_deg, power : ndarray, shape (bins, Lmax)
         num_sources : ndarray, shape (bins,), int64
         """
-        P, L, c = self._spectrum(R, num_sources, subspace)
+        P, L, c, _ = self.analyse(
+            R, num_sources=num_sources, subspace=subspace, snapshots_effective=snapshots_effective
+        )
         if max_peaks is not None:
             Lmax = max_peaks
         elif num_sources is not None:
             Lmax = max(int(L.max(initial=0)), 1)
         else:
             Lmax = max(self.max_sources, 1)
+        az, power = self.peaks(P, c, L, Lmax)
+        return P, az, power, L
+
+    def peaks(
+        self, P: NDArray[Any], c: NDArray[Any], num_sources: NDArray[np.int64], max_peaks: int
+    ) -> tuple[NDArray[Any], NDArray[Any]]:
+        """The ``min(L, max_peaks)`` strongest refined peaks of rows of :meth:`analyse`.
+
+        ``P``, ``c``, ``num_sources``: (any subset of) the rows returned by
+        :meth:`analyse`. Returns ``azimuth_deg, power``, each ``(bins, max_peaks)``,
+        strongest first, NaN-padded (see :meth:`estimate`).
+        """
+        Lmax = max_peaks
         if isinstance(Lmax, bool) or not isinstance(Lmax, int | np.integer) or Lmax < 1:
             raise DspError(f"max_peaks = {max_peaks!r}: must be an integer >= 1")
-        idx, valid = select_peaks(P, np.minimum(L, Lmax), int(Lmax))
+        idx, valid = select_peaks(P, np.minimum(num_sources, Lmax), int(Lmax))
         mu, f = refine_peaks(self, P, c, idx, valid)
         arg = mu / (2 * np.pi * self.spacing_wavelengths)
         az = np.rad2deg(np.arcsin(np.clip(arg, -1.0, 1.0)))
@@ -391,4 +500,4 @@ class DoaPlan:
         order = np.argsort(np.where(valid, -power, np.inf), axis=1, kind="stable")
         az = np.take_along_axis(az, order, 1)
         power = np.take_along_axis(power, order, 1)
-        return P, az, power, L
+        return az, power

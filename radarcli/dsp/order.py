@@ -14,7 +14,7 @@ OrderRule = Literal["mdl", "aic"]
 
 
 def estimate_num_sources(
-    eigenvalues: Any, snapshots_effective: float, rule: OrderRule = "mdl"
+    eigenvalues: Any, snapshots_effective: Any, rule: OrderRule = "mdl"
 ) -> NDArray[np.int64]:
     """Estimate the number of waves L in every bin.
 
@@ -31,8 +31,9 @@ def estimate_num_sources(
     ----------
     eigenvalues : array_like, shape (bins, K) or (K,)
         Covariance eigenvalues of each bin, any order, real.
-    snapshots_effective : float
-        Effective number of snapshots N_eff > 0 (see :func:`effective_snapshots`).
+    snapshots_effective : float or array_like, shape (bins,)
+        Effective number of snapshots N_eff > 0 (see :func:`effective_snapshots`),
+        one for all bins or one per bin.
     rule : {"mdl", "aic"}
 
     Returns
@@ -44,9 +45,7 @@ def estimate_num_sources(
     ev = as_array("eigenvalues", eigenvalues, ndim=(1, 2))
     if np.iscomplexobj(ev):
         raise DspError(f"eigenvalues: expected real values, got dtype {ev.dtype}")
-    n_eff = float(snapshots_effective)
-    if not (n_eff > 0 and np.isfinite(n_eff)):
-        raise DspError(f"snapshots_effective = {snapshots_effective!r}: must be finite and > 0")
+    n_eff = _check_snapshots(snapshots_effective, 1 if ev.ndim == 1 else ev.shape[0])
     scalar = ev.ndim == 1
     lam = np.sort(np.atleast_2d(ev).astype(np.float64), axis=1)[:, ::-1]
     K = lam.shape[1]
@@ -66,7 +65,7 @@ def estimate_num_sources_partial(
     trace: Any,
     logdet: Any,
     num_channels: int,
-    snapshots_effective: float,
+    snapshots_effective: Any,
     rule: OrderRule = "mdl",
 ) -> NDArray[np.int64]:
     """MDL/AIC from the r largest eigenvalues plus ``trace`` and ``log det`` (subspace tracking).
@@ -86,7 +85,7 @@ def estimate_num_sources_partial(
         ``log det(R)`` (finite: R positive definite).
     num_channels : int
         K (> r).
-    snapshots_effective : float
+    snapshots_effective : float or array_like, shape (bins,)
     rule : {"mdl", "aic"}
 
     Returns
@@ -98,9 +97,7 @@ def estimate_num_sources_partial(
     top = as_array("top_values", top_values, ndim=2).astype(np.float64)
     tr = as_array("trace", trace, ndim=1).astype(np.float64)
     ld = as_array("logdet", logdet, ndim=1).astype(np.float64)
-    n_eff = float(snapshots_effective)
-    if not (n_eff > 0 and np.isfinite(n_eff)):
-        raise DspError(f"snapshots_effective = {snapshots_effective!r}: must be finite and > 0")
+    n_eff = _check_snapshots(snapshots_effective, top.shape[0])
     B, r = top.shape
     K = int(num_channels)
     if not K > r or tr.shape != (B,) or ld.shape != (B,):
@@ -117,14 +114,32 @@ def estimate_num_sources_partial(
     return _minimise(log_suffix, lin_suffix, K, n_eff, rule)
 
 
+def _check_snapshots(snapshots_effective: Any, bins: int) -> float | NDArray[np.float64]:
+    """N_eff as a float, or as a (bins, 1) column for per-bin values."""
+    n = np.asarray(snapshots_effective, dtype=np.float64)
+    if n.ndim == 0:
+        n_eff = float(n)
+        if not (n_eff > 0 and np.isfinite(n_eff)):
+            raise DspError(f"snapshots_effective = {snapshots_effective!r}: must be finite and > 0")
+        return n_eff
+    if n.shape != (bins,):
+        raise DspError(f"snapshots_effective: shape {n.shape} does not match {bins} bins")
+    if not np.all((n > 0) & np.isfinite(n)):
+        raise DspError("snapshots_effective: values must be finite and > 0")
+    return n[:, None]
+
+
 def _minimise(
     log_suffix: NDArray[np.float64],
     lin_suffix: NDArray[np.float64],
     K: int,
-    n_eff: float,
+    n_eff: float | NDArray[np.float64],
     rule: str,
 ) -> NDArray[np.int64]:
-    """argmin over candidates ``k = 0..C-1`` of MDL/AIC given the noise-tail sums."""
+    """argmin over candidates ``k = 0..C-1`` of MDL/AIC given the noise-tail sums.
+
+    ``n_eff``: a float, or a (bins, 1) column of per-bin values.
+    """
     k = np.arange(log_suffix.shape[1])
     m = K - k
     log_ratio = np.minimum(log_suffix / m - np.log(lin_suffix / m), 0.0)  # log(g/a) <= 0

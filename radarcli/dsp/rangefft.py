@@ -22,11 +22,11 @@ def range_fft(
     adc_kind: AdcKind = "complex",
     remove_dc: bool = False,
 ) -> NDArray[np.complexfloating[Any, Any]]:
-    """Range FFT of one ADC cycle.
+    """Range FFT of one ADC cycle (or of a block of cycles).
 
     Parameters
     ----------
-    adc : array_like, shape (N, K, S)
+    adc : array_like, shape (N, K, S) or (cycles, N, K, S)
         Chirps x channels x fast-time samples (volts). complex64/complex128 for
         complex ADC, float32/float64 for real ADC.
     window : str, tuple or float
@@ -43,14 +43,15 @@ def range_fft(
 
     Returns
     -------
-    cube : ndarray, shape (N, K, bins), complex64 (single-precision input) or complex128
+    cube : ndarray, shape (N, K, bins) or (cycles, N, K, bins)
+        complex64 (single-precision input) or complex128.
         Beat-frequency spectrum, bin ``b`` at ``b * fs / S`` Hz, i.e. range
         ``b * range_resolution_m`` (see :func:`range_axis_m`).
     """
     if adc_kind not in get_args(AdcKind):
         raise DspError(f"adc_kind = {adc_kind!r}: must be one of {get_args(AdcKind)}")
-    x = as_array("adc", adc, ndim=3)
-    S = x.shape[2]
+    x = as_array("adc", adc, ndim=(3, 4))
+    S = x.shape[-1]
     if S < 2:
         raise DspError(f"adc: S = {S} samples per chirp, need >= 2 (shape (N, K, S) = {x.shape})")
     if adc_kind == "real" and np.iscomplexobj(x):
@@ -65,12 +66,12 @@ def range_fft(
     if adc_kind == "complex":
         x = x.astype(complex_dtype(np.empty(0, fdt)), copy=False)
         if remove_dc:
-            x = x - x.mean(axis=2, keepdims=True)
-        return scipy.fft.fft(x * w, axis=2)
+            x = x - x.mean(axis=-1, keepdims=True)
+        return scipy.fft.fft(x * w, axis=-1)
     x = x.astype(fdt, copy=False)
     if remove_dc:
-        x = x - x.mean(axis=2, keepdims=True)
-    spec = scipy.fft.rfft(x * w, axis=2)[:, :, : S // 2]
+        x = x - x.mean(axis=-1, keepdims=True)
+    spec = scipy.fft.rfft(x * w, axis=-1)[..., : S // 2]
     return spec * fdt(2.0)
 
 

@@ -81,3 +81,22 @@ def test_merge_detections_priority() -> None:
     assert m.bins.tolist() == [38, 40, 70, 100]
     assert m.snr_db.tolist() == [30.0, 15.0, 30.0, 15.0]
     assert len(merge_detections(dets([], 0.0), dets([], 0.0))) == 0
+
+
+@pytest.mark.parametrize("kind", ["ca", "os"])
+def test_detect_rows_equals_detect_on_each_row(kind: str) -> None:
+    from radarcli.dsp.cfar import detect_rows
+
+    rng = np.random.default_rng(7)
+    profiles = rng.exponential(1.0, (6, 128))
+    profiles[1, [20, 40, 90]] += [300.0, 1000.0, 50.0]
+    profiles[3, 6:126:12] += 500.0  # a crowded row: only the strongest max_detections stay
+    profiles[3, 54] += 5000.0
+    rows = detect_rows(profiles, kind=kind, min_snr_db=10, first_bin=4, max_detections=8)
+    assert len(rows) == 6
+    assert [int(b) for b in rows[1].bins] == [20, 40, 90]
+    assert len(rows[3]) == 8 and 54 in rows[3].bins
+    for p, got in zip(profiles, rows, strict=True):
+        want = detect(p, kind=kind, min_snr_db=10, first_bin=4, max_detections=8)
+        for field in ("bins", "power", "noise", "snr_db"):
+            np.testing.assert_array_equal(getattr(got, field), getattr(want, field))

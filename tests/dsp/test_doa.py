@@ -194,3 +194,47 @@ def test_bad_covariances() -> None:
     bad[0, 1, 1] = np.inf
     with pytest.raises(DspError, match="non-finite"):
         plan.spectrum(bad)
+
+
+def test_per_bin_snapshots_and_peaks_of_a_subset() -> None:
+    # Per-bin effective snapshots equal one plan per snapshot count, and peaks()
+    # on any subset of analyse()'s rows equals estimate() on those bins.
+    rng = np.random.default_rng(3)
+    K = 8
+    x = plane_waves(rng, K=K, azimuth_deg=[0.0, 3.0], snr_db=15, N=4, trials=6)
+    R = unitary_sample_covariance(x)
+    az_grid = GRID
+    n_eff = np.array([6.0, 12.0, 20.0, 40.0, 80.0, 160.0])
+    plan = DoaPlan(K, az_grid, 0.5, unitary=True, snapshots_effective=10.0)
+    P, L, c, w = plan.analyse(R, snapshots_effective=n_eff)
+    assert w is not None and w.shape == (6, K)
+    for i, n in enumerate(n_eff):
+        own = DoaPlan(K, az_grid, 0.5, unitary=True, snapshots_effective=float(n))
+        az_i, pw_i, L_i = own.estimate(R[i : i + 1])
+        assert L_i[0] == L[i]
+        az_s, pw_s = plan.peaks(P[i : i + 1], c[i : i + 1], L[i : i + 1], plan.max_sources)
+        np.testing.assert_array_equal(az_s, az_i)
+        np.testing.assert_array_equal(pw_s, pw_i)
+    with pytest.raises(DspError, match="does not match"):
+        plan.analyse(R, snapshots_effective=n_eff[:3])
+    with pytest.raises(DspError, match="finite and > 0"):
+        plan.analyse(R, snapshots_effective=-n_eff)
+
+
+@pytest.mark.parametrize("k, n", [(64, 15), (15, 401), (128, 15), (15, 81)])
+def test_row_product_does_not_depend_on_the_batch(k: int, n: int) -> None:
+    # The spectra of a bin must not depend on which bins are computed with it
+    # (block processing equals cycle by cycle, bit for bit); BLAS alone does not
+    # guarantee that (gemv for one row, other kernels for large products).
+    from radarcli.dsp.doa import _row_product
+
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((3000, k))
+    b = rng.standard_normal((k, n))
+    whole = _row_product(a, b)
+    np.testing.assert_allclose(whole, a @ b, rtol=1e-12, atol=1e-12)
+    for start, size in [(0, 1), (5, 1), (3, 2), (7, 63), (1, 64), (100, 65), (0, 256), (11, 2049)]:
+        np.testing.assert_array_equal(
+            _row_product(a[start : start + size], b), whole[start : start + size]
+        )
+    assert _row_product(a[:0], b).shape == (0, n)

@@ -83,3 +83,12 @@ def test_bad_axis_arguments() -> None:
         range_axis_m(0, 1.0)
     with pytest.raises(DspError, match="range_resolution_m"):
         range_axis_m(4, -1.0)
+
+
+def test_block_of_cycles_equals_each_cycle() -> None:
+    rng = np.random.default_rng(5)
+    adc = rng.standard_normal((4, 3, 2, 64)) + 1j * rng.standard_normal((4, 3, 2, 64))
+    for kind, x in (("complex", adc), ("real", adc.real)):
+        block = range_fft(x, adc_kind=kind, remove_dc=True)
+        for j in range(4):
+            np.testing.assert_array_equal(block[j], range_fft(x[j], adc_kind=kind, remove_dc=True))

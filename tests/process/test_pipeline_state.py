@@ -95,3 +95,65 @@ def test_image_peak_at_vehicle(scenes: dict[str, Path]) -> None:
     # Two local maxima near 0 and -4 deg, a dip between them.
     i0, i4, imid = (int(np.argmin(np.abs(az - v))) for v in (0.0, -4.0, -2.0))
     assert row[imid] < min(row[i0 - 5 : i0 + 6].max(), row[i4 - 5 : i4 + 6].max()) - 3.0
+
+
+def _same_results(a: list, b: list) -> None:
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        assert x.index == y.index and x.reset == y.reset
+        np.testing.assert_array_equal(x.detected_bins, y.detected_bins)
+        np.testing.assert_array_equal(x.num_sources, y.num_sources)
+        if x.image_db is None:
+            assert y.image_db is None
+        else:
+            np.testing.assert_array_equal(x.image_db, y.image_db)
+        for field in ("cycle", "time", "range", "azimuth", "x", "y", "power", "snr"):
+            np.testing.assert_array_equal(getattr(x.targets, field), getattr(y.targets, field))
+
+
+@pytest.mark.parametrize("image", [True, False])
+@pytest.mark.parametrize("name", ["proposed", "conventional"])
+def test_block_size_does_not_change_results(
+    scenes: dict[str, Path], name: str, image: bool
+) -> None:
+    # Blocks only share the per-call cost: every bin of every cycle is computed on
+    # its own, so 1, 5 or 64 cycles per block give bit-identical products and
+    # states, also with a gap (reset) inside a block.
+    with open_recording(scenes["side-by-side"]) as rec:
+        cycles = [c for c in rec.cycles(stop=40) if not 12 <= c.index < 15]
+        pl = Pipeline(rec.config, preset(name), image=image)
+    runs = {}
+    for size in (1, 5, 64):
+        out = list(run_pipeline(pl, iter(cycles), block_cycles=size))
+        runs[size] = out
+    one = [r for r, _, _ in runs[1]]
+    assert sum(r.reset for r in one) == (1 if name == "proposed" else 0)
+    assert sum(len(r.targets) for r in one) > len(one)  # the scene has targets
+    for size in (5, 64):
+        _same_results(one, [r for r, _, _ in runs[size]])
+        for (_, _, s1), (_, _, s2) in zip(runs[1], runs[size], strict=True):
+            assert (s1.last_index, s1.cycles_averaged, s1.resets) == (
+                s2.last_index,
+                s2.cycles_averaged,
+                s2.resets,
+            )
+            if s1.covariance is None:
+                assert s2.covariance is None
+            else:
+                np.testing.assert_array_equal(s1.covariance, s2.covariance)
+
+
+def test_bad_cycle_in_a_block_fails_after_the_good_ones(scenes: dict[str, Path]) -> None:
+    import dataclasses
+
+    from radarcli.errors import RecordingError
+
+    with open_recording(scenes["two-sources"]) as rec:
+        cycles = list(rec.cycles(stop=6))
+        pl = Pipeline(rec.config, preset("proposed"), image=False)
+    bad = dataclasses.replace(cycles[3], adc=cycles[3].adc[:, :, :-1])
+    seen = []
+    with pytest.raises(RecordingError, match="does not match the radar config"):
+        for res, _, _ in run_pipeline(pl, iter([*cycles[:3], bad, *cycles[4:]]), block_cycles=8):
+            seen.append(res.index)
+    assert seen == [0, 1, 2]
