@@ -19,6 +19,10 @@ any MCAP reader decode them without radarcli):
     panel only understands Foxglove's schemas.
 ``/ground_truth/targets`` (radarcli.GroundTruth)
     Copied through from a simulated input.
+
+Chunks are zstd level 1 (:mod:`radarcli.io.mcap_writer`): about 10 % bigger
+than the ``mcap`` library's level 3 and 2.5 times faster, which is most of
+the writer's time per cycle.
 """
 
 from __future__ import annotations
@@ -30,14 +34,18 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from radarcli import __version__
+from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.precision import round_mantissa
 from radarcli.io.products import ProductWriter
 from radarcli.io.schemas import schema_bytes
 from radarcli.pipeline import CycleResult
 
 FRAME_ID = "radar"
+CHUNK_SIZE_BYTES = 4 * 1024 * 1024
+ZSTD_LEVEL = 1
 _FLOAT32 = 7  # foxglove.NumericType.FLOAT32
 _POINT_FIELDS = [
     {"name": name, "offset": 4 * i, "type": _FLOAT32}
@@ -54,22 +62,48 @@ def _dumps(obj: Any) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
 
 
+def image_message(stamp: dict[str, int], image: NDArray[np.float32]) -> tuple[bytes, ...]:
+    """The foxglove.RawImage JSON of one (rows, cols) little-endian float32 ``image``,
+    in pieces to concatenate (:meth:`McapWriter.add_message` takes them as they are).
+
+    The same bytes as ``_dumps`` of the message dict, built without passing the
+    ~550 kB base64 string through ``json``: base64's alphabet (``A-Z a-z 0-9 + /
+    =``) needs no escaping in a JSON string, so the encoded bytes go in as they
+    are, and neither json nor a concatenation scans or copies them.
+    """
+    if image.dtype != np.dtype("<f4") or image.ndim != 2 or not image.flags.c_contiguous:
+        raise ValueError(
+            f"image must be a C-contiguous 2-D little-endian float32 array, "
+            f"got {image.dtype} {image.shape}"
+        )
+    h, w = image.shape
+    head = _dumps(
+        {
+            "timestamp": stamp,
+            "frame_id": FRAME_ID,
+            "width": w,
+            "height": h,
+            "encoding": "32FC1",
+            "step": 4 * w,
+        }
+    )
+    return (head[:-1] + b',"data":"', base64.b64encode(image.data), b'"}')
+
+
 class McapProductWriter(ProductWriter):
     """Streams one ``process`` output to MCAP, atomically (see ProductWriter)."""
 
     def __init__(self, path: str | Path, **kwargs: Any) -> None:
         super().__init__(path, **kwargs)
         self._stream: IO[bytes] | None = None
-        self._writer: Any = None
+        self._writer: McapWriter | None = None
         self._channels: dict[str, int] = {}
         self._seq: dict[str, int] = {}
         self._wrote_pipeline = False
 
     def _open(self, tmp: Path) -> None:
-        from mcap.writer import CompressionType, Writer
-
         self._stream = open(tmp, "wb")  # closed in _close
-        w = Writer(self._stream, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
+        w = McapWriter(self._stream, chunk_size_bytes=CHUNK_SIZE_BYTES, zstd_level=ZSTD_LEVEL)
         w.start(profile="", library=f"radarcli {__version__}")
         topics = {
             "/radar/pipeline": "radarcli.Pipeline",
@@ -100,14 +134,16 @@ class McapProductWriter(ProductWriter):
                 self._stream.close()
                 self._stream = None
 
-    def _add(self, topic: str, time_s: float, payload: dict[str, Any]) -> None:
+    def _add(self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...]) -> None:
+        """Add one message: a dict to encode as JSON, or the pieces of its JSON bytes."""
+        assert self._writer is not None, "write() outside the with block"
         ns = round(time_s * 1e9)
         self._writer.add_message(
             channel_id=self._channels[topic],
             log_time=ns,
             publish_time=ns,
             sequence=self._seq[topic],
-            data=_dumps(payload),
+            data=payload if isinstance(payload, tuple) else _dumps(payload),
         )
         self._seq[topic] += 1
 
@@ -135,20 +171,7 @@ class McapProductWriter(ProductWriter):
             if result.image_db is None:
                 raise ValueError("image output requested but the result has no image")
             img = round_mantissa(result.image_db[::-1, ::-1]).astype("<f4", copy=False)
-            h, w = img.shape
-            self._add(
-                "/radar/image",
-                t,
-                {
-                    "timestamp": stamp,
-                    "frame_id": FRAME_ID,
-                    "width": w,
-                    "height": h,
-                    "encoding": "32FC1",
-                    "step": 4 * w,
-                    "data": base64.b64encode(img.tobytes()).decode("ascii"),
-                },
-            )
+            self._add("/radar/image", t, image_message(stamp, img))
         tg = result.targets
         self._add(
             "/radar/targets",
