@@ -21,17 +21,26 @@ def round_mantissa(
 ) -> NDArray[np.float32]:
     """Round float32 ``values`` to ``bits`` mantissa bits (round half up on the magnitude).
 
-    Returns a new float32 array of the same shape; NaN and infinities are kept.
+    Returns a new C-contiguous float32 array of the same shape (at least 1-D);
+    NaN and infinities are kept bit for bit; a magnitude that rounds up past the
+    largest float32 becomes infinity.
     """
     if not 0 <= bits <= 23:
         raise ValueError(f"bits = {bits} must be in 0..23")
-    x = np.ascontiguousarray(values, dtype=np.float32)
+    x = np.asarray(values, dtype=np.float32)
+    if x.ndim == 0:
+        x = x.reshape(1)
     if bits == 23:
-        return x.copy()
+        return np.array(x, order="C")
     drop = 23 - bits
-    u = x.view(np.uint32)
-    finite = np.isfinite(x)
-    half = np.uint32(1 << (drop - 1))
-    mask = np.uint32((0xFFFFFFFF << drop) & 0xFFFFFFFF)
-    out = np.where(finite, (u + half) & mask, u).astype(np.uint32)
+    u = x.view(np.uint32)  # same item size, so any strides (a flipped view) are fine
+    out = np.empty(x.shape, dtype=np.uint32)
+    # Adding half a unit carries into the exponent where it should (and never past
+    # bit 31 for a finite value), so the integer sum rounds every finite value.
+    # Infinities have an empty mantissa and come through unchanged; only NaN
+    # payloads would change (or wrap around), so NaNs are put back afterwards.
+    np.add(u, np.uint32(1 << (drop - 1)), out=out)
+    np.bitwise_and(out, np.uint32((0xFFFFFFFF << drop) & 0xFFFFFFFF), out=out)
+    if x.size and np.isnan(x.min()):  # min propagates NaN: one pass, no mask array
+        np.copyto(out, u, where=np.isnan(x))
     return out.view(np.float32)
