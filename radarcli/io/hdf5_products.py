@@ -5,9 +5,11 @@ gives named dimensions, coordinates and units; MATLAB's ``h5read`` reads it too)
 
 ``/``
     ``image`` float32 (time, range, azimuth), dB, chunked one cycle per chunk,
-    shuffled and deflate-compressed (level 1), grown as cycles arrive (written
-    every ``FLUSH_CYCLES`` cycles); values keep 12 mantissa bits (attribute
-    ``mantissa_bits``; error below 0.008 dB, see :mod:`radarcli.io.precision`);
+    with the standard filters shuffle + deflate, so any HDF5 reader decodes it
+    (the writer encodes the chunks itself, see :func:`encode_shuffle_deflate`);
+    grown as cycles arrive (written every ``FLUSH_CYCLES`` cycles); values keep
+    12 mantissa bits (attribute ``mantissa_bits``; error below 0.008 dB, see
+    :mod:`radarcli.io.precision`);
     ``time`` (s), ``range`` (m), ``azimuth`` (deg) are HDF5 dimension scales
     with ``units``; ``cycle`` (time) is the recording's cycle index. Root
     attributes: ``radar_config`` and ``pipeline_config`` (JSON), ``source``,
@@ -22,7 +24,10 @@ variables and the axes, and the ``targets`` group.
 
 from __future__ import annotations
 
+import functools
 import json
+import zlib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +47,19 @@ FILL_TIME = "alloc"
 
 #: Cycles buffered in memory between two writes (a 256 x 401 image is 0.4 MB).
 FLUSH_CYCLES = 16
+
+#: zlib strategy for each byte plane of a shuffled float32 image chunk, least
+#: significant byte first. Z_RLE only codes runs of the previous byte, with no
+#: match search. On the 256 x 401 highway images with 12 mantissa bits (plane 0
+#: all zero, plane 3 the exponent) it takes 1.2 ms per image instead of 2.35 ms
+#: for level 1 over the whole chunk, for 1.12x the size; level 1 on plane 2
+#: would give 0.93x the size for 0.4 ms more.
+PLANE_STRATEGIES: tuple[int, ...] = (zlib.Z_RLE, zlib.Z_RLE, zlib.Z_RLE, zlib.Z_RLE)
+
+#: RFC 1950 header: deflate with a 32 KiB window, no dictionary, level "fastest"
+#: (the level field is informational).
+_ZLIB_HEADER = b"\x78\x01"
+
 _TARGET_DTYPES = {"cycle": np.int64}
 _LONG_NAMES = {
     "cycle": "radar cycle index",
@@ -53,6 +71,72 @@ _LONG_NAMES = {
     "power": "estimated wave power re 1 V^2 (least squares on the covariance)",
     "snr": "wave power over the CFAR noise estimate of its range bin",
 }
+
+
+def shuffle_bytes(values: NDArray[Any]) -> NDArray[np.uint8]:
+    """HDF5's shuffle filter: byte ``k`` of every element, for each ``k`` in turn.
+
+    Returns ``(itemsize, values.size)`` uint8, row ``k`` holding byte ``k`` of
+    the elements in C order as stored in memory (little-endian on x86 and ARM).
+    """
+    b = np.ascontiguousarray(values).view(np.uint8).reshape(-1, values.dtype.itemsize)
+    return b.T.copy()
+
+
+def deflate_planes(planes: NDArray[np.uint8], strategies: Sequence[int], level: int = 1) -> bytes:
+    """One zlib stream (RFC 1950) of ``planes.tobytes()``, each row coded with its own strategy.
+
+    ``planes`` : (P, n) uint8, C-contiguous; ``strategies`` : P zlib strategies.
+    Every row is a fresh raw deflate stream that ends on a full flush (byte
+    aligned, no reference to earlier rows) except the last, which ends the
+    stream; one header and the Adler-32 of all bytes make it a single zlib
+    stream that ``zlib.decompress`` (and HDF5's deflate filter) reads back.
+    An all-zero row (byte 0 of a float32 with at most 15 mantissa bits) takes
+    its code from a cache and its checksum in closed form: the same bytes, faster.
+    """
+    if len(strategies) != planes.shape[0]:
+        raise ValueError(f"{len(strategies)} strategies for {planes.shape[0]} byte planes")
+    n = planes.shape[1]
+    parts = [_ZLIB_HEADER]
+    adler = 1
+    last = planes.shape[0] - 1
+    for k, strategy in enumerate(strategies):
+        row, mode = planes[k], zlib.Z_FINISH if k == last else zlib.Z_FULL_FLUSH
+        if row.any():
+            c = zlib.compressobj(level, zlib.DEFLATED, -15, 8, strategy)
+            parts += (c.compress(row), c.flush(mode))
+            adler = zlib.adler32(row, adler)
+        else:
+            parts.append(_deflate_zeros(n, strategy, level, mode))
+            adler = _adler32_zeros(n, adler)
+    parts.append(adler.to_bytes(4, "big"))
+    return b"".join(parts)
+
+
+@functools.lru_cache(maxsize=32)
+def _deflate_zeros(n: int, strategy: int, level: int, mode: int) -> bytes:
+    """Raw deflate of ``n`` zero bytes ending with flush ``mode``, as in :func:`deflate_planes`."""
+    c = zlib.compressobj(level, zlib.DEFLATED, -15, 8, strategy)
+    return c.compress(bytes(n)) + c.flush(mode)
+
+
+def _adler32_zeros(n: int, adler: int) -> int:
+    """``zlib.adler32(bytes(n), adler)``: zeros keep sum A and add ``n * A`` to sum B."""
+    a, b = adler & 0xFFFF, adler >> 16
+    return (((b + n * a) % 65521) << 16) | a
+
+
+def encode_shuffle_deflate(
+    values: NDArray[Any], strategies: Sequence[int] = PLANE_STRATEGIES, level: int = 1
+) -> bytes:
+    """The stored bytes of one HDF5 chunk ``values`` under the filters shuffle + deflate.
+
+    For ``Dataset.id.write_direct_chunk(offset, data, filter_mask=0)`` on a
+    dataset declared with ``shuffle=True, compression="gzip"``, whose reads go
+    through HDF5's own filters. ``values`` must be the whole chunk, in the
+    dataset's dtype; ``strategies`` : one zlib strategy per byte of the dtype.
+    """
+    return deflate_planes(shuffle_bytes(values), strategies, level)
 
 
 def _scale(
@@ -97,7 +181,8 @@ class Hdf5ProductWriter(ProductWriter):
         self._n_targets = 0
         self._buf_time: list[float] = []
         self._buf_cycle: list[int] = []
-        self._buf_img: list[NDArray[np.float32]] = []
+        self._buf_chunks: list[bytes] = []  # encoded image chunks, one per cycle
+        self._image_shape = (self.range_m.size, self.azimuth_deg.size)
         self._buf_targets: list[dict[str, NDArray[Any]]] = []
 
     def _open(self, tmp: Path) -> None:
@@ -172,7 +257,13 @@ class Hdf5ProductWriter(ProductWriter):
         if self.image:
             if result.image_db is None:
                 raise ValueError("image output requested but the result has no image")
-            self._buf_img.append(round_mantissa(result.image_db))
+            if result.image_db.shape != self._image_shape:
+                raise ValueError(
+                    f"cycle {result.index}: image shape {result.image_db.shape} is not "
+                    f"(range bins, azimuths) = {self._image_shape}"
+                )
+            rounded = round_mantissa(result.image_db)
+            self._buf_chunks.append(encode_shuffle_deflate(rounded, level=self.compression_level))
         self._buf_time.append(result.time_s)
         self._buf_cycle.append(result.index)
         if len(result.targets):
@@ -201,7 +292,9 @@ class Hdf5ProductWriter(ProductWriter):
             if self.image:
                 img = ds["image"]
                 img.resize((i + n, *img.shape[1:]))
-                img[i : i + n] = np.stack(self._buf_img)
+                # Written straight to the file (no chunk cache), in cycle order.
+                for j, chunk in enumerate(self._buf_chunks):
+                    img.id.write_direct_chunk((i + j, 0, 0), chunk, filter_mask=0)
             self._n_cycles += n
         if self._buf_targets:
             cols = {
@@ -215,7 +308,7 @@ class Hdf5ProductWriter(ProductWriter):
             for name, values in cols.items():
                 ds[f"targets/{name}"][j : j + m] = values
             self._n_targets += m
-        self._buf_time, self._buf_cycle, self._buf_img, self._buf_targets = [], [], [], []
+        self._buf_time, self._buf_cycle, self._buf_chunks, self._buf_targets = [], [], [], []
         f.flush()  # write the cached chunks now, at the same point in every run
 
     def _close(self, ok: bool) -> None:
