@@ -273,8 +273,15 @@ def _run_dask(
     try:
         if scheduler == "local":
             n = default_jobs(jobs) if jobs != 1 else 2
+            # No dashboard; the scheduler's small HTTP server (health, metrics) on a
+            # free localhost port, not the default 8787: a second local cluster (two
+            # batch jobs at once) would otherwise warn that the port is in use.
             cluster = LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             )
             client = Client(cluster)
         else:
