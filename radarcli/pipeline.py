@@ -552,29 +552,26 @@ class Pipeline:
         is a copy. Waves of detected bins get True (not asked). All waves are
         evaluated in one batch.
         """
-        out = [True] * rows.size
+        out = np.ones(rows.size, dtype=bool)
         todo = np.flatnonzero(~is_det[rows])
         if todo.size == 0:
-            return out
+            return out.tolist()
         merge_deg = self.config.detection.merge_azimuth_deg
-        az_rows: list[NDArray[np.float64]] = []
-        mats: list[int] = []
-        for i in todo.tolist():
-            ri, here = int(rows[i]), float(az[rows[i], cols[i]])
-            for row in (ri, int(parent_row[ri])):
-                waves = az[row]
-                others = waves[np.isfinite(waves)]
-                others = others[np.abs(others - here) >= merge_deg]
-                az_rows.append(np.concatenate([[here], others]))
-                mats.append(row)
-        width = max(len(x) for x in az_rows)
-        az2 = np.full((len(az_rows), width), np.nan)
-        for j, x in enumerate(az_rows):
-            az2[j, : len(x)] = x
-        p = self._source_powers(r[np.array(mats)], az2)
-        for k, i in enumerate(todo.tolist()):
-            out[i] = bool(p[2 * k, 0] >= p[2 * k + 1, 0])
-        return out
+        here_row = rows[todo]
+        here = az[here_row, cols[todo]]
+        pairs = np.stack((here_row, parent_row[here_row]), axis=1).reshape(-1)  # (2T,)
+        waves = az[pairs]  # (2T, Lmax): the waves of the neighbour bin, then of the detected bin
+        h = np.repeat(here, 2)[:, None]
+        with np.errstate(invalid="ignore"):
+            other = np.isfinite(waves) & (np.abs(waves - h) >= merge_deg)
+        # This wave first, then the bin's other waves; NaN padding at the end.
+        order = np.argsort(~other, axis=1, kind="stable")
+        rest = np.where(
+            np.take_along_axis(other, order, 1), np.take_along_axis(waves, order, 1), np.nan
+        )
+        p = self._source_powers(r[pairs], np.concatenate((h, rest), axis=1))
+        out[todo] = p[0::2, 0] >= p[1::2, 0]
+        return out.tolist()
 
     def _source_powers(
         self,

@@ -152,7 +152,9 @@ def process_recording(
             force=force,
         ) as out:
             with interrupts.deferred():
-                for result, truth, st in run_pipeline(pipeline, rec.cycles()):
+                # HDF5 outputs do not carry the ground truth: leave it unread.
+                cycles = rec.cycles(truth=kind == "mcap")
+                for result, truth, st in run_pipeline(pipeline, cycles):
                     interrupts.check()  # Ctrl-C / SIGTERM stop here, between cycles
                     state = st
                     out.write(result, truth)

@@ -482,8 +482,13 @@ class Recording:
         """Mark the recording closed; later :meth:`cycles` calls raise."""
         self._closed = True
 
-    def cycles(self, start: int = 0, stop: int | None = None) -> Iterator[Cycle]:
+    def cycles(
+        self, start: int = 0, stop: int | None = None, *, truth: bool = True
+    ) -> Iterator[Cycle]:
         """Yield cycles ``start`` to ``stop`` (positions in the file, like slicing), lazily.
+
+        ``truth=False`` leaves the ground truth unread (``Cycle.truth`` is None),
+        for callers that do not use it.
 
         Each call opens its own file handle and holds one MCAP chunk at a time, so
         memory does not grow with the recording's length. Ground truth is paired
@@ -504,11 +509,11 @@ class Recording:
             raise RecordingError(
                 f"{self.path}: cycles(start={start}, stop={stop}) needs 0 <= start <= stop"
             )
-        return self._iter_cycles(start, stop)
+        return self._iter_cycles(start, stop, truth and self.has_truth)
 
-    def _iter_cycles(self, start: int, stop: int | None) -> Iterator[Cycle]:
+    def _iter_cycles(self, start: int, stop: int | None, truth: bool) -> Iterator[Cycle]:
         with mcap_scan.open_binary(self.path) as stream:
-            yield from itertools.islice(self._merged(stream), start, stop)
+            yield from itertools.islice(self._merged(stream, truth), start, stop)
             exhausted = stop is None or (self.recovered_cycles <= stop)
         if self.truncated and exhausted:
             warnings.warn(
@@ -519,8 +524,8 @@ class Recording:
                 stacklevel=2,
             )
 
-    def _messages(self, stream: IO[bytes]) -> Iterator[tuple[str, Any]]:
-        topics = {ADC_TOPIC, TRUTH_TOPIC} if self.has_truth else {ADC_TOPIC}
+    def _messages(self, stream: IO[bytes], truth: bool) -> Iterator[tuple[str, Any]]:
+        topics = {ADC_TOPIC, TRUTH_TOPIC} if truth else {ADC_TOPIC}
         if self._summary is None:
             yield from mcap_scan.iter_topic_messages(self.path, stream, topics)
             return
@@ -553,10 +558,10 @@ class Recording:
                     stacklevel=4,
                 )
 
-    def _merged(self, stream: IO[bytes]) -> Iterator[Cycle]:
+    def _merged(self, stream: IO[bytes], truth: bool) -> Iterator[Cycle]:
         pending: Cycle | None = None  # adc waiting for its truth
         truths: dict[int, tuple[TruthObject, ...]] = {}
-        for topic, message in self._messages(stream):
+        for topic, message in self._messages(stream, truth):
             if topic == ADC_TOPIC:
                 index, time_ns, adc = decode_adc(
                     message.data, self.config, source=f"{self.path}: {ADC_TOPIC}"
@@ -565,7 +570,7 @@ class Recording:
                     yield pending
                     pending = None
                 cycle = Cycle(index=index, time_s=time_ns / 1e9, adc=adc, truth=None)
-                if not self.has_truth:
+                if not truth:
                     yield cycle
                 elif index in truths:
                     yield Cycle(index, cycle.time_s, adc, truths.pop(index))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import inspect
 import io
+import pathlib
 import json
 
 import numpy as np
@@ -256,3 +257,18 @@ def test_attachment_is_stored(tmp_path):
     with (tmp_path / "a.mcap").open("rb") as f:
         (att,) = list(make_reader(f).iter_attachments())
     assert (att.name, att.media_type, att.data) == ("scene.toml", "application/toml", b"[radar]\n")
+
+
+def test_cycles_can_leave_the_truth_unread(tmp_path: pathlib.Path) -> None:
+    from radarcli.sim.run import simulate_to_file
+    from radarcli.sim.scenario import load_scenario
+
+    path = tmp_path / "sbs.mcap"
+    simulate_to_file(load_scenario("side-by-side"), path, cycles=5, seed=0)
+    with open_recording(path) as rec:
+        with_truth = list(rec.cycles())
+        without = list(rec.cycles(truth=False))
+    assert all(c.truth for c in with_truth) and all(c.truth is None for c in without)
+    assert [c.index for c in without] == [c.index for c in with_truth] == list(range(5))
+    for a, b in zip(with_truth, without, strict=True):
+        np.testing.assert_array_equal(a.adc, b.adc)
