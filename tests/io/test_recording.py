@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import inspect
 import io
-import pathlib
 import json
+import pathlib
 
 import numpy as np
 import pytest
