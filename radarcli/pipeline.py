@@ -302,25 +302,37 @@ class Pipeline:
         B = len(idx)
         alpha = self.config.alpha
 
-        # Time averaging (eq. 23), cycle by cycle: the only sequential part.
-        r: NDArray[Any] = np.empty_like(r_new) if alpha > 0 else r_new
-        states: list[PipelineState] = []
+        # Time averaging (eq. 23): resets first (a gap or a jump in the cycle
+        # index restarts the average), then the recursion over the block.
         resets: list[bool] = []
-        st = state
+        fresh: list[bool] = []  # the average starts again at this cycle
+        averaged: list[int] = []
+        st, count = state, state.cycles_averaged
         for j in range(B):
             reset = self._needs_reset(st, idx[j], tim[j])
-            prev = None if reset else st.covariance
-            if alpha > 0:
-                r[j] = dsp.time_average(prev, r_new[j], alpha)
-            st = PipelineState(
-                covariance=r[j] if alpha > 0 else None,
-                last_index=idx[j],
-                last_time_s=tim[j],
-                cycles_averaged=1 if prev is None else st.cycles_averaged + 1,
-                resets=st.resets + int(reset),
-            )
-            states.append(st)
+            fresh.append(reset or st.covariance is None)
+            count = 1 if fresh[-1] else count + 1
+            averaged.append(count)
             resets.append(reset)
+            st = PipelineState(
+                covariance=r_new[j] if alpha > 0 else None, last_index=idx[j], last_time_s=tim[j]
+            )
+        r: NDArray[Any] = r_new
+        if alpha > 0:
+            r = dsp.time_average_block(state.covariance, r_new, alpha, fresh)
+        states: list[PipelineState] = []
+        total_resets = state.resets
+        for j in range(B):
+            total_resets += resets[j]
+            states.append(
+                PipelineState(
+                    covariance=r[j] if alpha > 0 else None,
+                    last_index=idx[j],
+                    last_time_s=tim[j],
+                    cycles_averaged=averaged[j],
+                    resets=total_resets,
+                )
+            )
         snaps = self.snapshots_for(np.array([s.cycles_averaged for s in states]))
 
         det_cfg = self.config.detection

@@ -10,7 +10,8 @@ The DSP facade of radarcli, in the order of the paper's processing chain:
   :func:`unitary_sample_covariance` (eq. 19-22) ``-> (bins, K, K)`` real,
   :func:`forward_backward`, :func:`spatial_smoothing`;
 - time averaging (eq. 23) with explicit state: :func:`time_average` (``state=None``
-  starts or resets), :func:`should_reset`, :func:`effective_snapshots`;
+  starts or resets) and :func:`time_average_block` over consecutive cycles,
+  :func:`should_reset`, :func:`effective_snapshots`;
 - direction finding: :func:`steering_matrix`, :class:`DoaPlan` (BF, Capon,
   MUSIC spectra over an azimuth grid, batched over bins, with off-grid peaks),
   :func:`estimate_num_sources` (MDL/AIC);
@@ -22,7 +23,12 @@ Single precision in gives single precision out throughout. Bad arguments raise
 :class:`radarcli.errors.DspError` (a ``ValueError``) naming the argument and value.
 """
 
-from radarcli.dsp.averaging import effective_snapshots, should_reset, time_average
+from radarcli.dsp.averaging import (
+    effective_snapshots,
+    should_reset,
+    time_average,
+    time_average_block,
+)
 from radarcli.dsp.covariance import (
     forward_backward,
     sample_covariance,
@@ -58,6 +64,7 @@ __all__ = [
     "steering_matrix",
     "subspace_angle_deg",
     "time_average",
+    "time_average_block",
     "track_subspace",
     "unitary_covariance",
     "unitary_matrix",

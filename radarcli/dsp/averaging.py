@@ -49,8 +49,56 @@ def time_average(state: Any | None, R_new: Any, alpha: float) -> NDArray[Any]:
             f"state: dtype {S.dtype} and R_new dtype {Rn.dtype} are not both real or both "
             "complex (unitary vs conventional domain); reset with state=None"
         )
+    return _fold(S, Rn, a)
+
+
+def _fold(S: NDArray[Any], Rn: NDArray[Any], a: float) -> NDArray[Any]:
+    """``alpha S + (1 - alpha) Rn`` in ``Rn``'s dtype, the same operations every time."""
     out = Rn * Rn.dtype.type(1.0 - a)
     out += S.astype(Rn.dtype, copy=False) * Rn.dtype.type(a)
+    return out
+
+
+def time_average_block(state: Any | None, R_new: Any, alpha: float, restart: Any) -> NDArray[Any]:
+    """:func:`time_average` over consecutive cycles: ``R[j]`` for every cycle of a block.
+
+    ``R[j] = R_new[j]`` where ``restart[j]`` (or for the first cycle when
+    ``state`` is None), else ``alpha R[j-1] + (1 - alpha) R_new[j]`` with
+    ``R[-1] = state``. Bit-identical to calling :func:`time_average` cycle by
+    cycle; the arguments are checked once for the block.
+
+    Parameters
+    ----------
+    state : array_like, shape (bins, K, K), or None
+    R_new : array_like, shape (cycles, bins, K, K), real or complex
+    alpha : float
+        Forgetting factor, ``0 <= alpha < 1``.
+    restart : array_like of bool, shape (cycles,)
+
+    Returns
+    -------
+    R : ndarray, shape (cycles, bins, K, K), dtype of ``R_new``
+    """
+    a = check_alpha(alpha)
+    Rn = np.asarray(R_new)
+    if Rn.ndim != 4:
+        raise DspError(f"R_new: expected shape (cycles, bins, K, K), got {Rn.shape}")
+    Rn = check_covariance("R_new", Rn.reshape(-1, *Rn.shape[2:])).reshape(Rn.shape)
+    starts = np.asarray(restart, dtype=bool)
+    if starts.shape != Rn.shape[:1]:
+        raise DspError(f"restart: shape {starts.shape} does not match {Rn.shape[0]} cycles")
+    prev = None if state is None else time_average(None, state, a)  # checked copy
+    if prev is not None and (
+        prev.shape != Rn.shape[1:] or np.iscomplexobj(prev) != np.iscomplexobj(Rn)
+    ):
+        raise DspError(
+            f"state: shape {prev.shape} / dtype {prev.dtype} does not match R_new "
+            f"{Rn.shape[1:]} / {Rn.dtype}; reset with state=None"
+        )
+    out = np.empty_like(Rn)
+    for j in range(Rn.shape[0]):
+        out[j] = Rn[j] if prev is None or starts[j] else _fold(prev, Rn[j], a)
+        prev = out[j]
     return out
 
 
