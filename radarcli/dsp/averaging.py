@@ -80,7 +80,7 @@ def time_average_block(state: Any | None, R_new: Any, alpha: float, restart: Any
     R : ndarray, shape (cycles, bins, K, K), dtype of ``R_new``
     """
     a = check_alpha(alpha)
-    Rn = np.asarray(R_new)
+    Rn: NDArray[Any] = np.asarray(R_new)
     if Rn.ndim != 4:
         raise DspError(f"R_new: expected shape (cycles, bins, K, K), got {Rn.shape}")
     Rn = check_covariance("R_new", Rn.reshape(-1, *Rn.shape[2:])).reshape(Rn.shape)
