@@ -83,10 +83,11 @@ def time_average_block(state: Any | None, R_new: Any, alpha: float, restart: Any
     Rn: NDArray[Any] = np.asarray(R_new)
     if Rn.ndim != 4:
         raise DspError(f"R_new: expected shape (cycles, bins, K, K), got {Rn.shape}")
+    cycles = len(Rn)
     Rn = check_covariance("R_new", Rn.reshape(-1, *Rn.shape[2:])).reshape(Rn.shape)
     starts = np.asarray(restart, dtype=bool)
-    if starts.shape != Rn.shape[:1]:
-        raise DspError(f"restart: shape {starts.shape} does not match {Rn.shape[0]} cycles")
+    if starts.shape != (cycles,):
+        raise DspError(f"restart: shape {starts.shape} does not match {cycles} cycles")
     prev = None if state is None else time_average(None, state, a)  # checked copy
     if prev is not None and (
         prev.shape != Rn.shape[1:] or np.iscomplexobj(prev) != np.iscomplexobj(Rn)
@@ -96,7 +97,7 @@ def time_average_block(state: Any | None, R_new: Any, alpha: float, restart: Any
             f"{Rn.shape[1:]} / {Rn.dtype}; reset with state=None"
         )
     out = np.empty_like(Rn)
-    for j in range(Rn.shape[0]):
+    for j in range(cycles):
         out[j] = Rn[j] if prev is None or starts[j] else _fold(prev, Rn[j], a)
         prev = out[j]
     return out
