@@ -174,10 +174,11 @@ class Pipeline:
         #: (N, K, S) of one ADC cycle.
         self.adc_shape = (radar.chirps_per_cycle, radar.num_channels, radar.samples_per_chirp)
         #: Cycles per :meth:`step_block` call in :func:`radarcli.process.run_pipeline`:
-        #: enough to share the per-call cost, few enough that a block's
-        #: intermediate arrays (the image block is cycles x bins x angles x 8 B)
-        #: stay in cache-friendly sizes.
-        self.block_cycles = 8 if image else 64
+        #: enough to share the per-call cost (measured on the 256-bin, 401-angle
+        #: bench: 2.7 / 2.45 / 2.2 / 2.05 ms per cycle with images for blocks of
+        #: 4 / 8 / 16 / 32), small enough to keep memory modest (an image block
+        #: is cycles x bins x angles x 8 B, 13 MB for 16 cycles).
+        self.block_cycles = 16 if image else 64
 
     def snapshots_for(self, cycles_averaged: NDArray[np.int64]) -> NDArray[np.float64] | None:
         """Effective snapshots for the order rule per cycle, from the cycles averaged so far.

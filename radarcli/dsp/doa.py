@@ -329,14 +329,17 @@ class DoaPlan:
         flat = np.ascontiguousarray(C).view(fdt).reshape(C.shape[0], -1)
         return _row_product(flat, cmap)
 
-    def _power(self, f: NDArray[Any]) -> NDArray[Any]:
+    def _power(self, f: NDArray[Any], *, overwrite: bool = False) -> NDArray[Any]:
+        """Spectrum from the quadratic form ``f``; ``overwrite`` reuses ``f``'s memory."""
         K = self.num_channels
         tiny = f.dtype.type(K * np.finfo(f.dtype).eps)
+        out = f if overwrite else None
         if self.method == "bf":
-            return np.maximum(f, 0) / f.dtype.type(K * K)
-        if self.method == "capon":
-            return 1.0 / np.maximum(f, tiny)
-        return f.dtype.type(K) / np.maximum(f, tiny)
+            p = np.maximum(f, 0, out=out)
+            p /= f.dtype.type(K * K)
+            return p
+        p = np.maximum(f, tiny, out=out)
+        return np.divide(f.dtype.type(1.0 if self.method == "capon" else K), p, out=p)
 
     # ---- public --------------------------------------------------------
     def spectrum(
@@ -377,7 +380,7 @@ class DoaPlan:
         """Spectrum ``(bins, A)`` from the quadratic-form matrices of :meth:`quadratic_matrix`."""
         c = self.coefficients(C)
         _, basis = self._mats(c.dtype)
-        return self._power(_row_product(c, basis))
+        return self._power(_row_product(c, basis), overwrite=True)
 
     def analyse(
         self,
@@ -398,7 +401,7 @@ class DoaPlan:
         C, L, w = self._quadratic(self._check(R), num_sources, subspace, snapshots_effective)
         c = self.coefficients(C)
         _, basis = self._mats(c.dtype)
-        return self._power(_row_product(c, basis)), L, c, w
+        return self._power(_row_product(c, basis), overwrite=True), L, c, w
 
     def estimate(
         self,
