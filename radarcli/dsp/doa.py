@@ -61,7 +61,7 @@ def _coefficient_map(K: int, unitary: bool) -> NDArray[np.float64]:
 
 
 #: Rows per BLAS call in :func:`_row_product`.
-_ROW_CHUNK = 64
+_ROW_CHUNK = 16
 
 
 def _row_product(a: NDArray[Any], b: NDArray[Any]) -> NDArray[Any]:
@@ -493,14 +493,11 @@ class DoaPlan:
         if isinstance(Lmax, bool) or not isinstance(Lmax, int | np.integer) or Lmax < 1:
             raise DspError(f"max_peaks = {max_peaks!r}: must be an integer >= 1")
         idx, valid = select_peaks(P, np.minimum(num_sources, Lmax), int(Lmax))
-        mu, f = refine_peaks(self, P, c, idx, valid)
+        mu, f = refine_peaks(self, P, c, idx, valid)  # NaN where not valid
         arg = mu / (2 * np.pi * self.spacing_wavelengths)
-        az = np.rad2deg(np.arcsin(np.clip(arg, -1.0, 1.0)))
-        with np.errstate(invalid="ignore"):
-            power = self._power(f)
-        az = np.where(valid, az, np.nan).astype(P.dtype)
-        power = np.where(valid, power, np.nan).astype(P.dtype)
-        order = np.argsort(np.where(valid, -power, np.inf), axis=1, kind="stable")
-        az = np.take_along_axis(az, order, 1)
-        power = np.take_along_axis(power, order, 1)
-        return az, power
+        az = np.rad2deg(np.arcsin(np.minimum(np.maximum(arg, -1.0), 1.0))).astype(P.dtype)
+        power = self._power(f, overwrite=True).astype(P.dtype)
+        # Strongest first; NaN (no peak) sorts last, in column order.
+        order = np.argsort(-power, axis=1, kind="stable")
+        rows = np.arange(P.shape[0])[:, None]
+        return az[rows, order], power[rows, order]

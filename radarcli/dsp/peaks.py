@@ -71,15 +71,17 @@ def trig_eval(
     f, df_dmu, d2f_dmu2 : ndarray, shape (n, P), float64
     """
     K = (c.shape[1] + 1) // 2
+    z = c[:, 1:K] + 1j * c[:, K:]
+    terms = _terms(z, mu)
     m = np.arange(1, K, dtype=np.float64)
-    ph = mu[:, :, None] * m
-    cos, sin = np.cos(ph), np.sin(ph)
-    cr = c[:, None, 1:K]
-    ci = c[:, None, K:]
-    even = cr * cos - ci * sin
-    odd = cr * sin + ci * cos
-    f = c[:, None, 0] + 2 * even.sum(axis=2)
-    return f, -2 * (odd @ m), -2 * (even @ (m * m))
+    f = c[:, 0:1] + 2 * terms.real.sum(axis=2)
+    return f, -2 * (terms.imag @ m), -2 * (terms.real @ (m * m))
+
+
+def _terms(z: NDArray[np.complex128], mu: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """``z_m e^{j m mu}`` for ``m = 1..K-1``: (n, P, K-1); ``f = c0 + 2 Re sum``."""
+    m = np.arange(1, z.shape[1] + 1, dtype=np.float64)
+    return z[:, None, :] * np.exp(1j * (mu[:, :, None] * m))
 
 
 def refine_peaks(
@@ -123,29 +125,34 @@ def refine_peaks(
     if rows.size == 0:
         return mu_out, f_out
     sign = -1.0 if plan.method == "bf" else 1.0
-    grid = plan.mu_rad
-    idx = index[rows, cols][:, None]
-    cc = c[rows].astype(np.float64)
-    tiny = np.finfo(np.float64).tiny
-    y0, ym, yp = (
-        10 * np.log10(np.maximum(P[rows[:, None], j].astype(np.float64), tiny))
-        for j in (idx, idx - 1, idx + 1)
-    )
+    idx = index[rows, cols][:, None] + np.array([-1, 0, 1])  # (n, 3) grid neighbours
+    K = (c.shape[1] + 1) // 2
+    cr = c[rows].astype(np.float64)
+    z = cr[:, 1:K] + 1j * cr[:, K:]
+    m = np.arange(1, K, dtype=np.float64)
+    m2 = m * m
+    # Parabola through the dB spectrum (the common 10 cancels in the offset).
+    y = np.log10(np.maximum(P[rows[:, None], idx].astype(np.float64), np.finfo(np.float64).tiny))
+    ym, y0, yp = y[:, 0:1], y[:, 1:2], y[:, 2:3]
     curv = ym - 2 * y0 + yp
     delta = np.zeros_like(curv)
     np.divide(0.5 * (ym - yp), curv, out=delta, where=curv < 0)
-    delta = np.clip(delta, -0.5, 0.5)
-    lo, mid, hi = grid[idx - 1], grid[idx], grid[idx + 1]
-    start = mid + np.where(delta >= 0, delta * (hi - mid), delta * (mid - lo))
-    mu = start.copy()
+    delta = np.minimum(np.maximum(delta, -0.5), 0.5)
+    g3 = plan.mu_rad[idx]
+    lo, mid, hi = g3[:, 0:1], g3[:, 1:2], g3[:, 2:3]
+    start = mid + delta * np.where(delta >= 0, hi - mid, mid - lo)
+    mu = start
     for _ in range(_NEWTON_STEPS):
-        _, g, h = trig_eval(cc, mu)
-        step = np.zeros_like(mu)
+        t = _terms(z, mu)
+        g = -2 * (t.imag @ m)  # f'(mu)
+        h = -2 * (t.real @ m2)  # f''(mu)
+        step = np.zeros_like(g)
         np.divide(-g, h, out=step, where=sign * h > 0)
-        mu = np.clip(mu + step, lo, hi)
+        mu = np.minimum(np.maximum(mu + step, lo), hi)
     cands = np.concatenate((mid, start, mu), axis=1)
-    fc = trig_eval(cc, cands)[0]
-    best = np.argmin(sign * fc, axis=1)[:, None]
-    mu_out[rows, cols] = np.take_along_axis(cands, best, 1)[:, 0]
-    f_out[rows, cols] = np.take_along_axis(fc, best, 1)[:, 0]
+    fc = cr[:, 0:1] + 2 * _terms(z, cands).real.sum(axis=2)
+    best = np.argmin(sign * fc, axis=1)
+    pick = np.arange(rows.size)
+    mu_out[rows, cols] = cands[pick, best]
+    f_out[rows, cols] = fc[pick, best]
     return mu_out, f_out
