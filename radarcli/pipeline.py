@@ -1,8 +1,10 @@
-"""The per-cycle processing pipeline: range FFT, CFAR, covariance, time averaging, DOA.
+"""The processing pipeline: range FFT, CFAR, covariance, time averaging, DOA.
 
 :class:`Pipeline` is built once for a radar and a pipeline configuration
 (it precomputes the angle grid, steering vectors and the DOA plan) and then
-called cycle by cycle. The time-averaging state is an explicit value,
+called cycle by cycle (:meth:`Pipeline.step`) or on a block of consecutive
+cycles (:meth:`Pipeline.step_block`, the same numbers bit for bit with the
+per-call cost shared). The time-averaging state is an explicit value,
 :class:`PipelineState`, passed in and returned, so processing a recording in
 two pieces with the state carried across equals processing it whole.
 """
