@@ -47,6 +47,10 @@ class OutputExistsError(UsageError):
     """The output exists and ``--force`` was not given."""
 
 
+class OutputError(RadarcliError):
+    """An output file cannot be written (disk full, I/O error); nothing is left behind."""
+
+
 class CaptureError(RadarcliError):
     """A real capture (TI DCA1000, pcap, array) cannot be converted."""
 
@@ -64,5 +68,17 @@ def describe_os_error(err: OSError) -> str:
         base = os.path.basename(name)
         if base.startswith(".") and base.endswith(".part"):
             name = os.path.dirname(name) or "."
-    reason = err.strerror or str(err)
+    reason = os_error_reason(err)
     return f"{name}: cannot read or write: {reason}" if name else f"file system error: {reason}"
+
+
+def os_error_reason(err: OSError) -> str:
+    """The short reason of an OS error: ``strerror`` of its errno when it has one.
+
+    (h5py's errors carry a multi-line HDF5 message as their text.)
+    """
+    import os
+
+    if err.errno:
+        return os.strerror(err.errno)
+    return (err.strerror or str(err)).splitlines()[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import warnings
 from pathlib import Path
 
@@ -146,3 +147,34 @@ def test_output_must_be_mcap(tmp_path: Path) -> None:
     r = CliRunner().invoke(main, ["simulate", "two-sources", "-o", str(tmp_path / "a.h5")])
     assert r.exit_code == 2 and ".mcap" in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics")
+def test_recording_that_cannot_be_written_is_one_line_and_nothing_left(tmp_path: Path) -> None:
+    """A full disk (here a file-size limit): one line naming the recording, exit 1, no file."""
+    import resource
+    import subprocess
+
+    out = tmp_path / "out" / "s.mcap"
+    out.parent.mkdir()
+
+    def small_files() -> None:  # in the child; Python ignores SIGXFSZ, so writes fail
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from radarcli.cli import main; main()",
+            *("simulate", "side-by-side", "-o", str(out), "--cycles", "60"),
+        ],
+        capture_output=True,
+        text=True,
+        preexec_fn=small_files,
+        timeout=120,
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.strip() == (
+        f"radarcli: error: {out}: cannot write the recording: File too large"
+    )
+    assert list(out.parent.iterdir()) == []

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import zlib
 from collections.abc import Sequence
 from pathlib import Path
@@ -139,6 +140,78 @@ def encode_shuffle_deflate(
     return deflate_planes(shuffle_bytes(values), strategies, level)
 
 
+class _GuardedFile:
+    """The output file as HDF5 sees it (h5py's file-object driver): writes never fail.
+
+    After a failed HDF5 write (disk full, quota, file-size limit) the HDF5
+    library is left in a state where releasing or closing the file crashes
+    the process (h5py: segmentation fault), which in a batch job would take
+    every other recording with it. So HDF5 writes through this object, which
+    keeps the first OS error instead of passing it on, skips every later write
+    (keeping the file position right), and :meth:`check` raises the error
+    between HDF5 calls; the writer then closes the file normally and
+    :class:`~radarcli.io.products.ProductWriter` deletes it. :meth:`discard`
+    stops all writes: nothing more reaches a file that is about to be deleted.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self._raw = open(path, "w+b", buffering=0)  # closed in close()
+        self.error: OSError | None = None
+        self._discarded = False
+
+    def write(self, data: Any) -> int:
+        view = memoryview(data).cast("B")
+        n = view.nbytes
+        if self.error is None and not self._discarded:
+            try:
+                done = 0
+                while done < n:
+                    done += self._raw.write(view[done:]) or 0
+                return n
+            except OSError as err:
+                self.error = err
+                self._raw.seek(self._raw.tell() - done + n)
+                return n
+        self._raw.seek(n, os.SEEK_CUR)
+        return n
+
+    def read(self, size: int = -1) -> bytes:
+        return self._raw.read(size)
+
+    def readinto(self, buf: Any) -> int:
+        return self._raw.readinto(buf) or 0
+
+    def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
+        return self._raw.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._raw.tell()
+
+    def truncate(self, size: int | None = None) -> int:
+        if self.error is not None or self._discarded:
+            return self._raw.tell() if size is None else size
+        try:
+            return self._raw.truncate(size)
+        except OSError as err:
+            self.error = err
+            return self._raw.tell() if size is None else size
+
+    def flush(self) -> None:
+        """Nothing to do: the file is unbuffered (HDF5 flushes its own caches)."""
+
+    def check(self) -> None:
+        """Raise the OS error a write met, if any (once per writer: it is the one to report)."""
+        if self.error is not None and not self._discarded:
+            self._discarded = True
+            raise self.error
+
+    def discard(self) -> None:
+        self._discarded = True
+
+    def close(self) -> None:
+        self._raw.close()
+
+
 def _scale(
     group: h5py.Group,
     name: str,
@@ -186,7 +259,8 @@ class Hdf5ProductWriter(ProductWriter):
         self._buf_targets: list[dict[str, NDArray[Any]]] = []
 
     def _open(self, tmp: Path) -> None:
-        f = h5py.File(tmp, "w", track_order=True)
+        self._file = _GuardedFile(tmp)
+        f = h5py.File(self._file, "w", track_order=True)
         self._f = f
         for k, v in self._attrs.items():
             f.attrs[k] = v
@@ -246,7 +320,7 @@ class Hdf5ProductWriter(ProductWriter):
             ds.attrs["long_name"] = _LONG_NAMES[name]
             ds.dims[0].attach_scale(tgt)
 
-    def write(self, result: CycleResult, truth: Any = None) -> None:
+    def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle's products (buffered; flushed every ``FLUSH_CYCLES`` cycles).
 
         ``truth`` is accepted for the common writer interface; HDF5 outputs do not
@@ -270,6 +344,7 @@ class Hdf5ProductWriter(ProductWriter):
             self._buf_targets.append(result.targets.as_dict())
         if len(self._buf_time) >= FLUSH_CYCLES:
             self._flush()
+            self._file.check()
 
     def _flush(self) -> None:
         f = self._f
@@ -312,14 +387,27 @@ class Hdf5ProductWriter(ProductWriter):
         f.flush()  # write the cached chunks now, at the same point in every run
 
     def _close(self, ok: bool) -> None:
-        if self._f is None:
+        f, self._f = self._f, None
+        if f is None:
             return
         try:
             if ok:
+                self._f = f
                 self._flush()
-            self._f.attrs["num_cycles"] = self._n_cycles
-            self._f.attrs["num_targets"] = self._n_targets
+                f.attrs["num_cycles"] = self._n_cycles
+                f.attrs["num_targets"] = self._n_targets
+                self._file.check()
+                self._f = None
+            else:
+                self._file.discard()  # an error is on its way: write nothing more
+        except BaseException:
+            self._f = None
+            self._file.discard()
+            raise
         finally:
             self._ds = {}
-            self._f.close()
-            self._f = None
+            try:
+                f.close()
+            finally:
+                self._file.close()
+        self._file.check()  # the writes HDF5 made while closing

@@ -147,7 +147,7 @@ class McapProductWriter(ProductWriter):
         )
         self._seq[topic] += 1
 
-    def write(self, result: CycleResult, truth: Any = None) -> None:
+    def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle; ``truth`` is the input's ground truth (TruthObjects) or None."""
         t = result.time_s
         stamp = _stamp(t)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from radarcli.errors import OutputError, os_error_reason
 from radarcli.io.atomic import atomic_path
 from radarcli.pipeline import CycleResult
 
@@ -63,8 +64,22 @@ class ProductWriter:
         """Finish the file (``ok``) or just release it (an exception is on its way)."""
         raise NotImplementedError
 
-    def write(self, result: CycleResult, truth: Any = None) -> None:
+    def _write(self, result: CycleResult, truth: Any) -> None:
         raise NotImplementedError
+
+    def write(self, result: CycleResult, truth: Any = None) -> None:
+        """Append one cycle; ``truth`` is the input's ground truth (TruthObjects) or None.
+
+        A file-system error (disk full...) becomes an :class:`OutputError` naming
+        the output.
+        """
+        try:
+            self._write(result, truth)
+        except OSError as err:
+            raise self._output_error(err) from err
+
+    def _output_error(self, err: OSError) -> OutputError:
+        return OutputError(f"{self.path}: cannot write the output: {os_error_reason(err)}")
 
     # -- the shared lifecycle ------------------------------------------------
     def __enter__(self) -> ProductWriter:
@@ -85,5 +100,9 @@ class ProductWriter:
             self._close(exc_type is None)
         except BaseException as err:
             self._ctx.__exit__(type(err), err, err.__traceback__)
+            if isinstance(err, OSError) and exc_type is None:
+                raise self._output_error(err) from err
+            if exc_type is not None:
+                return  # the original error is the one to report
             raise
         self._ctx.__exit__(exc_type, exc, tb)

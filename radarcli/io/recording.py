@@ -43,7 +43,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from radarcli import __version__
-from radarcli.errors import RecordingError, TruncatedRecordingError
+from radarcli.errors import OutputError, RecordingError, TruncatedRecordingError, os_error_reason
 from radarcli.io import mcap_scan
 from radarcli.io.atomic import atomic_path, check_output
 from radarcli.io.mcap_codec import (
@@ -225,14 +225,25 @@ class RecordingWriter:
             return
         if exc_type is None:
             try:
-                self._write_config(0)
-                writer.finish()
+                with self._output_errors():
+                    self._write_config(0)
+                    writer.finish()
             except BaseException as err:
                 stack.__exit__(type(err), err, err.__traceback__)
                 raise
             stack.close()
         else:
             stack.__exit__(exc_type, exc, tb)
+
+    @contextlib.contextmanager
+    def _output_errors(self) -> Iterator[None]:
+        """A file-system error while writing (disk full) as one line naming the recording."""
+        try:
+            yield
+        except OSError as err:
+            raise OutputError(
+                f"{self.path}: cannot write the recording: {os_error_reason(err)}"
+            ) from err
 
     # -- messages --
     def _require_open(self) -> Writer:
@@ -282,7 +293,10 @@ class RecordingWriter:
         samples = self._stored_samples(index, np.asarray(adc))
         self._write_config(time_ns)
         data = encode_adc(int(index), time_ns, samples, self.sample_format)
-        writer.add_message(self._channels[ADC_TOPIC], time_ns, data, time_ns, int(index) % 2**32)
+        with self._output_errors():
+            writer.add_message(
+                self._channels[ADC_TOPIC], time_ns, data, time_ns, int(index) % 2**32
+            )
         self.num_cycles += 1
 
     def _stored_samples(self, index: int, adc: np.ndarray) -> np.ndarray:
@@ -339,7 +353,10 @@ class RecordingWriter:
             )
         self._write_config(time_ns)
         data = encode_truth(int(index), time_ns, objs)
-        writer.add_message(self._channels[TRUTH_TOPIC], time_ns, data, time_ns, int(index) % 2**32)
+        with self._output_errors():
+            writer.add_message(
+                self._channels[TRUTH_TOPIC], time_ns, data, time_ns, int(index) % 2**32
+            )
 
     def add_attachment(
         self, name: str, data: bytes, media_type: str = "application/octet-stream"

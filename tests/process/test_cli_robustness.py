@@ -155,3 +155,48 @@ def test_signal_stops_cleanly(tmp_path: Path, sig: signal.Signals, code: int) ->
     assert proc.returncode == code, err
     assert "interrupted" in err and "Traceback" not in err
     assert list(out_dir.iterdir()) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics")
+@pytest.mark.parametrize("suffix", [".h5", ".mcap"])
+@pytest.mark.parametrize("limit_kib", [60, 400, 700])
+def test_output_that_cannot_be_written_is_one_line_and_nothing_left(
+    scenes: dict[str, Path], tmp_path: Path, suffix: str, limit_kib: int
+) -> None:
+    """A full disk, mid-run or at the final flush: one line naming the output, exit 1, no files.
+
+    The file-size limit makes every write past it fail (EFBIG) like a full disk
+    does (ENOSPC): in the middle of the image chunks, in the targets, in the
+    metadata HDF5 writes when the file closes. (h5py used to crash with a
+    segmentation fault when those last writes failed.)
+    """
+    import resource
+
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    out = out_dir / f"sbs{suffix}"
+    limit = limit_kib * 1024
+
+    def small_files() -> None:  # in the child; Python ignores SIGXFSZ, so writes fail
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from radarcli.cli import main; main()",
+            "process",
+            str(scenes["side-by-side"]),
+            "-o",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        preexec_fn=small_files,
+        timeout=120,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 1, proc.stderr
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert lines[0] == f"radarcli: error: {out}: cannot write the output: File too large"
+    assert list(out_dir.iterdir()) == []
