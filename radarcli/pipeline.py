@@ -23,6 +23,9 @@ from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.radar import RadarConfig
 
+#: Working memory of one block of cycles in :meth:`Pipeline.step_block` (bytes).
+BLOCK_BYTES = 64 * 1024 * 1024
+
 TARGET_FIELDS = ("cycle", "time", "range", "azimuth", "x", "y", "power", "snr")
 TARGET_UNITS = {
     "cycle": "1",
@@ -89,6 +92,8 @@ class CycleResult:
     ``image_db``: (bins, A) float32 spectrum in dB over the azimuth grid
     (None with ``image=False``); ``targets``: the cycle's targets;
     ``num_sources``: (D,) waves per detected bin; ``detected_bins``: (D,).
+    Arrays from :meth:`Pipeline.step_block` are views into that block's arrays:
+    copy ``image_db`` to keep a result without keeping its whole block alive.
     """
 
     index: int
@@ -178,9 +183,24 @@ class Pipeline:
         #: Cycles per :meth:`step_block` call in :func:`radarcli.process.run_pipeline`:
         #: enough to share the per-call cost (measured on the 256-bin, 401-angle
         #: bench: 2.7 / 2.45 / 2.2 / 2.05 ms per cycle with images for blocks of
-        #: 4 / 8 / 16 / 32), small enough to keep memory modest (an image block
-        #: is cycles x bins x angles x 8 B, 13 MB for 16 cycles).
-        self.block_cycles = 16 if image else 64
+        #: 4 / 8 / 16 / 32), at most 16 with images and 64 without, and no more
+        #: than fit in ``BLOCK_BYTES`` of working arrays (a TI frame of 128 chirps
+        #: x 8 channels x 512 samples is a block of one or two cycles).
+        self.block_cycles = max(1, min(16 if image else 64, BLOCK_BYTES // self.bytes_per_cycle()))
+
+    def bytes_per_cycle(self) -> int:
+        """Working memory of one cycle in :meth:`step_block` (an upper estimate, bytes).
+
+        ADC samples and the range cube with their temporaries (complex128),
+        covariances and their average, and with images the spectrum (float64,
+        plus the float32 image).
+        """
+        n, k, s = self.adc_shape
+        m = self.array_size
+        adc = 4 * n * k * s * 16
+        cov = 4 * self.num_bins * m * m * 16
+        image = 3 * self.num_bins * self.azimuth_deg.size * 8 if self.image else 0
+        return adc + cov + image
 
     def snapshots_for(self, cycles_averaged: NDArray[np.int64]) -> NDArray[np.float64] | None:
         """Effective snapshots for the order rule per cycle, from the cycles averaged so far.
@@ -301,6 +321,8 @@ class Pipeline:
             raise ValueError(
                 f"{len(idx)} indices, {len(tim)} times and {adc.shape[0]} ADC cycles differ"
             )
+        if not idx:
+            return [], []
         cube, r_new = self._covariance(adc)
         B = len(idx)
         alpha = self.config.alpha
@@ -450,12 +472,11 @@ class Pipeline:
         n_cand = None if snaps is None else snaps[cand_row]
         lmax = max(plan.max_sources, 1)
         if analysed is not None:
-            P, L, c, ev = analysed
-            ev = None if ev is None else ev[cand]
+            P, L, c, _ = analysed
             az, _ = plan.peaks(P[cand], c[cand], L[cand], lmax)
             num_src = L[cand]
         else:
-            P, num_src, c, ev = plan.analyse(rc, snapshots_effective=n_cand)
+            P, num_src, c, _ = plan.analyse(rc, snapshots_effective=n_cand)
             az, _ = plan.peaks(P, c, num_src, lmax)
         num_src = np.asarray(num_src, dtype=np.int64)
         # A detected bin holds at least one wave even when the order rule says 0.
@@ -474,7 +495,9 @@ class Pipeline:
         cand_range = cand_bin.astype(np.float64) * res
         cand_range[det_pos] = (det_bin + frac) * res
 
-        powers = self._source_powers(rc, az, ev)
+        # Noise level from float64 eigenvalues of the covariances (they are float32
+        # for a recording's complex64 samples; the DOA's own eigenvalues keep that).
+        powers = self._source_powers(rc, az)
         noise = det_noise[parent]
         with np.errstate(divide="ignore", invalid="ignore"):
             wave_snr_db = 10.0 * np.log10(powers / noise[:, None])
@@ -589,17 +612,13 @@ class Pipeline:
         return out.tolist()
 
     def _source_powers(
-        self,
-        r: NDArray[np.generic],
-        az: NDArray[np.floating[Any]],
-        eigenvalues: NDArray[np.floating[Any]] | None = None,
+        self, r: NDArray[np.generic], az: NDArray[np.floating[Any]]
     ) -> NDArray[np.float64]:
         """Least-squares power of each wave: diag(A+ (R - s2 I) A+^H), (D, L), linear.
 
         ``s2`` is the mean of the K - L smallest eigenvalues of each bin's
-        covariance (the noise level; ``eigenvalues``, ascending, when already
-        known). Batched over the bins with the same number L of waves; waves
-        whose direction is NaN get NaN.
+        covariance (the noise level), in float64. Batched over the bins with the
+        same number L of waves; waves whose direction is NaN get NaN.
         """
         d, m, _ = r.shape
         out = np.full(az.shape, np.nan)
@@ -607,7 +626,7 @@ class Pipeline:
             return out
         dtype = np.complex128 if np.iscomplexobj(r) else np.float64
         rr = np.asarray(r, dtype=dtype)
-        ev = np.linalg.eigvalsh(rr) if eigenvalues is None else eigenvalues  # ascending, (D, M)
+        ev = np.linalg.eigvalsh(rr)  # ascending, (D, M)
         valid = np.isfinite(az)
         nl = valid.sum(axis=1)
         eye = np.eye(m)

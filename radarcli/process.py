@@ -65,14 +65,22 @@ def run_pipeline(
     that cycle, so a caller can stop anywhere and resume with it. Cycles are
     processed ``block_cycles`` at a time (default ``pipeline.block_cycles``)
     with :meth:`Pipeline.step_block`, which gives the same numbers as one at a
-    time but shares the per-call cost; memory stays bounded by one block.
+    time but shares the per-call cost; memory stays bounded by one block. A
+    block ends early at a cycle of another dtype or shape (the latter raises
+    after the cycles before it are yielded).
     """
-    import numpy as np
-
-    st = pipeline.initial_state() if state is None else state
     size = pipeline.block_cycles if block_cycles is None else int(block_cycles)
     if size < 1:
         raise ValueError(f"block_cycles = {size} must be >= 1")
+    return _run_blocks(pipeline, cycles, pipeline.initial_state() if state is None else state, size)
+
+
+def _run_blocks(
+    pipeline: Pipeline, cycles: Iterator[Any], state: PipelineState, size: int
+) -> Iterator[tuple[CycleResult, Any, PipelineState]]:
+    import numpy as np
+
+    st = state
     pending: list[Any] = []
 
     def run_block() -> list[tuple[CycleResult, Any, PipelineState]]:
@@ -94,6 +102,8 @@ def run_pipeline(
             result, st = pipeline.step(cyc.index, cyc.time_s, cyc.adc, st)  # raises
             yield result, cyc.truth, st
             continue
+        if pending and np.asarray(cyc.adc).dtype != np.asarray(pending[0].adc).dtype:
+            yield from run_block()  # a block has one dtype (its precision follows it)
         pending.append(cyc)
         if len(pending) >= size:
             yield from run_block()

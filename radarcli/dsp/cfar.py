@@ -156,8 +156,10 @@ def detect(
     ``max_detections`` bins are kept, strongest first, then sorted by bin.
     """
     p = np.asarray(profile, dtype=np.float64)
-    if p.ndim != 1:
-        raise DspError(f"profile shape {p.shape} must be (bins,); use detect_rows for a batch")
+    if p.ndim != 1 or p.size < 3:
+        raise DspError(
+            f"profile shape {p.shape} must be (bins,) with bins >= 3 (detect_rows for a batch)"
+        )
     return detect_rows(
         p[None, :],
         kind=kind,

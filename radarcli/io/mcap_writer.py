@@ -134,7 +134,7 @@ class McapWriter:
         self._schemas: list[bytes] = []  # Schema records, id = position + 1
         self._channels: list[bytes] = []  # Channel records, id = position + 1
         # the chunk in progress: record pieces, their length, message index entries
-        self._parts: list[bytes] = []
+        self._parts: list[bytes | bytearray | memoryview] = []
         self._chunk_bytes = 0
         self._chunk_messages = 0
         self._chunk_start_ns = self._chunk_end_ns = 0
@@ -197,7 +197,7 @@ class McapWriter:
         self,
         channel_id: int,
         log_time: int,
-        data: bytes | Sequence[bytes],
+        data: bytes | bytearray | memoryview | Sequence[bytes | bytearray | memoryview],
         publish_time: int,
         sequence: int = 0,
     ) -> None:
@@ -211,8 +211,8 @@ class McapWriter:
         self._check_open()
         if not 1 <= channel_id <= len(self._channels):
             raise ValueError(f"channel_id = {channel_id} is not registered")
-        pieces = (data,) if isinstance(data, bytes | bytearray) else data
-        size = sum(len(p) for p in pieces)
+        pieces = (data,) if isinstance(data, bytes | bytearray | memoryview) else data
+        size = sum(len(p) if isinstance(p, bytes) else memoryview(p).nbytes for p in pieces)
         if self._message_count == 0:
             self._start_ns = log_time
         elif log_time < self._start_ns:

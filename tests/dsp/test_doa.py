@@ -221,18 +221,21 @@ def test_per_bin_snapshots_and_peaks_of_a_subset() -> None:
         plan.analyse(R, snapshots_effective=-n_eff)
 
 
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
 @pytest.mark.parametrize("k, n", [(64, 15), (15, 401), (128, 15), (15, 81)])
-def test_row_product_does_not_depend_on_the_batch(k: int, n: int) -> None:
+def test_row_product_does_not_depend_on_the_batch(k: int, n: int, dtype: type) -> None:
     # The spectra of a bin must not depend on which bins are computed with it
     # (block processing equals cycle by cycle, bit for bit); BLAS alone does not
     # guarantee that (gemv for one row, other kernels for large products).
     from radarcli.dsp.doa import _row_product
 
     rng = np.random.default_rng(0)
-    a = rng.standard_normal((3000, k))
-    b = rng.standard_normal((k, n))
+    a = rng.standard_normal((3000, k)).astype(dtype)
+    b = rng.standard_normal((k, n)).astype(dtype)
     whole = _row_product(a, b)
-    np.testing.assert_allclose(whole, a @ b, rtol=1e-12, atol=1e-12)
+    assert whole.dtype == dtype
+    tol = 1e-12 if dtype == np.float64 else 1e-4
+    np.testing.assert_allclose(whole, a @ b, rtol=tol, atol=tol)
     for start, size in [(0, 1), (5, 1), (3, 2), (7, 63), (1, 64), (100, 65), (0, 256), (11, 2049)]:
         np.testing.assert_array_equal(
             _row_product(a[start : start + size], b), whole[start : start + size]

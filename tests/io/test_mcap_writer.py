@@ -302,3 +302,21 @@ def test_misuse_is_refused(call: Callable[[McapWriter], object], match: str) -> 
 def test_bad_arguments(kwargs: dict[str, int], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         McapWriter(io.BytesIO(), **kwargs)
+
+
+def test_payload_may_be_any_buffer() -> None:
+    import numpy as np
+
+    buf = io.BytesIO()
+    w = McapWriter(buf)
+    w.start(profile="", library="t")
+    sid = w.register_schema(name="s", encoding="jsonschema", data=b"{}")
+    cid = w.register_channel(topic="/t", message_encoding="json", schema_id=sid)
+    a = np.arange(4, dtype=np.float32)
+    w.add_message(channel_id=cid, log_time=1, data=memoryview(a), publish_time=1)
+    w.add_message(channel_id=cid, log_time=2, data=[b"ab", memoryview(a)], publish_time=2)
+    w.add_message(channel_id=cid, log_time=3, data=bytearray(b"xyz"), publish_time=3)
+    w.finish()
+    buf.seek(0)
+    got = [m.data for _, _, m in make_reader(buf).iter_messages()]
+    assert got == [a.tobytes(), b"ab" + a.tobytes(), b"xyz"]

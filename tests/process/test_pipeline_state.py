@@ -157,3 +157,103 @@ def test_bad_cycle_in_a_block_fails_after_the_good_ones(scenes: dict[str, Path])
         for res, _, _ in run_pipeline(pl, iter([*cycles[:3], bad, *cycles[4:]]), block_cycles=8):
             seen.append(res.index)
     assert seen == [0, 1, 2]
+
+
+_REAL7 = """
+name = "real7"
+description = "real ADC, K = 7, 200 samples -> 100 range bins (not a multiple of 16)"
+cycles = 30
+seed = 3
+
+[radar]
+samples_per_chirp = 200
+num_channels = 7
+chirps_per_cycle = 4
+adc_kind = "real"
+
+[host]
+speed_mps = 10.0
+
+[[vehicle]]
+id = "a"
+x_m = 30.0
+y_m = 0.0
+vx_mps = 8.0
+rcs_dbsm = 10.0
+amplitude = "per-cycle"
+
+[[vehicle]]
+id = "b"
+x_m = 45.0
+y_m = 3.0
+vx_mps = 12.0
+rcs_dbsm = 10.0
+amplitude = "per-cycle"
+"""
+
+
+@pytest.mark.parametrize("name", ["proposed", "capon"])
+def test_block_size_does_not_change_results_real_adc_odd_sizes(tmp_path: Path, name: str) -> None:
+    # 100 bins and K = 7: a bin's position in the DOA's 16-row BLAS chunks changes
+    # with the block size, which is what the chunking has to make immaterial.
+    from radarcli.sim.run import simulate_to_file
+    from radarcli.sim.scenario import load_scenario
+
+    toml = tmp_path / "real7.toml"
+    toml.write_text(_REAL7)
+    rec_path = tmp_path / "real7.mcap"
+    simulate_to_file(load_scenario(toml), rec_path)
+    with open_recording(rec_path) as rec:
+        assert rec.config.num_range_bins == 100 and rec.config.adc_kind == "real"
+        cycles = list(rec.cycles())
+        pl = Pipeline(rec.config, preset(name), image=True)
+    one = [r for r, _, _ in run_pipeline(pl, iter(cycles), block_cycles=1)]
+    assert sum(len(r.targets) for r in one) >= len(one)
+    for size in (3, 16):
+        _same_results(one, [r for r, _, _ in run_pipeline(pl, iter(cycles), block_cycles=size)])
+
+
+def test_a_block_holds_one_dtype(scenes: dict[str, Path]) -> None:
+    # Precision follows the samples: a cycle of another dtype starts a new block
+    # instead of promoting its neighbours.
+    import dataclasses
+
+    with open_recording(scenes["two-sources"]) as rec:
+        cycles = list(rec.cycles(stop=12))
+        pl = Pipeline(rec.config, preset("proposed"), image=True)
+    assert cycles[0].adc.dtype == np.complex64
+    mixed = [
+        dataclasses.replace(c, adc=c.adc.astype(np.complex128)) if c.index in (4, 5, 9) else c
+        for c in cycles
+    ]
+    one = [r for r, _, _ in run_pipeline(pl, iter(mixed), block_cycles=1)]
+    _same_results(one, [r for r, _, _ in run_pipeline(pl, iter(mixed), block_cycles=8)])
+    assert one[4].image_db.dtype == np.float32
+
+
+def test_block_size_from_the_memory_budget(scenes: dict[str, Path]) -> None:
+    import dataclasses
+
+    from radarcli.pipeline import BLOCK_BYTES
+
+    with open_recording(scenes["two-sources"]) as rec:
+        radar = rec.config
+    small_img = Pipeline(radar, preset("proposed"), image=True)
+    small = Pipeline(radar, preset("proposed"), image=False)
+    assert 1 <= small_img.block_cycles <= 16 and 1 <= small.block_cycles <= 64
+    # A TI frame of 128 chirps x 8 channels x 512 samples: a block of one cycle.
+    big = dataclasses.replace(
+        radar, chirps_per_cycle=128, samples_per_chirp=512, sample_rate_hz=20e6, chirp_period_s=4e-5
+    )
+    pl = Pipeline(big, preset("proposed"), image=True)
+    assert pl.block_cycles == 1 and pl.bytes_per_cycle() > BLOCK_BYTES / 2
+
+
+def test_run_pipeline_arguments(scenes: dict[str, Path]) -> None:
+    with open_recording(scenes["two-sources"]) as rec:
+        pl = Pipeline(rec.config, preset("proposed"), image=False)
+    with pytest.raises(ValueError, match="block_cycles"):
+        run_pipeline(pl, iter([]), block_cycles=0)  # raised at the call, not at next()
+    st = pl.initial_state()
+    n, k, s = pl.adc_shape
+    assert pl.step_block([], [], np.zeros((0, n, k, s), np.complex64), st) == ([], [])
