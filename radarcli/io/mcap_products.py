@@ -58,6 +58,11 @@ def _stamp(time_s: float) -> dict[str, int]:
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
+def _truth_fields(obj: Any) -> dict[str, Any]:
+    """A ground-truth object's fields (flat scalars: no deep copy as in ``asdict``)."""
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
 def _dumps(obj: Any) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
 
@@ -217,6 +222,6 @@ class McapProductWriter(ProductWriter):
                 {
                     "cycle_index": int(result.index),
                     "timestamp": stamp,
-                    "objects": [dataclasses.asdict(o) for o in truth],
+                    "objects": [_truth_fields(o) for o in truth],
                 },
             )
