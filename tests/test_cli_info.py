@@ -172,3 +172,62 @@ def test_process_refuses_a_process_output(process_output, tmp_path):
     result = _run("process", str(process_output), "-o", str(tmp_path / "again.h5"))
     assert result.exit_code == 1
     assert f"{process_output}: is a radarcli process output, not a recording" in result.stderr
+
+
+@pytest.mark.parametrize("image", [True, False])
+def test_info_hdf5_process_output(synthetic_recording, tmp_path, image):
+    out = tmp_path / "out.h5"
+    args = ["process", str(synthetic_recording.path), "-o", str(out), "--alpha", "0.5"]
+    result = _run(*args, *([] if image else ["--no-image"]))
+    assert result.exit_code == 0, result.output
+    import h5py
+
+    with h5py.File(out) as f:
+        n_targets = f["targets/cycle"].shape[0]
+        n_bins, n_az = f["range"].shape[0], f["azimuth"].shape[0]
+    result = _run("info", "--json", str(out))
+    assert result.exit_code == 0, result.output
+    info = json.loads(result.stdout)
+    assert info["kind"] == "process-output" and info["format"] == "hdf5"
+    assert info["source"] == synthetic_recording.path.name
+    assert info["pipeline"]["name"] == "proposed" and info["pipeline"]["alpha"] == 0.5
+    assert info["radar"] == synthetic_recording.config.to_dict()
+    assert info["cycles"] == 12 and info["targets"] == n_targets
+    assert info["duration_s"] == pytest.approx(11 * synthetic_recording.config.cycle_period_s)
+    var = info["variables"]
+    assert var["targets/azimuth"] == {
+        "dims": ["target"],
+        "shape": [n_targets],
+        "dtype": "float64",
+        "units": "deg",
+    }
+    assert var["time"]["dims"] == ["time"] and var["time"]["units"] == "s"
+    if image:
+        assert var["image"]["dims"] == ["time", "range", "azimuth"]
+        assert var["image"]["shape"] == [12, n_bins, n_az] and var["image"]["units"] == "dB"
+        assert info["image"]["range_bins"] == n_bins and info["image"]["azimuth_bins"] == n_az
+    else:
+        assert "image" not in var and info["image"] is None
+    text = _run("info", str(out)).stdout
+    assert text.startswith(f"process output  {out} (") and "HDF5)" in text.splitlines()[0]
+    assert f"targets     {n_targets}" in text and "cycles      12" in text
+    assert "pipeline    proposed (method music, alpha 0.5" in text
+
+
+def test_info_hdf5_that_is_not_a_process_output(tmp_path):
+    import h5py
+
+    plain = tmp_path / "plain.h5"
+    with h5py.File(plain, "w") as f:
+        f["x"] = [1, 2, 3]
+    result = _run("info", str(plain))
+    assert result.exit_code == 1
+    assert result.stderr == (
+        f"radarcli: error: {plain}: attribute 'pipeline_config' is missing; "
+        "not a radarcli process output\n"
+    )
+    broken = tmp_path / "broken.h5"
+    broken.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 64)
+    result = _run("info", str(broken))
+    assert result.exit_code == 1 and result.stderr.count("\n") == 1
+    assert result.stderr.startswith(f"radarcli: error: {broken}: not a readable HDF5 file (")

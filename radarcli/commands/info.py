@@ -1,7 +1,7 @@
 """``radarcli info``: summarise an MCAP recording (channels, duration, radar, resolutions).
 
-Also summarises the MCAP output of ``radarcli process`` (channels, cycles,
-duration, pipeline and source).
+Also summarises the outputs of ``radarcli process``, MCAP (channels, cycles,
+duration, pipeline and source) and HDF5 (variables instead of channels).
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ import click
     "as_json",
     is_flag=True,
     help="Print one JSON object (keys: kind, radar, derived, cycles, channels, duration_s, "
-    "metadata, truncated, ...) instead of text. kind is 'recording' or 'process-output'.",
+    "metadata, truncated, ...) instead of text. kind is 'recording' or 'process-output' "
+    "(with format 'hdf5' and variables for an HDF5 output).",
 )
 def command(file: Path, as_json: bool) -> None:
     """Summarise the recording FILE (.mcap).
@@ -32,16 +33,18 @@ def command(file: Path, as_json: bool) -> None:
     and the beamforming azimuth resolution (deg). A truncated recording is
     summarised from its complete messages, with a warning.
 
-    FILE may also be an MCAP output of `radarcli process`: then the channels,
-    cycles, duration, source recording and pipeline (name, method, alpha and
-    the other resolved settings) are printed.
+    FILE may also be an output of `radarcli process` (.mcap or .h5): then the
+    channels (MCAP) or variables with their dimensions and units (HDF5), cycles,
+    duration, source recording and pipeline (name, method, alpha and the other
+    resolved settings) are printed.
     """
     from radarcli.errors import UsageError
+    from radarcli.io.hdf5_info import hdf5_output_info, is_hdf5
     from radarcli.io.mcap_info import recording_info
 
     if not file.exists():
         raise UsageError(f"{file}: no such file")
-    info = recording_info(file)
+    info = hdf5_output_info(file) if is_hdf5(file) else recording_info(file)
     if as_json:
         click.echo(json.dumps(info, indent=2))
     else:
@@ -81,8 +84,9 @@ def format_process_output(info: dict[str, Any]) -> str:
     summary = ", ".join(
         f"{key} {_fmt(pipe[key])}" for key in ("method", "alpha", "sources") if key in pipe
     )
+    fmt = " HDF5" if info.get("format") == "hdf5" else ""
     lines = [
-        f"process output  {info['path']} ({info['size_bytes'] / 1e6:.3g} MB)"
+        f"process output  {info['path']} ({info['size_bytes'] / 1e6:.3g} MB{fmt})"
         + ("  [TRUNCATED: no summary section]" if info["truncated"] else ""),
         f"source      {info['source']}",
         f"pipeline    {pipe.get('name', '?')}" + (f" ({summary})" if summary else ""),
@@ -99,7 +103,16 @@ def format_process_output(info: dict[str, Any]) -> str:
             f"image       {image['topic']}: {image['range_bins']} range x "
             f"{image['azimuth_bins']} azimuth bins ({image['units']}){extent}"
         )
-    lines.extend(_channel_lines(info))
+    if "variables" in info:
+        lines.append(f"targets     {info['targets']}")
+        lines.append("variables")
+        width = max((len(n) for n in info["variables"]), default=0)
+        for name, var in info["variables"].items():
+            dims = ", ".join(f"{d}={n}" for d, n in zip(var["dims"], var["shape"], strict=True))
+            units = f" {var['units']}" if var["units"] else ""
+            lines.append(f"  {name:<{width}}  {var['dtype']} ({dims}){units}")
+    else:
+        lines.extend(_channel_lines(info))
     lines.append("pipeline")
     for key, value in _flat("", pipe):
         lines.append(f"  {key} = {_fmt(value)}")
