@@ -393,7 +393,7 @@ class Pipeline:
         if self.image:
             rows_snaps = None if snaps is None else np.repeat(snaps, nb)
             analysed = self.plan.analyse(r_rows, snapshots_effective=rows_snaps)
-            p32 = np.maximum(analysed[0], 1e-30).astype(np.float32)
+            p32 = np.maximum(analysed[0], 1e-30).astype(np.float32, copy=False)  # fresh array
             image_db = np.log10(p32, out=p32)
             image_db *= np.float32(10.0)
             image_db = image_db.reshape(B, nb, -1)
