@@ -72,6 +72,11 @@ def describe_os_error(err: OSError) -> str:
     return f"{name}: cannot read or write: {reason}" if name else f"file system error: {reason}"
 
 
+def output_error(path: object, err: OSError, what: str = "output") -> OutputError:
+    """The :class:`OutputError` for a file-system error while writing ``path``."""
+    return OutputError(f"{path}: cannot write the {what}: {os_error_reason(err)}")
+
+
 def os_error_reason(err: OSError) -> str:
     """The short reason of an OS error: ``strerror`` of its errno when it has one.
 

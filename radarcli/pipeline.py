@@ -226,13 +226,21 @@ class Pipeline:
     def initial_state(self) -> PipelineState:
         return PipelineState()
 
-    def _needs_reset(self, state: PipelineState, index: int, time_s: float) -> bool:
-        if state.covariance is None or state.last_index is None or state.last_time_s is None:
+    def _needs_reset(
+        self,
+        averaging: bool,
+        last_index: int | None,
+        last_time_s: float | None,
+        index: int,
+        time_s: float,
+    ) -> bool:
+        """Whether a running average restarts at cycle ``index`` (index jump or time gap)."""
+        if not averaging or last_index is None or last_time_s is None:
             return False
-        if index != state.last_index + 1:
+        if index != last_index + 1:
             return True
         return dsp.should_reset(
-            state.last_time_s,
+            last_time_s,
             time_s,
             self.radar.cycle_period_s,
             max_gap_factor=self.config.reset_gap_factor,
@@ -332,16 +340,15 @@ class Pipeline:
         resets: list[bool] = []
         fresh: list[bool] = []  # the average starts again at this cycle
         averaged: list[int] = []
-        st, count = state, state.cycles_averaged
+        averaging, count = state.covariance is not None, state.cycles_averaged
+        last_index, last_time_s = state.last_index, state.last_time_s
         for j in range(B):
-            reset = self._needs_reset(st, idx[j], tim[j])
-            fresh.append(reset or st.covariance is None)
+            reset = self._needs_reset(averaging, last_index, last_time_s, idx[j], tim[j])
+            fresh.append(reset or not averaging)
             count = 1 if fresh[-1] else count + 1
             averaged.append(count)
             resets.append(reset)
-            st = PipelineState(
-                covariance=r_new[j] if alpha > 0 else None, last_index=idx[j], last_time_s=tim[j]
-            )
+            averaging, last_index, last_time_s = alpha > 0, idx[j], tim[j]
         r: NDArray[Any] = r_new
         if alpha > 0:
             r = dsp.time_average_block(state.covariance, r_new, alpha, fresh)

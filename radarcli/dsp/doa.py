@@ -378,7 +378,10 @@ class DoaPlan:
 
     def spectrum_from_matrix(self, C: NDArray[Any]) -> NDArray[Any]:
         """Spectrum ``(bins, A)`` from the quadratic-form matrices of :meth:`quadratic_matrix`."""
-        c = self.coefficients(C)
+        return self._grid_power(self.coefficients(C))
+
+    def _grid_power(self, c: NDArray[Any]) -> NDArray[Any]:
+        """Spectrum ``(bins, A)`` on the grid from trigonometric coefficients ``(bins, 2K-1)``."""
         _, basis = self._mats(c.dtype)
         return self._power(_row_product(c, basis), overwrite=True)
 
@@ -400,8 +403,7 @@ class DoaPlan:
         """
         C, L, w = self._quadratic(self._check(R), num_sources, subspace, snapshots_effective)
         c = self.coefficients(C)
-        _, basis = self._mats(c.dtype)
-        return self._power(_row_product(c, basis), overwrite=True), L, c, w
+        return self._grid_power(c), L, c, w
 
     def estimate(
         self,

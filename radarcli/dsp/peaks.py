@@ -54,34 +54,26 @@ def select_peaks(
     return index, valid
 
 
-def trig_eval(
-    c: NDArray[np.float64], mu: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """``f(mu) = c0 + 2 sum_m (cr_m cos m mu - ci_m sin m mu)`` and its first two derivatives.
-
-    Parameters
-    ----------
-    c : ndarray, shape (n, 2K-1)
-        Coefficients from :meth:`DoaPlan.coefficients`, one row per point.
-    mu : ndarray, shape (n, P)
-        Electrical angles (rad).
-
-    Returns
-    -------
-    f, df_dmu, d2f_dmu2 : ndarray, shape (n, P), float64
-    """
-    K = (c.shape[1] + 1) // 2
-    z = c[:, 1:K] + 1j * c[:, K:]
-    terms = _terms(z, mu)
-    m = np.arange(1, K, dtype=np.float64)
-    f = c[:, 0:1] + 2 * terms.real.sum(axis=2)
-    return f, -2 * (terms.imag @ m), -2 * (terms.real @ (m * m))
-
-
 def _terms(z: NDArray[np.complex128], mu: NDArray[np.float64]) -> NDArray[np.complex128]:
-    """``z_m e^{j m mu}`` for ``m = 1..K-1``: (n, P, K-1); ``f = c0 + 2 Re sum``."""
+    """``z_m e^{j m mu}``, (n, P, K-1): the polynomial of :meth:`DoaPlan.coefficients`.
+
+    With ``z_m = cr_m + j ci_m`` (one row of coefficients per point),
+    ``f(mu) = c0 + 2 sum_m (cr_m cos m mu - ci_m sin m mu) = c0 + 2 Re sum_m terms``.
+    """
     m = np.arange(1, z.shape[1] + 1, dtype=np.float64)
     return z[:, None, :] * np.exp(1j * (mu[:, :, None] * m))
+
+
+def _value(c0: NDArray[np.float64], z: NDArray[np.complex128], mu: NDArray[np.float64]) -> Any:
+    """``f(mu)``, (n, P); ``c0`` is the (n, 1) constant coefficient."""
+    return c0 + 2 * _terms(z, mu).real.sum(axis=2)
+
+
+def _slopes(z: NDArray[np.complex128], mu: NDArray[np.float64]) -> tuple[Any, Any]:
+    """``f'(mu)`` and ``f''(mu)``, each (n, P)."""
+    t = _terms(z, mu)
+    m = np.arange(1, z.shape[1] + 1, dtype=np.float64)
+    return -2 * (t.imag @ m), -2 * (t.real @ (m * m))
 
 
 def refine_peaks(
@@ -129,8 +121,6 @@ def refine_peaks(
     K = (c.shape[1] + 1) // 2
     cr = c[rows].astype(np.float64)
     z = cr[:, 1:K] + 1j * cr[:, K:]
-    m = np.arange(1, K, dtype=np.float64)
-    m2 = m * m
     # Parabola through the dB spectrum (the common 10 cancels in the offset).
     y = np.log10(np.maximum(P[rows[:, None], idx].astype(np.float64), np.finfo(np.float64).tiny))
     ym, y0, yp = y[:, 0:1], y[:, 1:2], y[:, 2:3]
@@ -143,14 +133,12 @@ def refine_peaks(
     start = mid + delta * np.where(delta >= 0, hi - mid, mid - lo)
     mu = start
     for _ in range(_NEWTON_STEPS):
-        t = _terms(z, mu)
-        g = -2 * (t.imag @ m)  # f'(mu)
-        h = -2 * (t.real @ m2)  # f''(mu)
+        g, h = _slopes(z, mu)
         step = np.zeros_like(g)
         np.divide(-g, h, out=step, where=sign * h > 0)
         mu = np.minimum(np.maximum(mu + step, lo), hi)
     cands = np.concatenate((mid, start, mu), axis=1)
-    fc = cr[:, 0:1] + 2 * _terms(z, cands).real.sum(axis=2)
+    fc = _value(cr[:, 0:1], z, cands)
     best = np.argmin(sign * fc, axis=1)
     pick = np.arange(rows.size)
     mu_out[rows, cols] = cands[pick, best]

@@ -33,10 +33,8 @@ def _json_attr(path: Path, attrs: Any, name: str) -> dict[str, Any]:
         raise RecordingError(
             f"{path}: attribute {name!r} is missing; not a radarcli process output"
         )
-    raw = attrs[name]
-    text = raw.decode() if isinstance(raw, bytes) else str(raw)
     try:
-        value = json.loads(text)
+        value = json.loads(_text(attrs[name]) or "")
     except json.JSONDecodeError as err:
         raise RecordingError(f"{path}: attribute {name!r} is not valid JSON ({err})") from None
     if not isinstance(value, dict):

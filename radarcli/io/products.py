@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from radarcli.errors import OutputError, os_error_reason
+from radarcli.errors import output_error
 from radarcli.io.atomic import atomic_path
 from radarcli.pipeline import CycleResult
 
@@ -76,10 +76,7 @@ class ProductWriter:
         try:
             self._write(result, truth)
         except OSError as err:
-            raise self._output_error(err) from err
-
-    def _output_error(self, err: OSError) -> OutputError:
-        return OutputError(f"{self.path}: cannot write the output: {os_error_reason(err)}")
+            raise output_error(self.path, err) from err
 
     # -- the shared lifecycle ------------------------------------------------
     def __enter__(self) -> ProductWriter:
@@ -101,7 +98,7 @@ class ProductWriter:
         except BaseException as err:
             self._ctx.__exit__(type(err), err, err.__traceback__)
             if isinstance(err, OSError) and exc_type is None:
-                raise self._output_error(err) from err
+                raise output_error(self.path, err) from err
             if exc_type is not None:
                 return  # the original error is the one to report
             raise

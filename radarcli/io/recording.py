@@ -43,7 +43,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from radarcli import __version__
-from radarcli.errors import OutputError, RecordingError, TruncatedRecordingError, os_error_reason
+from radarcli.errors import RecordingError, TruncatedRecordingError, output_error
 from radarcli.io import mcap_scan
 from radarcli.io.atomic import atomic_path, check_output
 from radarcli.io.mcap_codec import (
@@ -241,9 +241,7 @@ class RecordingWriter:
         try:
             yield
         except OSError as err:
-            raise OutputError(
-                f"{self.path}: cannot write the recording: {os_error_reason(err)}"
-            ) from err
+            raise output_error(self.path, err, "recording") from err
 
     # -- messages --
     def _require_open(self) -> Writer:
