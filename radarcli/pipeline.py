@@ -21,23 +21,11 @@ from radarcli import dsp
 from radarcli.dsp.cfar import Detections, detect_rows, merge_detections
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
+from radarcli.products import CycleResult, TargetList
 from radarcli.radar import RadarConfig
 
 #: Working memory of one block of cycles in :meth:`Pipeline.step_block` (bytes).
 BLOCK_BYTES = 64 * 1024 * 1024
-
-TARGET_FIELDS = ("cycle", "time", "range", "azimuth", "x", "y", "power", "snr")
-TARGET_UNITS = {
-    "cycle": "1",
-    "time": "s",
-    "range": "m",
-    "azimuth": "deg",
-    "x": "m",
-    "y": "m",
-    "power": "dB",
-    "snr": "dB",
-}
-
 
 @dataclass(frozen=True)
 class PipelineState:
@@ -58,51 +46,6 @@ class PipelineState:
     last_time_s: float | None = None
     cycles_averaged: int = 0
     resets: int = 0
-
-
-@dataclass(frozen=True)
-class TargetList:
-    """Targets of one or more cycles, as parallel 1-D arrays (units in TARGET_UNITS)."""
-
-    cycle: NDArray[np.int64]
-    time: NDArray[np.float64]
-    range: NDArray[np.float64]
-    azimuth: NDArray[np.float64]
-    x: NDArray[np.float64]
-    y: NDArray[np.float64]
-    power: NDArray[np.float64]
-    snr: NDArray[np.float64]
-
-    def __len__(self) -> int:
-        return int(self.cycle.size)
-
-    @staticmethod
-    def empty() -> TargetList:
-        f = np.zeros(0, dtype=np.float64)
-        return TargetList(np.zeros(0, dtype=np.int64), f, f, f, f, f, f, f)
-
-    def as_dict(self) -> dict[str, NDArray[np.generic]]:
-        return {name: getattr(self, name) for name in TARGET_FIELDS}
-
-
-@dataclass(frozen=True)
-class CycleResult:
-    """Products of one cycle.
-
-    ``image_db``: (bins, A) float32 spectrum in dB over the azimuth grid
-    (None with ``image=False``); ``targets``: the cycle's targets;
-    ``num_sources``: (D,) waves per detected bin; ``detected_bins``: (D,).
-    Arrays from :meth:`Pipeline.step_block` are views into that block's arrays:
-    copy ``image_db`` to keep a result without keeping its whole block alive.
-    """
-
-    index: int
-    time_s: float
-    image_db: NDArray[np.float32] | None
-    targets: TargetList
-    detected_bins: NDArray[np.int64]
-    num_sources: NDArray[np.int64]
-    reset: bool
 
 
 def warmup_snapshots(n_per_cycle: float, alpha: float, cycles: int) -> float:
@@ -572,6 +515,8 @@ class Pipeline:
                     y=y[a:b],
                     power=p_db[a:b],
                     snr=snr_db[a:b],
+                    radial_velocity=np.full(n, np.nan),
+                    cluster_size=np.ones(n, dtype=np.int64),
                 )
             )
             sources.append(src_det[det_bounds[j] : det_bounds[j + 1]])

@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from radarcli.errors import RadarcliError, UsageError
-from radarcli.pipeline import CycleResult, Pipeline, PipelineState
+from radarcli.pipeline import Pipeline, PipelineState
+from radarcli.products import CycleResult
 from radarcli.pipeline_config import PipelineConfig
 
 OutputKind = Literal["h5", "mcap"]

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 from radarcli import __version__
 from radarcli.io.precision import IMAGE_MANTISSA_BITS, round_mantissa
 from radarcli.io.products import ProductWriter
-from radarcli.pipeline import TARGET_FIELDS, TARGET_UNITS, CycleResult
+from radarcli.products import TARGET_FIELDS, TARGET_UNITS, CycleResult
 
 #: Chunks are filled with the default fill value when allocated, so the unwritten
 #: part of a partly written chunk (the last chunk of a growing 1-D variable) is
@@ -61,7 +61,7 @@ PLANE_STRATEGIES: tuple[int, ...] = (zlib.Z_RLE, zlib.Z_RLE, zlib.Z_RLE, zlib.Z_
 #: (the level field is informational).
 _ZLIB_HEADER = b"\x78\x01"
 
-_TARGET_DTYPES = {"cycle": np.int64}
+_TARGET_DTYPES = {"cycle": np.int64, "cluster_size": np.int64}
 _LONG_NAMES = {
     "cycle": "radar cycle index",
     "time": "cycle time",
@@ -71,6 +71,8 @@ _LONG_NAMES = {
     "y": "target y, left (ROS REP 103)",
     "power": "estimated wave power re 1 V^2 (least squares on the covariance)",
     "snr": "wave power over the CFAR noise estimate of its range bin",
+    "radial_velocity": "target range rate, positive receding",
+    "cluster_size": "peaks of one object merged into this target",
 }
 
 

@@ -41,7 +41,7 @@ from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.precision import round_mantissa
 from radarcli.io.products import ProductWriter
 from radarcli.io.schemas import schema_bytes
-from radarcli.pipeline import CycleResult
+from radarcli.products import CycleResult
 
 FRAME_ID = "radar"
 CHUNK_SIZE_BYTES = 4 * 1024 * 1024

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from radarcli.errors import output_error
 from radarcli.io.atomic import atomic_path
-from radarcli.pipeline import CycleResult
+from radarcli.products import CycleResult
 
 
 class ProductWriter:

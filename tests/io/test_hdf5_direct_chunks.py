@@ -21,7 +21,7 @@ from radarcli.io.hdf5_products import (
     shuffle_bytes,
 )
 from radarcli.io.precision import round_mantissa
-from radarcli.pipeline import TargetList
+from radarcli.products import TargetList
 
 BINS, ANGLES = 64, 101
 

@@ -14,7 +14,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from radarcli.io.mcap_products import FRAME_ID, McapProductWriter, image_message
 from radarcli.io.precision import round_mantissa
 from radarcli.io.schemas import schema_bytes
-from radarcli.pipeline import CycleResult, TargetList
+from radarcli.products import CycleResult, TargetList
 
 BINS, ANGLES = 16, 9
 

@@ -1,0 +1,93 @@
+"""The product types of a processed cycle, shared by the pipeline, the writers and compare.
+
+One record type per product: :class:`TargetList` (the targets of one or more
+cycles as parallel arrays) and :class:`CycleResult` (everything one cycle
+produced). Units of the target fields are in :data:`TARGET_UNITS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+TARGET_FIELDS = (
+    "cycle",
+    "time",
+    "range",
+    "azimuth",
+    "x",
+    "y",
+    "power",
+    "snr",
+    "radial_velocity",
+    "cluster_size",
+)
+TARGET_UNITS = {
+    "cycle": "1",
+    "time": "s",
+    "range": "m",
+    "azimuth": "deg",
+    "x": "m",
+    "y": "m",
+    "power": "dB",
+    "snr": "dB",
+    "radial_velocity": "m/s",
+    "cluster_size": "1",
+}
+
+
+@dataclass(frozen=True)
+class TargetList:
+    """Targets of one or more cycles, as parallel 1-D arrays (units in TARGET_UNITS).
+
+    ``radial_velocity``: range rate, m/s, > 0 receding (NaN when the radar has
+    one chirp per cycle); ``cluster_size``: how many peaks of one object in
+    neighbouring range bins and azimuths were merged into this target (1 for a
+    lone peak; an extended object such as a truck gives one target with a
+    larger count).
+    """
+
+    cycle: NDArray[np.int64]
+    time: NDArray[np.float64]
+    range: NDArray[np.float64]
+    azimuth: NDArray[np.float64]
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    power: NDArray[np.float64]
+    snr: NDArray[np.float64]
+    radial_velocity: NDArray[np.float64]
+    cluster_size: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return int(self.cycle.size)
+
+    @staticmethod
+    def empty() -> TargetList:
+        f = np.zeros(0, dtype=np.float64)
+        i = np.zeros(0, dtype=np.int64)
+        return TargetList(i, f, f, f, f, f, f, f, f, i)
+
+    def as_dict(self) -> dict[str, NDArray[np.generic]]:
+        return {name: getattr(self, name) for name in TARGET_FIELDS}
+
+
+@dataclass(frozen=True)
+class CycleResult:
+    """Products of one cycle.
+
+    ``image_db``: (bins, A) float32 spectrum in dB over the azimuth grid
+    (None with ``image=False``); ``targets``: the cycle's targets;
+    ``num_sources``: (D,) waves per detected bin; ``detected_bins``: (D,).
+    Arrays from :meth:`Pipeline.step_block` are views into that block's arrays:
+    copy ``image_db`` to keep a result without keeping its whole block alive.
+    """
+
+    index: int
+    time_s: float
+    image_db: NDArray[np.float32] | None
+    targets: TargetList
+    detected_bins: NDArray[np.int64]
+    num_sources: NDArray[np.int64]
+    reset: bool
