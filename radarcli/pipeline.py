@@ -27,6 +27,7 @@ from radarcli.radar import RadarConfig
 #: Working memory of one block of cycles in :meth:`Pipeline.step_block` (bytes).
 BLOCK_BYTES = 64 * 1024 * 1024
 
+
 @dataclass(frozen=True)
 class PipelineState:
     """What carries from one cycle to the next.

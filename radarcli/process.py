@@ -14,8 +14,8 @@ from typing import Any, Literal
 
 from radarcli.errors import RadarcliError, UsageError
 from radarcli.pipeline import Pipeline, PipelineState
-from radarcli.products import CycleResult
 from radarcli.pipeline_config import PipelineConfig
+from radarcli.products import CycleResult
 
 OutputKind = Literal["h5", "mcap"]
 _SUFFIXES: dict[str, OutputKind] = {".h5": "h5", ".hdf5": "h5", ".mcap": "mcap"}
