@@ -57,6 +57,12 @@ class RadarConfig:
     ``rcs / range**4`` from there. This is equivalent to fixing transmit
     power, antenna gain and noise figure, and is what a simulation needs to
     control; ``noise_figure_db`` is kept for provenance of real captures.
+
+    Field of view: ``field_of_view_deg`` is the half-angle (deg) of the
+    azimuth field of view the antenna covers (60 for TI's xWR BOOST/ISK
+    boards); None when not known, and then :attr:`azimuth_limit_deg` falls
+    back to the array's unambiguous region. Use ``azimuth_limit_deg``, never
+    the raw field, for the azimuth span to search.
     """
 
     carrier_hz: float = 76.5e9
@@ -76,6 +82,7 @@ class RadarConfig:
     ref_range_m: float = 30.0
     ref_rcs_dbsm: float = 10.0
     noise_figure_db: float | None = None
+    field_of_view_deg: float | None = None
 
     def __post_init__(self) -> None:
         _require(self.carrier_hz > 0, "carrier_hz", self.carrier_hz, "must be > 0")
@@ -145,6 +152,15 @@ class RadarConfig:
         )
         _require(self.ref_range_m > 0, "ref_range_m", self.ref_range_m, "must be > 0")
         _require(math.isfinite(self.snr_ref_db), "snr_ref_db", self.snr_ref_db, "must be finite")
+        fov = self.field_of_view_deg
+        _require(
+            fov is None
+            or (isinstance(fov, int | float) and not isinstance(fov, bool) and 0 < fov <= 90),
+            "field_of_view_deg",
+            fov,
+            "must be a number of degrees, 0 < field_of_view_deg <= 90 (half-angle), or None "
+            "(the array's unambiguous region)",
+        )
         if self.element_spacing_wavelengths > 0.5 + 1e-12:
             warnings.warn(
                 f"radar config: element_spacing_wavelengths = {self.element_spacing_wavelengths} "
@@ -198,6 +214,14 @@ class RadarConfig:
         x = 1.0 / (2.0 * self.element_spacing_wavelengths)
         return 90.0 if x >= 1 else math.degrees(math.asin(x))
 
+    @property
+    def azimuth_limit_deg(self) -> float:
+        """Half-angle of the azimuth span to search, deg: ``field_of_view_deg`` when set,
+        else :attr:`unambiguous_azimuth_deg` (never None)."""
+        if self.field_of_view_deg is None:
+            return self.unambiguous_azimuth_deg
+        return float(self.field_of_view_deg)
+
     def beat_hz(self, range_m: float) -> float:
         """Beat frequency of a static target at ``range_m``."""
         return 2.0 * range_m * abs(self.slope_hz_per_s) / SPEED_OF_LIGHT_MPS
@@ -211,6 +235,7 @@ class RadarConfig:
             "max_range_m": self.max_range_m,
             "max_velocity_mps": self.max_velocity_mps,
             "unambiguous_azimuth_deg": self.unambiguous_azimuth_deg,
+            "azimuth_limit_deg": self.azimuth_limit_deg,
         }
 
     # ---- (de)serialization ---------------------------------------------

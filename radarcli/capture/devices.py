@@ -48,6 +48,10 @@ class DeviceFamily:
         ``(azimuth_index, elevation_index)`` of TX1..TXn and RX1..RX4, in half wavelengths.
     board : str
         The evaluation board whose layout this is.
+    azimuth_fov_deg : float
+        Half-angle (deg) of the board antenna's documented azimuth field of
+        view: TI documents about +-60 deg for its xWR BOOST and IWR6843ISK
+        antennas; written into ``RadarConfig.field_of_view_deg``.
     """
 
     name: str
@@ -55,6 +59,7 @@ class DeviceFamily:
     tx_positions: tuple[tuple[int, int], ...]
     rx_positions: tuple[tuple[int, int], ...]
     board: str
+    azimuth_fov_deg: float = 60.0
 
     def __post_init__(self) -> None:
         if self.lanes not in get_args(Lanes):

@@ -20,6 +20,8 @@ num_channels         virtual azimuth elements (:mod:`radarcli.capture.devices`)
 adc_kind             adcCfg adcOutputFmt: 0 real, 1 complex1x, 2 complex2x
 adc_bits             16 (only 16-bit captures are supported)
 adc_full_scale_v     1.0 (volts = codes / 32768)
+field_of_view_deg    the board antenna's documented azimuth half-angle
+                     (:attr:`DeviceFamily.azimuth_fov_deg`, 60 for TI's boards)
 ===================  ===============================================================
 """
 
@@ -144,6 +146,7 @@ def to_radar_config(profile: TiProfile, device: DeviceFamily) -> tuple[RadarConf
 
     ``snr_ref_db``, ``ref_range_m`` and ``ref_rcs_dbsm`` are simulation
     parameters a capture cannot know: they keep their defaults.
+    ``field_of_view_deg`` is the board antenna's (``device.azimuth_fov_deg``).
 
     Raises
     ------
@@ -168,6 +171,7 @@ def to_radar_config(profile: TiProfile, device: DeviceFamily) -> tuple[RadarConf
             adc_kind="real" if profile.adc_format == "real" else "complex",
             adc_bits=16,
             adc_full_scale_v=1.0,
+            field_of_view_deg=device.azimuth_fov_deg,
         )
     except ConfigError as err:
         raise CaptureError(

@@ -20,14 +20,18 @@ import click
     "as_json",
     is_flag=True,
     help="Print one JSON object (keys: kind, radar, derived, cycles, channels, duration_s, "
-    "metadata, truncated, ...) instead of text. kind is 'recording' or 'process-output' "
-    "(with format 'hdf5' and variables for an HDF5 output).",
+    "metadata, truncated, ...) instead of text; radar.field_of_view_deg is the azimuth "
+    "half-angle in deg (null: not set) and derived.azimuth_limit_deg the one in effect. "
+    "kind is 'recording' or 'process-output' (with format 'hdf5' and variables for an HDF5 "
+    "output).",
 )
 def command(file: Path, as_json: bool) -> None:
     """Summarise the recording FILE (.mcap).
 
     Prints the channels with their message counts, the number of cycles, the
-    duration (s, first to last message), the radar configuration (units in the
+    duration (s, first to last message), the azimuth field of view (deg
+    half-angle: the radar's field_of_view_deg, or the array's unambiguous
+    region when the recording has none), the radar configuration (units in the
     field names) and derived values: range resolution (m), maximum range (m),
     maximum unambiguous velocity (m/s), velocity resolution over one cycle (m/s)
     and the beamforming azimuth resolution (deg). A truncated recording is
@@ -119,6 +123,14 @@ def format_process_output(info: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _fov_line(radar: dict[str, Any], derived: dict[str, Any]) -> str:
+    fov = radar.get("field_of_view_deg")
+    if fov is not None:
+        return f"azimuth     +-{_fmt(float(fov))} deg (field_of_view_deg)"
+    limit = derived.get("azimuth_limit_deg", derived.get("unambiguous_azimuth_deg"))
+    return f"azimuth     +-{_fmt(limit)} deg (unambiguous region; field_of_view_deg not set)"
+
+
 def format_info(info: dict[str, Any]) -> str:
     """Human-readable text of a :func:`radarcli.io.mcap_info.recording_info` dict."""
     if info.get("kind") == "process-output":
@@ -132,6 +144,7 @@ def format_info(info: dict[str, Any]) -> str:
         f"shape       (chirps, channels, samples) = ({radar['chirps_per_cycle']}, "
         f"{radar['num_channels']}, {radar['samples_per_chirp']}), {radar['adc_kind']} ADC, "
         f"{radar['adc_bits'] or 'float'} bits",
+        _fov_line(radar, derived),
     ]
     lines.extend(_channel_lines(info))
     lines.append("radar")

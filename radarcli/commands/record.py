@@ -86,7 +86,9 @@ def command(
     they were captured with; or a .npy/.npz/HDF5 array with a radar TOML.
     One TI frame becomes one cycle; virtual azimuth channels are stored in
     array order, channel 0 rightmost (TX1/RX1; --mirror reverses it). The
-    configuration file is attached.
+    configuration file is attached. TI boards get field_of_view_deg = 60
+    (the antenna's documented azimuth half-angle, deg); an array's radar TOML
+    may set field_of_view_deg (default: none, the unambiguous region).
     """
     from radarcli.capture.arrays import ArrayOptions
     from radarcli.capture.convert import record_capture
@@ -116,6 +118,8 @@ def command(
     ]
     if result.device:
         parts.append(f"device {result.device}")
+    if cfg.field_of_view_deg is not None:
+        parts.append(f"field of view +-{cfg.field_of_view_deg:g} deg")
     if result.dropped_channels:
         parts.append(f"dropped off-row channels {' '.join(result.dropped_channels)}")
     if result.mirrored:

@@ -99,6 +99,23 @@ def test_mismatches_are_reported(tmp_path: Path) -> None:
     assert list(tmp_path.glob("*.mcap*")) == []
 
 
+def test_array_field_of_view_comes_from_the_toml_or_stays_none(tmp_path: Path) -> None:
+    src = tmp_path / "cap.npy"
+    np.save(src, _codes((2, 3, 4, 32)))
+    out = tmp_path / "a.mcap"
+    result = record_capture([src], out, config_path=_toml(tmp_path))
+    assert result.config.field_of_view_deg is None
+    assert result.config.azimuth_limit_deg == 90.0  # lambda/2 spacing: unambiguous to +-90
+    wide = _toml(tmp_path, SMALL_TOML + "field_of_view_deg = 45.0\n", "wide.toml")
+    result = record_capture([src], out, config_path=wide, force=True)
+    assert result.config.field_of_view_deg == 45.0
+    with open_recording(out) as rec:
+        assert rec.config.field_of_view_deg == 45.0
+    bad = _toml(tmp_path, SMALL_TOML + "field_of_view_deg = 120\n", "bad.toml")
+    with pytest.raises(CaptureError, match=r"bad\.toml: field_of_view_deg = 120 is invalid"):
+        load_toml_config(bad)
+
+
 def test_real_openradar_tdm_mimo_frame(tmp_path: Path) -> None:
     src = OPENRADAR / "tdm_mimo_2tx4rx_frame.npy"
     if not src.is_file():
@@ -123,6 +140,8 @@ num_channels = 8
     record_capture([src], out, config_path=toml, array_options=opts)
     codes = _read(out)[0]
     assert codes.shape == (128, 8, 128)
+    with open_recording(out) as rec:
+        assert rec.config.field_of_view_deg is None  # the TOML does not set it
     assert -300 < codes.real.min() < -100 and 100 < codes.real.max() < 300
     power = (np.abs(np.fft.fft(codes, axis=-1)) ** 2).sum(axis=(0, 1))
     # the strong returns the dataset README names: bins 1 and 106-107

@@ -91,6 +91,8 @@ def test_record_recovers_samples_range_and_azimuth(tmp_path: Path, case: str) ->
     config = rec.config  # type: ignore[attr-defined]
     assert config.num_channels == want.shape[2]
     assert config.chirps_per_cycle == setup.loops
+    assert config.field_of_view_deg == 60.0  # TI board antenna: about +-60 deg azimuth
+    assert result.config.field_of_view_deg == 60.0
     assert config.chirp_period_s == pytest.approx(
         len(setup.chirp_tx) * (setup.idle_us + setup.ramp_us) * 1e-6
     )

@@ -53,3 +53,8 @@ def test_mirrored_reverses_channels_and_labels() -> None:
     assert mir.labels[0] == "TX3/RX4"
     assert mir.dropped == arr.dropped
     assert mir.spacing_half_wavelengths == arr.spacing_half_wavelengths
+
+
+def test_every_ti_board_documents_a_60_degree_azimuth_field_of_view() -> None:
+    # xWR1x43/1642/1843/2243 BOOST and IWR6843ISK antennas: about +-60 deg azimuth
+    assert {name: d.azimuth_fov_deg for name, d in DEVICES.items()} == dict.fromkeys(DEVICES, 60.0)

@@ -40,7 +40,10 @@ def test_record_dca1000_capture(tmp_path: Path) -> None:
     assert code == 0, stderr
     assert "3 cycles of (N, K, S) = (4, 8, 64) from dca1000" in stdout
     assert "device xwr18xx" in stdout and "TX2/RX1" in stdout
-    assert open_recording(out).num_cycles == 3
+    assert "field of view +-60 deg" in stdout
+    with open_recording(out) as rec:
+        assert rec.num_cycles == 3
+        assert rec.config.field_of_view_deg == 60.0
 
 
 @pytest.mark.parametrize(
@@ -95,7 +98,9 @@ def test_real_pcap_records_one_frame(tmp_path: Path) -> None:
     code, stdout, stderr = _run("record", str(pcap), "-o", str(out), "--config", str(cfg))
     assert code == 0, stderr
     assert "1 cycles of (N, K, S) = (8, 8, 64) from pcap" in stdout
+    assert "field of view +-60 deg" in stdout
     with open_recording(out) as rec:
+        assert rec.config.field_of_view_deg == 60.0
         (cycle,) = list(rec.cycles())
         assert cycle.time_s == pytest.approx(1685137893.9, abs=0.1)
         assert cycle.adc.shape == (8, 8, 64)
@@ -121,7 +126,9 @@ def test_record_array_with_axes_and_units(tmp_path: Path) -> None:
     code, stdout, stderr = _run(*args, "--axes", "frame,sample,chirp,channel", "--units", "codes")
     assert code == 0, stderr
     assert "2 cycles of (N, K, S) = (3, 4, 64) from array" in stdout
+    assert "field of view" not in stdout
     with open_recording(out) as rec:
+        assert rec.config.field_of_view_deg is None  # an array: the unambiguous region
         got = np.stack([c.adc for c in rec.cycles()]) * 32768
     np.testing.assert_array_equal(got, codes.transpose(0, 2, 3, 1))
     code, _, stderr = _run(*args, "--axes", "frame,sample,chirp", "--force")

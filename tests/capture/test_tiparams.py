@@ -74,6 +74,8 @@ def test_mapping_to_radar_config(tmp_path: Path) -> None:
     assert cfg.samples_per_chirp == 256 and cfg.adc_kind == "complex"
     assert cfg.adc_bits == 16 and cfg.adc_full_scale_v == 1.0
     assert cfg.element_spacing_wavelengths == 0.5
+    assert cfg.field_of_view_deg == 60.0  # xWR1843BOOST antenna: about +-60 deg azimuth
+    assert cfg.azimuth_limit_deg == 60.0
     # range bin = c / (2 slope S / fs): 256 samples at 5.209 Msps and 70 MHz/us
     assert cfg.range_resolution_m == pytest.approx(
         SPEED_OF_LIGHT_MPS / (2 * 70e12 * 256 / 5.209e6), rel=1e-9
@@ -153,6 +155,9 @@ def test_studio_json_matches_equivalent_cfg(tmp_path: Path) -> None:
         assert getattr(from_json, name) == pytest.approx(getattr(from_cfg, name)), name
     path.write_text(json.dumps(studio_json(setup, iq_swap=1)))
     assert parse_studio_json(path).iq_order == "qi"
+    device = get_device("xwr14xx")
+    assert to_radar_config(from_json, device)[0] == to_radar_config(from_cfg, device)[0]
+    assert to_radar_config(from_json, device)[0].field_of_view_deg == 60.0
 
 
 def test_studio_json_missing_field_names_its_path(tmp_path: Path) -> None:
