@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import warnings
 
 import pytest
@@ -202,6 +203,14 @@ def test_info_hdf5_process_output(synthetic_recording, tmp_path, image):
         "units": "deg",
     }
     assert var["time"]["dims"] == ["time"] and var["time"]["units"] == "s"
+    assert var["targets/radial_velocity"] == {
+        "dims": ["target"],
+        "shape": [n_targets],
+        "dtype": "float64",
+        "units": "m/s",
+    }
+    assert var["targets/cluster_size"]["dtype"] == "int64"
+    assert var["targets/cluster_size"]["units"] == "1"
     if image:
         assert var["image"]["dims"] == ["time", "range", "azimuth"]
         assert var["image"]["shape"] == [12, n_bins, n_az] and var["image"]["units"] == "dB"
@@ -211,6 +220,8 @@ def test_info_hdf5_process_output(synthetic_recording, tmp_path, image):
     text = _run("info", str(out)).stdout
     assert text.startswith(f"process output  {out} (") and "HDF5)" in text.splitlines()[0]
     assert f"targets     {n_targets}" in text and "cycles      12" in text
+    assert re.search(rf"targets/radial_velocity +float64 \(target={n_targets}\) m/s$", text, re.M)
+    assert re.search(rf"targets/cluster_size +int64 \(target={n_targets}\) 1$", text, re.M)
     assert "pipeline    proposed (method music, alpha 0.5" in text
 
 
@@ -231,3 +242,33 @@ def test_info_hdf5_that_is_not_a_process_output(tmp_path):
     result = _run("info", str(broken))
     assert result.exit_code == 1 and result.stderr.count("\n") == 1
     assert result.stderr.startswith(f"radarcli: error: {broken}: not a readable HDF5 file (")
+
+
+def test_info_shows_the_field_of_view(make_recording):
+    from radarcli.radar import RadarConfig
+
+    cfg = RadarConfig(
+        samples_per_chirp=32,
+        num_channels=4,
+        chirps_per_cycle=3,
+        adc_bits=12,
+        field_of_view_deg=60.0,
+    )
+    rec = make_recording("ti.mcap", config=cfg)
+    result = _run("info", str(rec.path))
+    assert result.exit_code == 0, result.output
+    assert "azimuth     +-60 deg (field_of_view_deg)" in result.stdout
+    assert "  field_of_view_deg = 60" in result.stdout
+    info = json.loads(_run("info", "--json", str(rec.path)).stdout)
+    assert info["radar"]["field_of_view_deg"] == 60.0
+    assert info["derived"]["azimuth_limit_deg"] == 60.0
+
+
+def test_info_without_field_of_view_shows_the_unambiguous_region(synthetic_recording):
+    result = _run("info", str(synthetic_recording.path))
+    assert result.exit_code == 0, result.output
+    assert "azimuth     +-90 deg (unambiguous region; field_of_view_deg not set)" in result.stdout
+    assert "  field_of_view_deg = None" in result.stdout
+    info = json.loads(_run("info", "--json", str(synthetic_recording.path)).stdout)
+    assert info["radar"]["field_of_view_deg"] is None
+    assert info["derived"]["azimuth_limit_deg"] == 90.0  # d = lambda/2

@@ -72,6 +72,39 @@ def _vector(name: str, value: Any) -> NDArray[np.float64]:
     return arr
 
 
+def _inside(dr: NDArray[np.float64], da: NDArray[np.float64], gate: Gate) -> NDArray[np.bool_]:
+    with np.errstate(invalid="ignore"):
+        return (np.abs(dr) <= gate.range_m) & (np.abs(da) <= gate.azimuth_deg)
+
+
+def in_gate(
+    reference_range_m: Any,
+    reference_azimuth_deg: Any,
+    target_range_m: Any,
+    target_azimuth_deg: Any,
+    gate: Gate,
+) -> NDArray[np.bool_]:
+    """Which targets lie inside the gate of which reference object.
+
+    Parameters
+    ----------
+    reference_range_m, reference_azimuth_deg : array_like, shape (T,): m, deg
+    target_range_m, target_azimuth_deg : array_like, shape (P,): m, deg
+    gate : Gate
+
+    Returns
+    -------
+    ndarray, shape (T, P), bool
+        ``|dr| <= gate.range_m`` and ``|da| <= gate.azimuth_deg``, as in
+        :func:`match` (NaN is inside no gate).
+    """
+    rr = _vector("reference_range_m", reference_range_m)
+    ra = _vector("reference_azimuth_deg", reference_azimuth_deg)
+    tr = _vector("target_range_m", target_range_m)
+    ta = _vector("target_azimuth_deg", target_azimuth_deg)
+    return _inside(tr[None, :] - rr[:, None], ta[None, :] - ra[:, None], gate)
+
+
 def match(
     reference_range_m: Any,
     reference_azimuth_deg: Any,
@@ -113,8 +146,7 @@ def match(
         return Matching(empty, empty, np.full(T, -1, dtype=np.int64), np.arange(P, dtype=np.int64))
     dr = tr[None, :] - rr[:, None]
     da = ta[None, :] - ra[:, None]
-    with np.errstate(invalid="ignore"):
-        inside = (np.abs(dr) <= gate.range_m) & (np.abs(da) <= gate.azimuth_deg)
+    inside = _inside(dr, da, gate)
     cost = np.where(inside, (dr / gate.range_m) ** 2 + (da / gate.azimuth_deg) ** 2, _OUT_OF_GATE)
     rows, cols = linear_sum_assignment(cost)
     keep = inside[rows, cols]

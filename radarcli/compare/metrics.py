@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from radarcli.compare.matching import Gate, match
+from radarcli.compare.matching import Gate, in_gate, match
 from radarcli.errors import DspError
 
 
@@ -40,6 +40,16 @@ class CycleEvaluation:
         P, targets the pipeline reported this cycle.
     num_false : int
         Targets matched to no object.
+    radial_velocity_error_mps : ndarray, shape (T,), float64
+        Target minus true radial velocity (m/s, positive receding); NaN when
+        missed, when the target's velocity is NaN (not estimated) or when no
+        velocities were given.
+    duplicates : ndarray, shape (T,), int64
+        Unmatched targets inside the gate of each object that has a matched
+        target (0 for a missed object).
+    num_duplicates : int
+        Unmatched targets inside the gate of at least one matched object (a
+        target in two gates counts once); a subset of ``num_false``.
     """
 
     index: int
@@ -49,6 +59,9 @@ class CycleEvaluation:
     range_error_m: NDArray[np.float64]
     num_targets: int
     num_false: int
+    radial_velocity_error_mps: NDArray[np.float64]
+    duplicates: NDArray[np.int64]
+    num_duplicates: int
 
     @property
     def detected(self) -> NDArray[np.bool_]:
@@ -64,8 +77,15 @@ def evaluate_cycle(
     target_range_m: Any,
     target_azimuth_deg: Any,
     gate: Gate,
+    *,
+    truth_radial_velocity_mps: Any = None,
+    target_radial_velocity_mps: Any = None,
 ) -> CycleEvaluation:
     """Match one cycle's targets to its true objects and keep the errors.
+
+    Matching uses range and azimuth only; the radial velocity of a matched
+    pair gives its velocity error, and unmatched targets inside an object's
+    gate are counted as duplicates of it.
 
     Parameters
     ----------
@@ -74,6 +94,11 @@ def evaluate_cycle(
     truth_range_m, truth_azimuth_deg : array_like, shape (T,): m, deg
     target_range_m, target_azimuth_deg : array_like, shape (P,): m, deg
     gate : Gate
+    truth_radial_velocity_mps : array_like, shape (T,), optional
+        True range rate (m/s, positive receding); None: velocity errors are NaN.
+    target_radial_velocity_mps : array_like, shape (P,), optional
+        Target range rate (m/s, positive receding, NaN when not estimated);
+        None: velocity errors are NaN.
     """
     rr = np.asarray(truth_range_m, dtype=np.float64)
     ra = np.asarray(truth_azimuth_deg, dtype=np.float64)
@@ -84,8 +109,26 @@ def evaluate_cycle(
     m = match(rr, ra, tr, ta, gate)
     az_err = np.full(rr.size, np.nan)
     r_err = np.full(rr.size, np.nan)
+    v_err = np.full(rr.size, np.nan)
     az_err[m.reference] = ta[m.target] - ra[m.reference]
     r_err[m.reference] = tr[m.target] - rr[m.reference]
+    if truth_radial_velocity_mps is not None and target_radial_velocity_mps is not None:
+        rv = np.asarray(truth_radial_velocity_mps, dtype=np.float64)
+        tv = np.asarray(target_radial_velocity_mps, dtype=np.float64)
+        if rv.shape != rr.shape:
+            raise DspError(
+                f"truth_radial_velocity_mps: shape {rv.shape} differs from range shape {rr.shape}"
+            )
+        if tv.shape != tr.shape:
+            raise DspError(
+                f"target_radial_velocity_mps: shape {tv.shape} differs from range shape {tr.shape}"
+            )
+        v_err[m.reference] = tv[m.target] - rv[m.reference]
+    # Unmatched targets inside the gate of a matched object. (The assignment
+    # maximises the number of gated matches, so an unmatched target is never
+    # inside the gate of an unmatched object; the mask only states the rule.)
+    extra = in_gate(rr, ra, tr, ta, gate)[:, m.unmatched_targets]
+    extra &= (m.target_of_reference >= 0)[:, None]
     return CycleEvaluation(
         index=int(index),
         object_ids=tuple(object_ids),
@@ -94,6 +137,9 @@ def evaluate_cycle(
         range_error_m=r_err,
         num_targets=int(tr.size),
         num_false=int(m.unmatched_targets.size),
+        radial_velocity_error_mps=v_err,
+        duplicates=extra.sum(axis=1).astype(np.int64),
+        num_duplicates=int(extra.any(axis=0).sum()),
     )
 
 
@@ -104,7 +150,11 @@ class ObjectMetrics:
     ``detection_rate`` = ``cycles_detected / cycles_present`` (dimensionless);
     bias and RMSE over the cycles it was detected (deg, m);
     ``longest_run_cycles``: the longest run of consecutive cycles (consecutive
-    indices) in which it was detected (paper Fig. 8).
+    indices) in which it was detected (paper Fig. 8);
+    ``radial_velocity_rmse_mps``: RMS of target minus true radial velocity
+    (m/s) over the detections whose target has a velocity (NaN if none);
+    ``duplicate_targets_per_cycle``: unmatched targets inside its gate, per
+    cycle present.
     """
 
     object_id: str
@@ -115,6 +165,8 @@ class ObjectMetrics:
     azimuth_rmse_deg: float
     range_rmse_m: float
     longest_run_cycles: int
+    radial_velocity_rmse_mps: float
+    duplicate_targets_per_cycle: float
 
 
 @dataclass(frozen=True)
@@ -136,6 +188,13 @@ class TruthMetrics:
     pair_resolution_rate : float
         Fraction of those pair-cycles with both objects detected (as separate
         targets, which the one-to-one matching guarantees); NaN if none.
+    radial_velocity_rmse_mps : float
+        RMS of target minus true radial velocity (m/s) over every matched
+        object-cycle whose target has a velocity; NaN if none.
+    duplicate_targets_per_cycle : float
+        Targets not matched but inside the gate of an object that has its
+        matched target (a second target of one object), per cycle; these are
+        also counted in ``false_targets_per_cycle``.
     """
 
     cycles: int
@@ -147,6 +206,12 @@ class TruthMetrics:
     false_targets_per_cycle: float
     pair_cycles: int
     pair_resolution_rate: float
+    radial_velocity_rmse_mps: float
+    duplicate_targets_per_cycle: float
+
+
+def _finite(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return x[np.isfinite(x)]
 
 
 def _mean(x: NDArray[np.float64]) -> float:
@@ -197,12 +262,14 @@ def truth_metrics(
     for ev in evaluations:
         det = ev.detected
         for j, oid in enumerate(ev.object_ids):
-            d = per.setdefault(oid, {"idx": [], "det": [], "az": [], "r": []})
+            d = per.setdefault(oid, {"idx": [], "det": [], "az": [], "r": [], "v": [], "dup": []})
             d["idx"].append(ev.index)
             d["det"].append(bool(det[j]))
+            d["dup"].append(int(ev.duplicates[j]))
             if det[j]:
                 d["az"].append(ev.azimuth_error_deg[j])
                 d["r"].append(ev.range_error_m[j])
+                d["v"].append(ev.radial_velocity_error_mps[j])
         r = ev.truth_range_m
         i, k = np.triu_indices(r.size, 1)
         same = np.abs(r[i] - r[k]) <= range_resolution_m
@@ -223,10 +290,13 @@ def truth_metrics(
                 azimuth_rmse_deg=_rms(az),
                 range_rmse_m=_rms(rr),
                 longest_run_cycles=longest_run(d["idx"], d["det"]),
+                radial_velocity_rmse_mps=_rms(_finite(np.asarray(d["v"], dtype=np.float64))),
+                duplicate_targets_per_cycle=sum(d["dup"]) / n_present,
             )
         )
     all_az = np.concatenate([e.azimuth_error_deg[e.detected] for e in evaluations] or [np.zeros(0)])
     all_r = np.concatenate([e.range_error_m[e.detected] for e in evaluations] or [np.zeros(0)])
+    all_v = np.concatenate([e.radial_velocity_error_mps for e in evaluations] or [np.zeros(0)])
     present = sum(o.cycles_present for o in objects)
     n = len(evaluations)
     return TruthMetrics(
@@ -239,6 +309,10 @@ def truth_metrics(
         false_targets_per_cycle=(sum(e.num_false for e in evaluations) / n) if n else math.nan,
         pair_cycles=pair_total,
         pair_resolution_rate=(pair_resolved / pair_total) if pair_total else math.nan,
+        radial_velocity_rmse_mps=_rms(_finite(all_v)),
+        duplicate_targets_per_cycle=(sum(e.num_duplicates for e in evaluations) / n)
+        if n
+        else math.nan,
     )
 
 

@@ -111,8 +111,33 @@ def comparison_rows(c: Comparison) -> list[tuple[str, Sequence[float | None], st
         rows.append(("range RMSE (m)", [t.range_rmse_m for t in tm if t], ".3f", "lower"))
         rows.append(
             (
+                "radial velocity RMSE (m/s)",
+                [t.radial_velocity_rmse_mps for t in tm if t],
+                ".3f",
+                "lower",
+            )
+        )
+        for j, obj in enumerate(t0.objects):
+            rows.append(
+                (
+                    f"  radial velocity RMSE {obj.object_id} (m/s)",
+                    [t.objects[j].radial_velocity_rmse_mps for t in tm if t],
+                    ".3f",
+                    "lower",
+                )
+            )
+        rows.append(
+            (
                 "false targets per cycle",
                 [t.false_targets_per_cycle for t in tm if t],
+                ".2f",
+                "lower",
+            )
+        )
+        rows.append(
+            (
+                "  of which duplicates of a detected object",
+                [t.duplicate_targets_per_cycle for t in tm if t],
                 ".2f",
                 "lower",
             )
@@ -209,6 +234,8 @@ def comparison_json(c: Comparison) -> dict[str, Any]:
                 "false_targets_per_cycle": _num(t.false_targets_per_cycle),
                 "pair_cycles": t.pair_cycles,
                 "pair_resolution_rate": _num(t.pair_resolution_rate),
+                "duplicate_targets_per_cycle": _num(t.duplicate_targets_per_cycle),
+                "radial_velocity_rmse_mps": _num(t.radial_velocity_rmse_mps),
                 "objects": [
                     {
                         "id": o.object_id,
@@ -219,6 +246,8 @@ def comparison_json(c: Comparison) -> dict[str, Any]:
                         "azimuth_rmse_deg": _num(o.azimuth_rmse_deg),
                         "range_rmse_m": _num(o.range_rmse_m),
                         "longest_run_cycles": o.longest_run_cycles,
+                        "duplicate_targets_per_cycle": _num(o.duplicate_targets_per_cycle),
+                        "radial_velocity_rmse_mps": _num(o.radial_velocity_rmse_mps),
                     }
                     for o in t.objects
                 ],

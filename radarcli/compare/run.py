@@ -3,7 +3,9 @@
 :func:`compare_recording` iterates the recording's cycles a single time; in
 that loop each pipeline's :meth:`~radarcli.pipeline.Pipeline.step` is called
 (and timed) on the same ADC array, its targets are matched to the ground truth
-when there is one, and to the other pipelines' targets. Memory per pipeline is
+when there is one (range and azimuth inside the gate; the matched pairs'
+radial velocities, the TargetList's against the truth's, give the velocity
+error), and to the other pipelines' targets. Memory per pipeline is
 the per-cycle evaluations and target positions (a few floats per cycle), plus
 one radar image per pipeline when pictures are wanted.
 """
@@ -197,6 +199,7 @@ def compare_recording(
                 ids = [o.object_id for o in truth]
                 tr = [o.range_m for o in truth]
                 ta = [o.azimuth_deg for o in truth]
+                tv = [o.radial_velocity_mps for o in truth]
                 for o in truth:
                     tx, ty = tracks.setdefault(o.object_id, ([], []))
                     tx.append(o.x_m)
@@ -204,7 +207,17 @@ def compare_recording(
                 for k, res in enumerate(results):
                     t = res.targets
                     evals[k].append(
-                        evaluate_cycle(cyc.index, ids, tr, ta, t.range, t.azimuth, gate)
+                        evaluate_cycle(
+                            cyc.index,
+                            ids,
+                            tr,
+                            ta,
+                            t.range,
+                            t.azimuth,
+                            gate,
+                            truth_radial_velocity_mps=tv,
+                            target_radial_velocity_mps=t.radial_velocity,
+                        )
                     )
             for i, j in pairs:
                 a, b = results[i].targets, results[j].targets

@@ -16,7 +16,9 @@ gives named dimensions, coordinates and units; MATLAB's ``h5read`` reads it too)
     ``radarcli_version``, ``Conventions``.
 ``/targets``
     1-D variables ``cycle``, ``time``, ``range``, ``azimuth``, ``x``, ``y``,
-    ``power``, ``snr`` over dimension ``target``, each with ``units``.
+    ``power``, ``snr``, ``radial_velocity`` (m/s, positive receding, NaN when
+    not estimated), ``cluster_size`` (int64, >= 1) over dimension ``target``,
+    each with ``units`` (:data:`radarcli.products.TARGET_UNITS`).
 
 With ``image=False`` the root holds only the ``time`` and ``cycle``
 variables and the axes, and the ``targets`` group.

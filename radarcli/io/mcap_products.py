@@ -12,11 +12,15 @@ any MCAP reader decode them without radarcli):
     This is the only copy of the bulk image: the axes live once in
     ``/radar/pipeline`` instead of a second, radarcli-specific image message.
 ``/radar/targets`` (radarcli.TargetList)
-    One per cycle: range, azimuth, x, y, power, SNR of every target.
+    One per cycle: range, azimuth, x, y, power, SNR, radial velocity and
+    cluster size of every target. JSON has no NaN, so a radial velocity that
+    was not estimated is ``null``.
 ``/radar/targets/points`` (foxglove.PointCloud)
-    The same targets as points for Foxglove's 3D panel. This repeats the
-    target list on purpose: it is a few dozen bytes per target, and the 3D
-    panel only understands Foxglove's schemas.
+    The same targets as points for Foxglove's 3D panel, float32 fields ``x``,
+    ``y``, ``z`` (0), ``power``, ``snr``, ``radial_velocity`` (NaN when not
+    estimated: binary data, so no JSON limit). This repeats the target list on
+    purpose: it is a few dozen bytes per target, and the 3D panel only
+    understands Foxglove's schemas.
 ``/ground_truth/targets`` (radarcli.GroundTruth)
     Copied through from a simulated input.
 
@@ -30,6 +34,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import IO, Any
 
@@ -47,10 +52,11 @@ FRAME_ID = "radar"
 CHUNK_SIZE_BYTES = 4 * 1024 * 1024
 ZSTD_LEVEL = 1
 _FLOAT32 = 7  # foxglove.NumericType.FLOAT32
+_POINT_NAMES = ("x", "y", "z", "power", "snr", "radial_velocity")
 _POINT_FIELDS = [
-    {"name": name, "offset": 4 * i, "type": _FLOAT32}
-    for i, name in enumerate(("x", "y", "z", "power", "snr"))
+    {"name": name, "offset": 4 * i, "type": _FLOAT32} for i, name in enumerate(_POINT_NAMES)
 ]
+POINT_STRIDE = 4 * len(_POINT_NAMES)
 
 
 def _stamp(time_s: float) -> dict[str, int]:
@@ -61,6 +67,11 @@ def _stamp(time_s: float) -> dict[str, int]:
 def _truth_fields(obj: Any) -> dict[str, Any]:
     """A ground-truth object's fields (flat scalars: no deep copy as in ``asdict``)."""
     return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
+def _number_or_null(value: float) -> float | None:
+    """A float for JSON, None (``null``) for NaN, which JSON cannot hold."""
+    return None if math.isnan(value) else value
 
 
 def _dumps(obj: Any) -> bytes:
@@ -193,13 +204,16 @@ class McapProductWriter(ProductWriter):
                         "y_m": float(tg.y[i]),
                         "power_db": float(tg.power[i]),
                         "snr_db": float(tg.snr[i]),
+                        "radial_velocity_mps": _number_or_null(float(tg.radial_velocity[i])),
+                        "cluster_size": int(tg.cluster_size[i]),
                     }
                     for i in range(len(tg))
                 ],
             },
         )
-        pts = np.zeros((len(tg), 5), dtype="<f4")
+        pts = np.zeros((len(tg), len(_POINT_NAMES)), dtype="<f4")
         pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
+        pts[:, 5] = tg.radial_velocity
         self._add(
             "/radar/targets/points",
             t,
@@ -210,7 +224,7 @@ class McapProductWriter(ProductWriter):
                     "position": {"x": 0.0, "y": 0.0, "z": 0.0},
                     "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
                 },
-                "point_stride": 20,
+                "point_stride": POINT_STRIDE,
                 "fields": _POINT_FIELDS,
                 "data": base64.b64encode(pts.tobytes()).decode("ascii"),
             },

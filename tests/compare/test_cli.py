@@ -39,6 +39,9 @@ def test_table_marks_the_better_value(side_by_side: Path) -> None:
     conv, prop = row.split()[-2:]
     assert prop.endswith("*") and not conv.endswith("*")
     assert "vehicle2" in r.output and "agreement" in r.output
+    assert "radial velocity RMSE (m/s)" in r.output
+    assert "radial velocity RMSE vehicle1 (m/s)" in r.output
+    assert "duplicates" in r.output
 
 
 def test_json_is_documented_and_versioned(side_by_side: Path) -> None:
@@ -56,8 +59,18 @@ def test_json_is_documented_and_versioned(side_by_side: Path) -> None:
         "false_targets_per_cycle",
         "pair_cycles",
         "pair_resolution_rate",
+        "duplicate_targets_per_cycle",
+        "radial_velocity_rmse_mps",
         "objects",
     }
+    for p in obj["pipelines"]:
+        t = p["truth"]
+        assert 0.0 <= t["duplicate_targets_per_cycle"] <= t["false_targets_per_cycle"]
+        v = t["radial_velocity_rmse_mps"]
+        assert v is None or (isinstance(v, float) and v >= 0.0)  # null: no velocity estimated
+        for o in t["objects"]:
+            assert {"duplicate_targets_per_cycle", "radial_velocity_rmse_mps"} <= set(o)
+            assert o["duplicate_targets_per_cycle"] >= 0.0
     missing = _keys(obj, set()) - _documented()
     assert not missing, f"keys not documented in {DOC.name}: {sorted(missing)}"
     # stable: the same input gives the same numbers (timing aside)

@@ -100,3 +100,48 @@ def test_plot_cycle_keeps_that_cycles_images(side_by_side: Path) -> None:
     assert s.image_db["proposed"].shape == (s.range_m.size, s.azimuth_deg["proposed"].size)
     with pytest.raises(UsageError, match="--plot-cycle = 99"):
         compare_recording(side_by_side, load_pipelines(["proposed"]), images=True, plot_cycle=99)
+
+
+def test_velocity_rmse_compares_the_target_list_with_the_recorded_truth(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Truth velocities written as 2 m/s (vehicle1) and 0 m/s (vehicle2); every target
+    reports 0.5 m/s, except in odd cycles, where it reports NaN (not estimated).
+    The RMSE is then exactly 1.5 and 0.5 m/s over the even cycles' matches."""
+    from dataclasses import replace
+
+    from radarcli.io.mcap_codec import TruthObject
+    from radarcli.io.recording import RecordingWriter
+    from radarcli.sim.run import simulate_cycles
+    from radarcli.sim.scenario import load_scenario
+
+    path = tmp_path / "moving.mcap"
+    scenario = load_scenario("side-by-side")
+    truth_v = {"vehicle1": 2.0, "vehicle2": 0.0}
+    with RecordingWriter(path, scenario.radar) as writer:
+        for cyc in simulate_cycles(scenario, 6, 1):
+            writer.write_cycle(cyc.index, cyc.time_s, cyc.adc)
+            objs = [
+                TruthObject(
+                    t.object_id, t.x_m, t.y_m, t.range_m, t.azimuth_deg, truth_v[t.object_id]
+                )
+                for t in cyc.truth
+            ]
+            writer.write_truth(cyc.index, cyc.time_s, objs)
+    step = Pipeline.step
+
+    def step_with_velocity(self: Pipeline, index: int, *args: object) -> object:
+        res, state = step(self, index, *args)  # type: ignore[arg-type]
+        v = np.full(len(res.targets), math.nan if index % 2 else 0.5)
+        return replace(res, targets=replace(res.targets, radial_velocity=v)), state
+
+    monkeypatch.setattr(Pipeline, "step", step_with_velocity)
+    c = compare_recording(path, load_pipelines(["proposed"]))
+    t = c.runs[0].truth
+    assert t is not None
+    v1, v2 = t.objects
+    assert v1.cycles_detected > 0 and v2.cycles_detected > 0
+    assert v1.radial_velocity_rmse_mps == pytest.approx(1.5)
+    assert v2.radial_velocity_rmse_mps == pytest.approx(0.5)
+    # pooled over both objects' matches: between the two (exact values in test_metrics.py)
+    assert 0.5 < t.radial_velocity_rmse_mps < 1.5
