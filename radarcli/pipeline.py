@@ -11,14 +11,16 @@ two pieces with the state carried across equals processing it whole.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from radarcli import dsp
-from radarcli.dsp.cfar import Detections, detect_rows, merge_detections
+from radarcli.detector import BinDetections, Detector, DetectorState
+from radarcli.dsp.cluster import cluster_labels
+from radarcli.dsp.doppler import radial_velocity_mps
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.products import CycleResult, TargetList
@@ -40,6 +42,7 @@ class PipelineState:
     last_index, last_time_s : the previous cycle's index and time (s).
     cycles_averaged : cycles folded into ``covariance`` since the last reset.
     resets : number of resets (gaps) so far.
+    detection : the detection stage's own time average (:class:`DetectorState`).
     """
 
     covariance: NDArray[np.generic] | None = None
@@ -47,6 +50,19 @@ class PipelineState:
     last_time_s: float | None = None
     cycles_averaged: int = 0
     resets: int = 0
+    detection: DetectorState = field(default_factory=DetectorState)
+
+
+@dataclass(frozen=True)
+class _Waves:
+    """The targets of a block before clustering: parallel (W,) arrays, cycle-major."""
+
+    cycle: NDArray[np.int64]
+    range_m: NDArray[np.float64]
+    azimuth_deg: NDArray[np.float64]
+    power_db: NDArray[np.float64]
+    snr_db: NDArray[np.float64]
+    velocity_mps: NDArray[np.float64]
 
 
 def warmup_snapshots(n_per_cycle: float, alpha: float, cycles: int) -> float:
@@ -89,14 +105,15 @@ class Pipeline:
 
     def __init__(self, radar: RadarConfig, config: PipelineConfig, *, image: bool = True) -> None:
         config.check_for_array(radar.num_channels)
+        config = config.for_radar(radar.azimuth_limit_deg)
         self.radar = radar
+        #: The configuration with the azimuth grid resolved for this radar.
         self.config = config
         self.image = image
         self.num_bins = radar.num_range_bins
         self.range_m = dsp.range_axis_m(self.num_bins, radar.range_resolution_m)
-        self.azimuth_deg = np.linspace(
-            config.azimuth_min_deg, config.azimuth_max_deg, config.num_azimuths
-        )
+        az_lo, az_hi = config.azimuth_limits_deg()
+        self.azimuth_deg = np.linspace(az_lo, az_hi, config.num_azimuths)
         self.array_size = config.spatial_smoothing or radar.num_channels
         subarrays = (
             radar.num_channels - config.spatial_smoothing + 1 if config.spatial_smoothing else 1
@@ -122,6 +139,8 @@ class Pipeline:
         # Effective snapshots during warm-up, by cycles averaged (see warmup_snapshots).
         self._warmup_cache: dict[int, float] = {}
         self.first_bin = int(np.ceil(config.detection.min_range_m / radar.range_resolution_m))
+        self.detector = Detector(radar, config, az_lo, az_hi, self.first_bin)
+        self.wavelength_m = radar.wavelength_m
         #: (N, K, S) of one ADC cycle.
         self.adc_shape = (radar.chirps_per_cycle, radar.num_channels, radar.samples_per_chirp)
         #: Cycles per :meth:`step_block` call in :func:`radarcli.process.run_pipeline`:
@@ -283,12 +302,15 @@ class Pipeline:
         # index restarts the average), then the recursion over the block.
         resets: list[bool] = []
         fresh: list[bool] = []  # the average starts again at this cycle
+        det_fresh: list[bool] = []  # the detection average starts again at this cycle
         averaged: list[int] = []
         averaging, count = state.covariance is not None, state.cycles_averaged
         last_index, last_time_s = state.last_index, state.last_time_s
         for j in range(B):
-            reset = self._needs_reset(averaging, last_index, last_time_s, idx[j], tim[j])
+            gap = self._needs_reset(True, last_index, last_time_s, idx[j], tim[j])
+            reset = gap and averaging
             fresh.append(reset or not averaging)
+            det_fresh.append(gap or (j == 0 and state.detection.average is None))
             count = 1 if fresh[-1] else count + 1
             averaged.append(count)
             resets.append(reset)
@@ -296,6 +318,7 @@ class Pipeline:
         r: NDArray[Any] = r_new
         if alpha > 0:
             r = dsp.time_average_block(state.covariance, r_new, alpha, fresh)
+        dets, det_states, beam_maps = self.detector.step_block(cube, det_fresh, state.detection)
         states: list[PipelineState] = []
         total_resets = state.resets
         for j in range(B):
@@ -307,35 +330,10 @@ class Pipeline:
                     last_time_s=tim[j],
                     cycles_averaged=averaged[j],
                     resets=total_resets,
+                    detection=det_states[j],
                 )
             )
         snaps = self.snapshots_for(np.array([s.cycles_averaged for s in states]))
-
-        det_cfg = self.config.detection
-        # Detection profiles in priority order (see DetectionConfig): this cycle's
-        # power first (where objects are now), then the mean element power from
-        # the time-averaged covariance, which adds the echoes that faded this cycle.
-        profiles = []
-        if det_cfg.profile == "cycle" or (det_cfg.profile == "both" and alpha > 0):
-            profiles.append(np.mean(np.abs(cube) ** 2, axis=(1, 2)).astype(np.float64))
-        if det_cfg.profile in ("averaged", "both"):
-            m = r.shape[-1]
-            profiles.append(np.real(np.einsum("cbii->cb", r)).astype(np.float64) / m)
-        found = [
-            detect_rows(
-                p,
-                kind=det_cfg.cfar,
-                guard_cells=det_cfg.guard_cells,
-                training_cells=det_cfg.training_cells,
-                pfa=det_cfg.pfa,
-                os_rank_fraction=det_cfg.os_rank_fraction,
-                min_snr_db=det_cfg.min_snr_db,
-                first_bin=self.first_bin,
-                max_detections=det_cfg.max_detections,
-            )
-            for p in profiles
-        ]
-        dets = [f[0] if len(f) == 1 else merge_detections(*f) for f in zip(*found, strict=True)]
 
         nb = self.num_bins
         r_rows = r.reshape(B * nb, *r.shape[2:])
@@ -349,9 +347,9 @@ class Pipeline:
             image_db *= np.float32(10.0)
             image_db = image_db.reshape(B, nb, -1)
 
-        # Sub-bin range from this cycle's profile where there is one (the averaged
-        # profile lags behind a moving object).
-        targets, num_sources = self._targets(idx, tim, r_rows, profiles[0], dets, snaps, analysed)
+        targets, num_sources = self._targets(
+            idx, tim, r_rows, cube, beam_maps, dets, snaps, analysed
+        )
         results = [
             CycleResult(
                 index=idx[j],
@@ -371,16 +369,18 @@ class Pipeline:
         index: list[int],
         time_s: list[float],
         r: NDArray[np.generic],
-        profile: NDArray[np.float64],
-        dets: list[Detections],
+        cube: NDArray[np.complexfloating],
+        beam_maps: NDArray[np.float64],
+        dets: list[BinDetections],
         snaps: NDArray[np.float64] | None,
         analysed: tuple[Any, ...] | None,
     ) -> tuple[list[TargetList], list[NDArray[np.int64]]]:
         """Waves of the detected bins (and their neighbours) as targets, per cycle.
 
-        ``r``: (B * bins, M, M) averaged covariances, cycle-major; ``profile``:
-        (B, bins); ``dets``: each cycle's detections; ``analysed``: the output
-        of ``plan.analyse`` for all of ``r`` when the image was computed.
+        ``r``: (B * bins, M, M) averaged covariances, cycle-major; ``cube``:
+        (B, N, K, bins) range cubes; ``beam_maps``: (B, J, bins) this cycle's
+        detection beam maps; ``dets``: each cycle's detections; ``analysed``:
+        the output of ``plan.analyse`` for all of ``r`` when the image was computed.
 
         An object between two range bins leaks into both, and two objects a
         bin apart share a detection; so the DOA runs on each detected bin and
@@ -400,6 +400,7 @@ class Pipeline:
         det_row = np.repeat(np.arange(B), counts)
         det_bin = np.concatenate([d.bins for d in dets]).astype(np.int64)
         det_noise = np.concatenate([d.noise for d in dets])
+        det_beam = np.concatenate([d.beams for d in dets]).astype(np.int64)
         det_key = det_row * nbins + det_bin  # increasing: cycles in order, bins sorted
         nb = det_cfg.neighbour_bins
         offsets = np.arange(-nb, nb + 1)
@@ -439,9 +440,10 @@ class Pipeline:
             az[need, 0] = az1[:, 0]
             num_src = np.where(need, 1, num_src)
 
-        # Sub-bin range of each detection from a parabola through the log profile.
+        # Sub-bin range of each detection from a parabola through the log power of
+        # this cycle's beam map in the detection's beam.
         around = np.clip(det_bin[:, None] + np.array([-1, 0, 1]), 0, nbins - 1)
-        lp = np.log(np.maximum(profile[det_row[:, None], around], 1e-300))
+        lp = np.log(np.maximum(beam_maps[det_row[:, None], det_beam[:, None], around], 1e-300))
         frac = _parabolic_offset(lp[:, 0], lp[:, 1], lp[:, 2])
         cand_range = cand_bin.astype(np.float64) * res
         cand_range[det_pos] = (det_bin + frac) * res
@@ -454,6 +456,14 @@ class Pipeline:
             wave_snr_db = 10.0 * np.log10(powers / noise[:, None])
             power_db = 10.0 * np.log10(powers)
         ok = np.isfinite(az) & (wave_snr_db >= det_cfg.min_wave_snr_db)
+        # The strongest wave of a detected bin is a target whatever its own SNR: the
+        # detection already found an object there.
+        det_rows = np.flatnonzero(is_det)
+        if det_rows.size and az.shape[1]:
+            finite = np.isfinite(powers[det_rows])
+            best = np.argmax(np.where(finite, powers[det_rows], -np.inf), axis=1)
+            has = finite[np.arange(det_rows.size), best]
+            ok[det_rows[has], best[has]] = True
         rows, cols = np.nonzero(ok)
         # Per cycle: waves of the detected bins first, strongest first; then drop
         # copies of a kept wave in an adjacent bin. (The time-averaged covariance of
@@ -490,38 +500,94 @@ class Pipeline:
         keep.sort(key=lambda k: (w_cycle[k], w_bin[k], w_az[k]))
         sel = np.array(keep, dtype=np.int64)
         rr, cc = rows[sel], cols[sel]
-        azv = az[rr, cc].astype(np.float64)
-        rng = cand_range[rr]
+        vel = self._velocities(cube, cand_row[rr], cand_bin[rr], az[rr], cc)
         pw = powers[rr, cc]
         with np.errstate(divide="ignore"):
             p_db = 10.0 * np.log10(np.maximum(pw, 1e-30))
             snr_db = 10.0 * np.log10(np.maximum(pw, 1e-30) / noise[rr])
-        rad = np.deg2rad(azv)
-        x, y = rng * np.cos(rad), rng * np.sin(rad)
-        cyc = cand_row[rr]
-        bounds = np.searchsorted(cyc, np.arange(B + 1))
+        waves = _Waves(
+            cycle=cand_row[rr],
+            range_m=cand_range[rr],
+            azimuth_deg=az[rr, cc].astype(np.float64),
+            power_db=p_db,
+            snr_db=snr_db,
+            velocity_mps=vel,
+        )
         det_bounds = np.concatenate(([0], np.cumsum(counts)))
         src_det = num_src[det_pos]
-        targets, sources = [], []
-        for j in range(B):
-            a, b = bounds[j], bounds[j + 1]
-            n = int(b - a)
-            targets.append(
-                TargetList(
-                    cycle=np.full(n, index[j], dtype=np.int64),
-                    time=np.full(n, time_s[j], dtype=np.float64),
-                    range=rng[a:b],
-                    azimuth=azv[a:b],
-                    x=x[a:b],
-                    y=y[a:b],
-                    power=p_db[a:b],
-                    snr=snr_db[a:b],
-                    radial_velocity=np.full(n, np.nan),
-                    cluster_size=np.ones(n, dtype=np.int64),
-                )
-            )
-            sources.append(src_det[det_bounds[j] : det_bounds[j + 1]])
+        targets = [self._objects(waves, j, index[j], time_s[j]) for j in range(B)]
+        sources = [src_det[det_bounds[j] : det_bounds[j + 1]] for j in range(B)]
         return targets, sources
+
+    def _objects(self, waves: _Waves, j: int, index: int, time_s: float) -> TargetList:
+        """Cycle ``j``'s waves as targets, one per object (strongest of each cluster)."""
+        det_cfg = self.config.detection
+        a, b = np.searchsorted(waves.cycle, [j, j + 1])
+        labels = cluster_labels(
+            waves.range_m[a:b],
+            waves.azimuth_deg[a:b],
+            waves.velocity_mps[a:b],
+            range_gap_m=det_cfg.cluster_range_bins * self.radar.range_resolution_m,
+            azimuth_gap_deg=det_cfg.cluster_azimuth_deg,
+            velocity_gap_mps=det_cfg.cluster_velocity_mps,
+        )
+        strongest = np.lexsort((-waves.power_db[a:b], labels))
+        first = np.ones(strongest.size, dtype=bool)
+        first[1:] = labels[strongest[1:]] != labels[strongest[:-1]]
+        keep = a + np.sort(strongest[first])  # in the waves' order: by bin, then azimuth
+        size = np.bincount(labels)[labels[keep - a]].astype(np.int64)
+        rng, azv = waves.range_m[keep], waves.azimuth_deg[keep]
+        rad = np.deg2rad(azv)
+        n = keep.size
+        return TargetList(
+            cycle=np.full(n, index, dtype=np.int64),
+            time=np.full(n, time_s, dtype=np.float64),
+            range=rng,
+            azimuth=azv,
+            x=rng * np.cos(rad),
+            y=rng * np.sin(rad),
+            power=waves.power_db[keep],
+            snr=waves.snr_db[keep],
+            radial_velocity=waves.velocity_mps[keep],
+            cluster_size=size,
+        )
+
+    def _velocities(
+        self,
+        cube: NDArray[np.complexfloating],
+        rows: NDArray[np.int64],
+        bins: NDArray[np.int64],
+        az: NDArray[np.floating[Any]],
+        col: NDArray[np.int64],
+    ) -> NDArray[np.float64]:
+        """Radial velocity (m/s) of wave ``az[i, col[i]]`` of cycle ``rows[i]``, bin ``bins[i]``.
+
+        The wave's amplitude on each chirp is the least-squares fit of all the
+        bin's waves (``az[i]``, NaN-padded) to the bin's K channels, so the
+        other waves at this range do not bias its Doppler phase; then
+        :func:`radarcli.dsp.doppler.radial_velocity_mps`.
+        """
+        out = np.full(rows.size, np.nan)
+        if rows.size == 0 or self.radar.chirps_per_cycle < 2:
+            return out
+        x = cube[rows, :, :, bins]  # (W, N, K)
+        k = self.radar.num_channels
+        valid = np.isfinite(az)
+        nl = valid.sum(axis=1)
+        for lcount in np.unique(nl):
+            sel = np.flatnonzero(nl == lcount)
+            cols = np.argsort(np.where(valid[sel], az[sel], np.inf), axis=1, kind="stable")
+            cols = cols[:, :lcount]
+            angles = np.take_along_axis(az[sel], cols, 1)
+            a = dsp.steering_matrix(
+                k, angles.ravel(), self.radar.element_spacing_wavelengths
+            ).reshape(k, sel.size, int(lcount))
+            pinv = np.linalg.pinv(np.ascontiguousarray(a.transpose(1, 0, 2)))  # (n, L, K)
+            which = np.argmax(cols == col[sel, None], axis=1)
+            filt = pinv[np.arange(sel.size), which]  # (n, K)
+            s = np.einsum("wk,wnk->wn", filt, x[sel])
+            out[sel] = radial_velocity_mps(s, self.wavelength_m, self.radar.chirp_period_s)
+        return out
 
     def _peaks_here_all(
         self,

@@ -63,46 +63,57 @@ def _check(cond: bool, source: str, name: str, value: Any, limit: str) -> None:
 
 @dataclass(frozen=True)
 class DetectionConfig:
-    """Detection on the channel-integrated range profile.
+    """Detection in range x azimuth, then the waves of the detected bins as targets.
 
-    Profiles: ``"averaged"``, the mean element power of each range bin taken
-    from the pipeline's covariance, which is time-averaged (eq. 23) when
-    alpha > 0, so an echo that fades for one cycle (Swerling 1) stays
-    detected, as it stays in the averaged covariance; ``"cycle"``, the power
-    ``|X|^2`` of this cycle's range FFT averaged over chirps and channels
-    (identical to "averaged" when alpha = 0); ``"both"`` (default), the union
-    of the two, one detection per object, the cycle profile's first: the
-    averaged profile smears a target that moves across range bins (3 m/s
-    relative speed crosses a 0.75 m bin in five cycles) into a ridge that lags
-    behind it and raises the CFAR noise estimate of its neighbours, so it only
-    adds the objects the cycle profile misses. A bin is detected when it exceeds
-    the CFAR threshold, its estimated SNR is at least ``min_snr_db``, and it is
-    a local maximum along range (one detection per object).
+    See :mod:`radarcli.detector` and docs/process.md ("Detection"). Beam maps
+    (Bartlett power in beams ``beam_oversampling`` times denser than the
+    array's beamwidth, over the pipeline's azimuth grid) are tested by a CFAR
+    (``cfar``: ``"os"`` or ``"ca"``) along range in every beam, over
+    ``training_cells`` independent cells either side beyond ``guard_cells``;
+    the threshold gives ``pfa`` per range–beam cell for the looks in the map.
+    ``profile``: ``"cycle"`` tests this cycle's map, ``"averaged"`` its time
+    average with forgetting factor ``alpha`` (dimensionless, eq. 23 applied to
+    the map; it keeps a fading echo detected, whatever the pipeline's own
+    alpha), ``"both"`` (default) both at ``pfa / 2``, this cycle's detections
+    first (the average lags behind a moving object). A cell is a detection
+    when it exceeds the threshold and is a local maximum over 3 x 3 beams x
+    bins; each detected bin is a candidate for the DOA.
 
     Each detected bin and its ``neighbour_bins`` neighbours on each side get
     L waves from the spectrum (an object between two bins, or two objects a bin
     apart, leak into both); a wave seen in adjacent bins less than
-    ``merge_azimuth_deg`` apart counts once (the strongest copy). A wave becomes a
-    target when its estimated SNR (least-squares power over the CFAR noise)
-    is at least ``min_wave_snr_db`` and it is within
+    ``merge_azimuth_deg`` apart counts once (the strongest copy). The strongest
+    wave of a detected bin is always a target (the detection found an object
+    there); every further wave must have an estimated SNR (least-squares
+    power over the CFAR noise) of at least ``min_wave_snr_db`` and be within
     ``wave_dynamic_range_db`` of the strongest wave of its bin. This drops the
     spurious waves an order rule adds at very high SNR (model mismatch:
     window leakage, quantization), which carry almost no power.
+
+    One target per object: targets of one cycle closer than
+    ``cluster_range_bins`` range bins, ``cluster_azimuth_deg`` and
+    ``cluster_velocity_mps`` to each other (chained) are one object; the
+    strongest is kept with the count in ``cluster_size`` (0 in any of the
+    three switches the merging off).
     """
 
     cfar: CfarKind = "os"
     profile: DetectionProfile = "both"
     guard_cells: int = 2
     training_cells: int = 8
+    alpha: float = 0.9
     pfa: float = 1e-5
     os_rank_fraction: float = 0.75
-    min_snr_db: float = 12.0
+    beam_oversampling: float = 3.0
     min_range_m: float = 1.0
-    max_detections: int = 32
+    max_detections: int = 64
     min_wave_snr_db: float = 3.0
     wave_dynamic_range_db: float = 30.0
     neighbour_bins: int = 1
     merge_azimuth_deg: float = 1.0
+    cluster_range_bins: float = 1.5
+    cluster_azimuth_deg: float = 2.0
+    cluster_velocity_mps: float = 1.0
 
     def __post_init__(self) -> None:
         self.validate("pipeline")
@@ -126,7 +137,25 @@ class DetectionConfig:
             self.training_cells,
             "an integer >= 1",
         )
+        _check(
+            self.profile in get_args(DetectionProfile),
+            s,
+            "profile",
+            self.profile,
+            f"one of {get_args(DetectionProfile)}",
+        )
+        _check(0 <= self.alpha < 1, s, "alpha", self.alpha, "must satisfy 0 <= alpha < 1")
         _check(0 < self.pfa < 1, s, "pfa", self.pfa, "in (0, 1)")
+        _check(
+            1 <= self.beam_oversampling <= 16,
+            s,
+            "beam_oversampling",
+            self.beam_oversampling,
+            "in 1..16",
+        )
+        for name in ("cluster_range_bins", "cluster_azimuth_deg", "cluster_velocity_mps"):
+            value = getattr(self, name)
+            _check(math.isfinite(value) and value >= 0, s, name, value, "finite and >= 0")
         _check(
             0 < self.os_rank_fraction <= 1,
             s,
@@ -134,7 +163,6 @@ class DetectionConfig:
             self.os_rank_fraction,
             "in (0, 1]",
         )
-        _check(math.isfinite(self.min_snr_db), s, "min_snr_db", self.min_snr_db, "finite")
         _check(self.min_range_m >= 0, s, "min_range_m", self.min_range_m, ">= 0")
         _check(
             math.isfinite(self.min_wave_snr_db),
@@ -175,6 +203,10 @@ class PipelineConfig:
     averaging). ``sources`` is the number of waves L per range bin: a fixed
     integer or a rule (``mdl``, ``aic``) on the effective number of
     snapshots. ``spatial_smoothing`` is the subarray size (0 = off).
+    ``azimuth_min_deg`` / ``azimuth_max_deg``: the azimuth grid of the image
+    and of detection; None (the default) takes the radar's field of view
+    (``RadarConfig.azimuth_limit_deg``): :meth:`for_radar` fills them in, and
+    outputs carry the resolved values.
     ``reset_gap_factor``: the time average restarts when two consecutive
     cycles are further apart than this many cycle periods (or their index
     jumps), since the old covariance no longer describes the scene.
@@ -187,8 +219,8 @@ class PipelineConfig:
     sources: int | SourceRule = "mdl"
     window: str = "hann"
     remove_dc: bool = False
-    azimuth_min_deg: float = -30.0
-    azimuth_max_deg: float = 30.0
+    azimuth_min_deg: float | None = None
+    azimuth_max_deg: float | None = None
     azimuth_step_deg: float = 0.1
     spatial_smoothing: int = 0
     reset_gap_factor: float = 2.5
@@ -228,28 +260,24 @@ class PipelineConfig:
                 self.sources,
                 "an integer >= 1 (a detected bin holds a wave) or 'mdl' or 'aic'",
             )
-        _check(
-            -90 <= self.azimuth_min_deg < self.azimuth_max_deg <= 90,
-            s,
-            "azimuth_min_deg/azimuth_max_deg",
-            (self.azimuth_min_deg, self.azimuth_max_deg),
-            "need -90 <= min < max <= 90",
-        )
-        _check(
-            0 < self.azimuth_step_deg <= (self.azimuth_max_deg - self.azimuth_min_deg),
-            s,
-            "azimuth_step_deg",
-            self.azimuth_step_deg,
-            "must be > 0 and no wider than the grid",
-        )
-        _check(
-            self.num_azimuths <= MAX_AZIMUTHS,
-            s,
-            "azimuth_step_deg",
-            self.azimuth_step_deg,
-            f"the grid would have {self.num_azimuths} angles, more than {MAX_AZIMUTHS} "
-            "(each cycle's image is bins x angles float32)",
-        )
+        for name in ("azimuth_min_deg", "azimuth_max_deg"):
+            value = getattr(self, name)
+            _check(
+                value is None or (isinstance(value, int | float) and -90 <= value <= 90),
+                s,
+                name,
+                value,
+                "an angle in -90..90 deg (omit it for the radar's field of view)",
+            )
+        if self.azimuth_min_deg is not None and self.azimuth_max_deg is not None:
+            _check(
+                self.azimuth_min_deg < self.azimuth_max_deg,
+                s,
+                "azimuth_min_deg/azimuth_max_deg",
+                (self.azimuth_min_deg, self.azimuth_max_deg),
+                "need -90 <= min < max <= 90",
+            )
+        self._check_grid(s)
         _check(
             isinstance(self.spatial_smoothing, int) and self.spatial_smoothing >= 0,
             s,
@@ -269,9 +297,50 @@ class PipelineConfig:
         )
         self.detection.validate(s)
 
+    def _check_grid(self, s: str) -> None:
+        lo, hi = self.azimuth_limits_deg()
+        _check(
+            0 < self.azimuth_step_deg <= (hi - lo),
+            s,
+            "azimuth_step_deg",
+            self.azimuth_step_deg,
+            "must be > 0 and no wider than the grid",
+        )
+        _check(
+            self.num_azimuths <= MAX_AZIMUTHS,
+            s,
+            "azimuth_step_deg",
+            self.azimuth_step_deg,
+            f"the grid would have {self.num_azimuths} angles, more than {MAX_AZIMUTHS} "
+            "(each cycle's image is bins x angles float32)",
+        )
+
+    def azimuth_limits_deg(self, field_of_view_deg: float = 90.0) -> tuple[float, float]:
+        """(min, max) of the azimuth grid, a missing bound from ``+-field_of_view_deg``."""
+        lo = -field_of_view_deg if self.azimuth_min_deg is None else float(self.azimuth_min_deg)
+        hi = field_of_view_deg if self.azimuth_max_deg is None else float(self.azimuth_max_deg)
+        return lo, hi
+
+    def for_radar(self, field_of_view_deg: float, source: str = "pipeline") -> PipelineConfig:
+        """This configuration with the azimuth grid resolved for a radar's field of view (deg).
+
+        A bound the configuration leaves out becomes ``+-field_of_view_deg``;
+        the result is validated (a set bound on the other side of the field of
+        view's edge gives an empty grid, an error).
+        """
+        lo, hi = self.azimuth_limits_deg(field_of_view_deg)
+        if lo >= hi:
+            raise ConfigError(
+                f"{source} {self.name!r}: azimuth_min_deg/azimuth_max_deg = ({lo!r}, {hi!r}) "
+                f"is invalid: an empty grid in the radar's field of view of "
+                f"+-{field_of_view_deg:g} deg"
+            )
+        return dataclasses.replace(self, azimuth_min_deg=lo, azimuth_max_deg=hi)
+
     @property
     def num_azimuths(self) -> int:
-        return round((self.azimuth_max_deg - self.azimuth_min_deg) / self.azimuth_step_deg) + 1
+        lo, hi = self.azimuth_limits_deg()
+        return round((hi - lo) / self.azimuth_step_deg) + 1
 
     def check_for_array(self, num_channels: int, source: str = "pipeline") -> None:
         """Raise ConfigError when the pipeline cannot run on a K-element array."""
@@ -316,6 +385,10 @@ _DET_FIELDS = {f.name for f in dataclasses.fields(DetectionConfig)}
 def _coerce(base: Any, key: str, value: Any, source: str) -> Any:
     """Check a TOML/CLI value against the type of the field it replaces."""
     current = getattr(base, key)
+    if key in ("azimuth_min_deg", "azimuth_max_deg"):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{source}: {key} = {value!r} must be a number (deg)")
+        return float(value)
     if isinstance(current, bool):
         if not isinstance(value, bool):
             raise ConfigError(f"{source}: {key} = {value!r} must be true or false")

@@ -21,20 +21,33 @@ def test_presets() -> None:
 
 
 def test_grid_size() -> None:
-    assert preset("proposed").num_azimuths == 601
+    """No bounds: the radar's field of view decides (+-90 deg until resolved)."""
+    p = preset("proposed")
+    assert (p.azimuth_min_deg, p.azimuth_max_deg) == (None, None)
+    assert p.num_azimuths == 1801
+    assert p.for_radar(60.0).num_azimuths == 1201
+    assert p.for_radar(60.0).azimuth_limits_deg() == (-60.0, 60.0)
+    narrow = apply_overrides(p, {"azimuth_min_deg": -20, "azimuth_max_deg": 20}, "t")
+    assert narrow.for_radar(60.0).num_azimuths == 401
+
+
+def test_grid_outside_field_of_view_is_an_error() -> None:
+    p = apply_overrides(preset("proposed"), {"azimuth_min_deg": 70}, "t")
+    with pytest.raises(ConfigError, match="empty grid in the radar's field of view"):
+        p.for_radar(60.0)
 
 
 def test_toml_file(tmp_path: Path) -> None:
     f = tmp_path / "mine.toml"
     f.write_text(
         'preset = "conventional"\nalpha = 0.5\nsources = 2\nazimuth_step_deg = 0.5\n'
-        '[detection]\ncfar = "os"\nmin_snr_db = 15\n'
+        '[detection]\ncfar = "ca"\nalpha = 0.8\n'
     )
     cfg = load_pipeline(str(f))
     assert cfg.name == "mine"
     assert (cfg.unitary, cfg.alpha, cfg.sources, cfg.azimuth_step_deg) == (False, 0.5, 2, 0.5)
-    assert cfg.detection.cfar == "os"
-    assert cfg.detection.min_snr_db == 15.0
+    assert cfg.detection.cfar == "ca"
+    assert cfg.detection.alpha == 0.8
 
 
 @pytest.mark.parametrize(

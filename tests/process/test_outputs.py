@@ -31,7 +31,8 @@ def test_hdf5_in_xarray(outputs: dict[str, Path]) -> None:
     with xr.open_dataset(outputs["h5"], engine="h5netcdf") as ds:
         assert ds["image"].dims == ("time", "range", "azimuth")
         assert ds["image"].dtype == np.float32
-        assert ds.sizes == {"time": 60, "range": 256, "azimuth": 601}
+        # The grid follows the scene's field of view, +-60 deg by 0.1 deg.
+        assert ds.sizes == {"time": 60, "range": 256, "azimuth": 1201}
         assert ds["time"].attrs["units"] == "s"
         assert ds["range"].attrs["units"] == "m"
         assert ds["azimuth"].attrs["units"] == "deg"
@@ -63,7 +64,7 @@ def test_hdf5_in_xarray(outputs: dict[str, Path]) -> None:
 def test_hdf5_chunked_compressed(outputs: dict[str, Path]) -> None:
     with h5py.File(outputs["h5"]) as f:
         img = f["image"]
-        assert img.chunks == (1, 256, 601)
+        assert img.chunks == (1, 256, 1201)
         assert img.compression == "gzip"
         assert img.maxshape[0] is None
 
@@ -94,7 +95,7 @@ def test_mcap_validates_and_streams(outputs: dict[str, Path]) -> None:
                 assert payload["encoding"] == "32FC1"
                 assert payload["step"] == 4 * payload["width"]
                 img = np.frombuffer(base64.b64decode(payload["data"]), "<f4")
-                assert img.size == payload["width"] * payload["height"] == 256 * 601
+                assert img.size == payload["width"] * payload["height"] == 256 * 1201
             if channel.topic == "/radar/targets/points":
                 assert schema.name == "foxglove.PointCloud"
                 n = len(base64.b64decode(payload["data"])) // payload["point_stride"]
@@ -102,7 +103,7 @@ def test_mcap_validates_and_streams(outputs: dict[str, Path]) -> None:
                 assert n >= 0
             if channel.topic == "/radar/pipeline":
                 assert len(payload["image_rows_range_m"]) == 256
-                assert payload["image_cols_azimuth_deg"][0] == pytest.approx(30.0)
+                assert payload["image_cols_azimuth_deg"][0] == pytest.approx(60.0)
     assert counts == {
         "/radar/pipeline": 1,
         "/radar/image": 60,

@@ -76,7 +76,8 @@ def test_no_image_gives_same_targets(scenes: dict[str, Path]) -> None:
         ra, sa = a.step(c.index, c.time_s, c.adc, sa)
         rb, sb = b.step(c.index, c.time_s, c.adc, sb)
         assert rb.image_db is None and ra.image_db is not None
-        assert ra.image_db.shape == (256, 601) and ra.image_db.dtype == np.float32
+        # The scene's field of view (+-60 deg) sets the grid: 1201 angles by 0.1 deg.
+        assert ra.image_db.shape == (256, 1201) and ra.image_db.dtype == np.float32
         np.testing.assert_array_equal(ra.targets.azimuth, rb.targets.azimuth)
 
 

@@ -1,0 +1,283 @@
+"""The detection stage: CFAR on range x azimuth beam maps, integrated across cycles.
+
+Why range x azimuth: a car and a guard rail at the same range share one range
+bin; on the channel-averaged range profile the car is a few dB above the rail
+and a 1-D CFAR loses it whenever its echo fades. In a beam map the two are in
+different beams, and the rail, extended along range, is masked by its own
+training cells.
+
+Per cycle (:meth:`Detector.step_block`):
+
+1. Beam map ``P`` (:func:`radarcli.dsp.detection.beam_power`), beams evenly
+   spaced in ``sin(theta)`` over the pipeline's azimuth grid.
+2. Its own time average ``M`` with ``detection.alpha`` (eq. 23 on the map, kept
+   in :class:`DetectorState`): a Swerling-1 echo that fades in one cycle
+   stays above threshold, whatever the pipeline's own ``alpha`` (the
+   pipelines differ in their DOA, not in what they detect).
+3. CFAR along range in every beam (CA or OS over ``2 x training_cells``
+   training cells spaced so that their noise is independent for the range
+   window, :func:`~radarcli.dsp.detection.training_stride`), with the
+   multiplier that gives ``pfa`` per range–beam cell for the looks actually in
+   the map: ``N`` chirps for one cycle, the eq. 23 weights of the cycles
+   averaged so far for ``M`` (:func:`~radarcli.dsp.detection.cfar_factor`).
+   ``profile = "both"`` tests ``P`` and ``M`` at ``pfa / 2`` each, so the union
+   keeps ``pfa``.
+4. Cells above threshold that are local maxima over 3 x 3 beams x bins; per
+   range bin the cell of highest SNR is the bin's detection.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+from numpy.typing import NDArray
+
+from radarcli.dsp import detection as ddet
+from radarcli.errors import ConfigError, DspError
+from radarcli.pipeline_config import PipelineConfig
+from radarcli.radar import RadarConfig
+
+#: Relative change of the averaged map's noise variance below which the warm-up is over.
+_STEADY_TOLERANCE = 0.01
+
+
+@dataclass(frozen=True)
+class DetectorState:
+    """The detection average carried from cycle to cycle.
+
+    ``average``: (beams, bins) float64 time-averaged beam map, None at the start
+    or after a reset; ``cycles_averaged``: cycles in it since the last (re)start.
+    """
+
+    average: NDArray[np.float64] | None = None
+    cycles_averaged: int = 0
+
+
+@dataclass(frozen=True)
+class BinDetections:
+    """Detected range bins of one cycle, increasing, one per bin.
+
+    ``beams``: beam index of the bin's strongest cell; ``power``: its map power;
+    ``noise``: its CFAR noise estimate (per-element power, the units of the
+    covariance); ``snr_db``: ``10 log10((power - noise) / (K noise))``, the
+    per-element SNR of a point echo in the beam centre.
+    """
+
+    bins: NDArray[np.int64]
+    beams: NDArray[np.int64]
+    power: NDArray[np.float64]
+    noise: NDArray[np.float64]
+    snr_db: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return int(self.bins.size)
+
+
+class Detector:
+    """Range x azimuth CFAR for one radar and pipeline configuration.
+
+    Parameters
+    ----------
+    radar : RadarConfig
+    config : PipelineConfig (its ``detection`` table and range window).
+    azimuth_min_deg, azimuth_max_deg : the pipeline's azimuth grid (deg).
+    first_bin : the first range bin tested (``detection.min_range_m``).
+    """
+
+    def __init__(
+        self,
+        radar: RadarConfig,
+        config: PipelineConfig,
+        azimuth_min_deg: float,
+        azimuth_max_deg: float,
+        first_bin: int,
+    ) -> None:
+        det = config.detection
+        self.config = det
+        self.num_channels = radar.num_channels
+        self.looks_per_cycle = radar.chirps_per_cycle
+        self.first_bin = first_bin
+        limit = max(abs(azimuth_min_deg), abs(azimuth_max_deg))
+        az, w = ddet.beam_grid(
+            radar.num_channels, radar.element_spacing_wavelengths, limit, det.beam_oversampling
+        )
+        keep = (az >= azimuth_min_deg - 1e-9) & (az <= azimuth_max_deg + 1e-9)
+        if not np.any(keep):  # a grid narrower than one beam spacing: the beam nearest its centre
+            keep = np.abs(az - 0.5 * (azimuth_min_deg + azimuth_max_deg)) == np.min(
+                np.abs(az - 0.5 * (azimuth_min_deg + azimuth_max_deg))
+            )
+        #: (J,) beam azimuths (deg) and (K, J) weights.
+        self.beam_azimuth_deg = az[keep]
+        self.weights = np.ascontiguousarray(w[:, keep])
+        samples = radar.samples_per_chirp
+        window = scipy.signal.get_window(config.window, samples)
+        self.stride = ddet.training_stride(window, samples)
+        self.offsets = ddet.training_offsets(det.guard_cells, det.training_cells, self.stride)
+        bins = radar.num_range_bins
+        reach = int(np.max(self.offsets))
+        if reach >= bins:
+            raise ConfigError(
+                f"pipeline {config.name!r}: detection.training_cells = {det.training_cells} "
+                f"(guard_cells = {det.guard_cells}, every {self.stride} bins for the "
+                f"{config.window!r} window) reaches +-{reach} bins, beyond a profile of {bins} "
+                "range bins"
+            )
+        m = self.offsets.size
+        self.num_training = m
+        self.rank = max(1, min(m, round(det.os_rank_fraction * m)))
+        tests = {"cycle": ["cycle"], "averaged": ["averaged"], "both": ["cycle", "averaged"]}
+        self.tests = tests[det.profile] if det.alpha > 0 else ["cycle"]
+        self.pfa_per_test = det.pfa / len(self.tests)
+        self._steady = self._steady_cycles()
+
+    def _steady_cycles(self) -> int:
+        """Cycles after which the averaged map's statistics are those of the steady state."""
+        a = self.config.alpha
+        if a == 0:
+            return 1
+        steady = self._cumulants(10_000)[1]
+        c = 1
+        while abs(self._cumulants(c)[1] - steady) > _STEADY_TOLERANCE * steady:
+            c += 1
+        return c
+
+    def _cumulants(self, cycles: int) -> tuple[float, float, float]:
+        return ddet.cell_cumulants(self.looks_per_cycle, self.config.alpha, cycles)
+
+    def factor(self, test: str, cycles_averaged: int) -> float:
+        """CFAR multiplier of ``test`` ("cycle" or "averaged") after ``cycles_averaged`` cycles."""
+        cycles = 1 if test == "cycle" else min(cycles_averaged, self._steady)
+        try:
+            return ddet.cfar_factor(
+                self.config.cfar,
+                self.num_training,
+                self.rank,
+                self._cumulants(cycles),
+                self.pfa_per_test,
+            )
+        except DspError as err:
+            raise ConfigError(f"detection: {err}") from None
+
+    def beam_maps(self, cube: NDArray[np.complexfloating]) -> NDArray[np.float64]:
+        """(B, J, bins) beam maps of a block of range cubes (B, N, K, bins)."""
+        return ddet.beam_power(cube, self.weights)
+
+    def exceedances(
+        self, maps: NDArray[np.float64], test: str, cycles_averaged: list[int]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+        """Cells above the CFAR threshold (B, J, bins) and the noise estimates, one test.
+
+        Bins before ``first_bin`` never exceed. No local-maximum condition: the
+        fraction of noise cells set is the false-alarm rate per cell.
+        """
+        noise = ddet.cfar_noise_map(maps, self.offsets, self.config.cfar, self.rank)
+        noise = np.maximum(noise, np.finfo(np.float64).tiny)
+        f = np.array([self.factor(test, c) for c in cycles_averaged])[:, None, None]
+        above = maps > f * noise
+        above[..., : self.first_bin] = False
+        return above, noise
+
+    def step_block(
+        self,
+        cube: NDArray[np.complexfloating],
+        fresh: list[bool],
+        state: DetectorState,
+    ) -> tuple[list[BinDetections], list[DetectorState], NDArray[np.float64]]:
+        """Detections of consecutive cycles (B, N, K, bins), the state after each, the beam maps.
+
+        ``fresh[j]``: the detection average restarts at cycle ``j`` (the first
+        cycle, or a gap in the recording). The beam maps, (B, J, bins), are this
+        cycle's (not averaged).
+        """
+        maps = self.beam_maps(cube)
+        a = self.config.alpha
+        counts: list[int] = []
+        c = state.cycles_averaged
+        for j, f in enumerate(fresh):
+            c = 1 if (f or (j == 0 and state.average is None)) else c + 1
+            counts.append(c)
+        avg = ddet.average_maps(state.average, maps, a, fresh) if a > 0 else maps
+        states = [DetectorState(avg[j] if a > 0 else None, counts[j]) for j in range(len(fresh))]
+        found = [self._detect(maps if t == "cycle" else avg, t, counts) for t in self.tests]
+        dets = [
+            parts[0] if len(parts) == 1 else _union(*parts) for parts in zip(*found, strict=True)
+        ]
+        return dets, states, maps
+
+    def _detect(
+        self,
+        maps: NDArray[np.float64],
+        test: str,
+        counts: list[int],
+    ) -> list[BinDetections]:
+        above, noise = self.exceedances(maps, test, counts)
+        hit = above & ddet.local_maxima(maps)
+        snr = maps / noise
+        out = []
+        for j in range(maps.shape[0]):
+            beams, bins = np.nonzero(hit[j])
+            out.append(self._per_bin(beams, bins, maps[j], noise[j], snr[j]))
+        return out
+
+    def _per_bin(
+        self,
+        beams: NDArray[np.intp],
+        bins: NDArray[np.intp],
+        power: NDArray[np.float64],
+        noise: NDArray[np.float64],
+        snr: NDArray[np.float64],
+    ) -> BinDetections:
+        """One detection per range bin (its cell of highest SNR), at most ``max_detections``."""
+        s = snr[beams, bins]
+        order = np.lexsort((-s, bins))  # by bin, best first within a bin
+        beams, bins, s = beams[order], bins[order], s[order]
+        first = np.ones(bins.size, dtype=bool)
+        first[1:] = bins[1:] != bins[:-1]
+        beams, bins, s = beams[first], bins[first], s[first]
+        limit = self.config.max_detections
+        if bins.size > limit:  # keep the highest SNR of a crowded cycle
+            best = np.sort(np.argsort(-s, kind="stable")[:limit])
+            beams, bins = beams[best], bins[best]
+        p, n = power[beams, bins], noise[beams, bins]
+        with np.errstate(divide="ignore"):
+            snr_db = 10.0 * np.log10(np.maximum(p - n, 0.0) / (self.num_channels * n))
+        return BinDetections(
+            bins=bins.astype(np.int64),
+            beams=beams.astype(np.int64),
+            power=p,
+            noise=n,
+            snr_db=snr_db,
+        )
+
+
+def _union(
+    first: BinDetections, *later: BinDetections, min_separation_bins: int = 2
+) -> BinDetections:
+    """Detections of several tests, one per object along range, earlier tests first.
+
+    Every bin of ``first`` is kept; a bin of a later test only when it is at
+    least ``min_separation_bins`` from every bin kept so far (an object seen by
+    both tests in adjacent bins counts once).
+    """
+    parts = [first]
+    kept = first.bins
+    for d in later:
+        if kept.size:
+            gap = np.min(np.abs(d.bins[:, None] - kept[None, :]), axis=1)
+            sel = gap >= min_separation_bins
+        else:
+            sel = np.ones(d.bins.size, dtype=bool)
+        part = BinDetections(d.bins[sel], d.beams[sel], d.power[sel], d.noise[sel], d.snr_db[sel])
+        parts.append(part)
+        kept = np.concatenate((kept, part.bins))
+    bins = np.concatenate([p.bins for p in parts])
+    order = np.argsort(bins, kind="stable")
+    return BinDetections(
+        bins=bins[order],
+        beams=np.concatenate([p.beams for p in parts])[order],
+        power=np.concatenate([p.power for p in parts])[order],
+        noise=np.concatenate([p.noise for p in parts])[order],
+        snr_db=np.concatenate([p.snr_db for p in parts])[order],
+    )

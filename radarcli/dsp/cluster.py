@@ -1,0 +1,54 @@
+"""One target per object: peaks of one object close in range, azimuth and velocity."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_array
+from scipy.sparse.csgraph import connected_components
+
+from radarcli.errors import DspError
+
+
+def cluster_labels(
+    range_m: NDArray[np.floating],
+    azimuth_deg: NDArray[np.floating],
+    velocity_mps: NDArray[np.floating],
+    *,
+    range_gap_m: float,
+    azimuth_gap_deg: float,
+    velocity_gap_mps: float,
+) -> NDArray[np.int64]:
+    """Label of each peak's object: connected components of "close" pairs.
+
+    Two peaks are close when they are at most ``range_gap_m`` apart in range,
+    ``azimuth_gap_deg`` in azimuth and ``velocity_gap_mps`` in radial velocity
+    (a NaN velocity is close to any). Closeness chains: the three scatterers of
+    a truck 1 m apart laterally are one object even when the outer two are
+    further apart than the gap. Labels are 0..C-1 in order of first peak.
+    A gap of 0 anywhere disables merging (every peak its own object).
+
+    Parameters
+    ----------
+    range_m, azimuth_deg, velocity_mps : (P,) peaks of one cycle.
+    """
+    r = np.asarray(range_m, dtype=np.float64)
+    a = np.asarray(azimuth_deg, dtype=np.float64)
+    v = np.asarray(velocity_mps, dtype=np.float64)
+    if not r.shape == a.shape == v.shape or r.ndim != 1:
+        raise DspError(f"range {r.shape}, azimuth {a.shape}, velocity {v.shape}: need equal (P,)")
+    p = r.size
+    if p == 0 or min(range_gap_m, azimuth_gap_deg, velocity_gap_mps) <= 0:
+        return np.arange(p, dtype=np.int64)
+    with np.errstate(invalid="ignore"):
+        dv = np.abs(v[:, None] - v[None, :])
+    close = (
+        (np.abs(r[:, None] - r[None, :]) <= range_gap_m)
+        & (np.abs(a[:, None] - a[None, :]) <= azimuth_gap_deg)
+        & ~(dv > velocity_gap_mps)
+    )
+    _, labels = connected_components(csr_array(close), directed=False)
+    # Renumber in order of first appearance.
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    rank = np.argsort(np.argsort(first))
+    return rank[inverse].astype(np.int64)

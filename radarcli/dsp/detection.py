@@ -1,0 +1,300 @@
+"""Range–azimuth detection: beam maps, their time average and CFAR thresholds from the looks.
+
+Pure functions; the pipeline's detection stage (:mod:`radarcli.detector`) strings
+them together. Conventions:
+
+- Beam map of one cycle, ``(beams, bins)`` float64: ``P[j, b] = (1/N) sum_n
+  |w_j^H x_n[b]|^2`` with ``w_j = a(theta_j) / sqrt(K)`` (paper eq. 13), the
+  Bartlett (delay-and-sum) power of range bin ``b`` in beam ``j``. Noise of
+  per-element power ``s2`` gives ``E P = s2`` (the map is in per-element
+  units, like the CFAR noise), a point echo of per-element power ``p`` in the
+  beam centre adds ``K p``.
+- Noise in one cell of one cycle: ``P / s2 ~ Gamma(N, 1/N)`` (``N`` chirps, each an
+  independent complex Gaussian look); forward–backward averaging does not
+  change a centro-symmetric beam's power, so this holds for every pipeline.
+- The detection average (eq. 23 applied to the map): ``M(t) = alpha M(t-1) +
+  (1 - alpha) P(t)``, ``M = P`` on the first cycle after a (re)start. Its noise
+  is a weighted sum of independent gamma variables; its distribution is
+  modelled by a shifted gamma with the sum's first three cumulants
+  (:func:`cell_cumulants`), which keeps the false-alarm rate of the thresholds
+  below within about 20 % of the configured one at 1e-5 (a two-moment gamma,
+  i.e. "effective looks", would give 2.3x too many false alarms).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import stats
+from scipy.ndimage import maximum_filter
+
+from radarcli.dsp.steering import steering_matrix
+from radarcli.errors import DspError
+
+CfarKind = Literal["ca", "os"]
+
+#: Squared correlation of the noise power of two range bins below which they count as
+#: independent training cells (Hann: 0.44 one bin apart, 0.028 two bins apart).
+INDEPENDENT_POWER_CORRELATION = 0.05
+
+
+def beam_grid(
+    num_channels: int, spacing_wavelengths: float, limit_deg: float, oversampling: float = 3.0
+) -> tuple[NDArray[np.float64], NDArray[np.complex128]]:
+    """Detection beams evenly spaced in ``sin(theta)`` over ``+-limit_deg``.
+
+    The spacing is ``1 / (K d oversampling)`` in ``sin(theta)``: the beam's
+    null-to-null width over ``2 oversampling``; at ``oversampling = 3`` a
+    uniform array loses at most 0.4 dB between two beams.
+
+    Returns
+    -------
+    azimuth_deg : (J,) float64, increasing, symmetric about 0.
+    weights : (K, J) complex128, ``a(theta_j) / sqrt(K)`` (unit norm).
+    """
+    if not 0 < limit_deg <= 90:
+        raise DspError(f"limit_deg = {limit_deg!r} must be in (0, 90]")
+    if not oversampling >= 1:
+        raise DspError(f"oversampling = {oversampling!r} must be >= 1")
+    du = 1.0 / (num_channels * spacing_wavelengths * oversampling)
+    u_max = math.sin(math.radians(limit_deg))
+    half = math.floor(u_max / du + 1e-9)
+    u = np.arange(-half, half + 1) * du
+    az: NDArray[np.float64] = np.degrees(np.arcsin(np.clip(u, -1.0, 1.0)))
+    a = steering_matrix(num_channels, az, spacing_wavelengths)
+    w = np.asarray(a, dtype=np.complex128) / math.sqrt(num_channels)
+    return az, w
+
+
+def beam_power(
+    cube: NDArray[np.complexfloating], weights: NDArray[np.complexfloating]
+) -> NDArray[np.float64]:
+    """Beam maps of a block of range cubes.
+
+    Parameters
+    ----------
+    cube : (B, N, K, bins) complex range cubes (chirps, channels, bins).
+    weights : (K, J) beam weights (:func:`beam_grid`).
+
+    Returns
+    -------
+    (B, J, bins) float64 mean power over the chirps of each beam and bin.
+    """
+    c = np.asarray(cube)
+    if c.ndim != 4 or c.shape[2] != weights.shape[0]:
+        raise DspError(f"cube shape {c.shape} must be (B, N, K={weights.shape[0]}, bins)")
+    wh = np.ascontiguousarray(weights.conj().T).astype(np.result_type(c.dtype, np.complex64))
+    y = np.matmul(wh, c)  # (B, N, J, bins)
+    p = y.real.astype(np.float64) ** 2 + y.imag.astype(np.float64) ** 2
+    out: NDArray[np.float64] = p.mean(axis=1)
+    return out
+
+
+def average_maps(
+    previous: NDArray[np.float64] | None,
+    maps: NDArray[np.float64],
+    alpha: float,
+    fresh: list[bool],
+) -> NDArray[np.float64]:
+    """Eq. 23 on beam maps over consecutive cycles: ``M_j = alpha M_{j-1} + (1 - alpha) P_j``.
+
+    ``previous``: the average before the first cycle (None: none); ``maps``:
+    (B, J, bins); ``fresh[j]``: the average restarts at cycle ``j`` (``M_j = P_j``).
+    """
+    if not 0 <= alpha < 1:
+        raise DspError(f"alpha = {alpha!r} must satisfy 0 <= alpha < 1")
+    if len(fresh) != maps.shape[0]:
+        raise DspError(f"{len(fresh)} fresh flags for {maps.shape[0]} maps")
+    out = np.empty_like(maps)
+    prev = previous
+    for j in range(maps.shape[0]):
+        if fresh[j] or prev is None or alpha == 0:
+            out[j] = maps[j]
+        else:
+            np.multiply(prev, alpha, out=out[j])
+            out[j] += (1.0 - alpha) * maps[j]
+        prev = out[j]
+    return out
+
+
+def average_weights(alpha: float, cycles: int) -> NDArray[np.float64]:
+    """Weights of the eq. 23 average ``cycles`` cycles after a restart, newest first (sum 1)."""
+    if cycles < 1:
+        raise DspError(f"cycles = {cycles!r} must be >= 1")
+    if alpha == 0:
+        return np.ones(1)
+    k = np.arange(cycles, dtype=np.float64)
+    w: NDArray[np.float64] = (1.0 - alpha) * alpha**k
+    w[-1] = alpha ** (cycles - 1)  # the first cycle starts the average
+    return w
+
+
+def cell_cumulants(looks_per_cycle: int, alpha: float, cycles: int) -> tuple[float, float, float]:
+    """First three cumulants of one noise cell of the averaged map, in units of the noise power.
+
+    Cycle ``c`` of the average contributes ``w_c G_c`` with ``G_c ~ Gamma(N, 1/N)``
+    independent across cycles (cumulants ``(r-1)! / N^(r-1)``), so
+    ``kappa_r = (r-1)! sum_c w_c^r / N^(r-1)``. Past ``1 / (1 - alpha)`` cycles
+    only the steady state matters: cycles are capped where ``alpha^c < 1e-9``.
+    """
+    n = int(looks_per_cycle)
+    if n < 1:
+        raise DspError(f"looks_per_cycle = {n} must be >= 1")
+    cap = cycles if alpha == 0 else min(cycles, math.ceil(math.log(1e-9) / math.log(alpha)))
+    w = average_weights(alpha, max(1, cap))
+    return 1.0, float(np.sum(w**2)) / n, 2.0 * float(np.sum(w**3)) / n**2
+
+
+def effective_looks(cumulants: tuple[float, float, float]) -> float:
+    """Looks of the gamma with the same mean and variance: ``kappa_1^2 / kappa_2``."""
+    return cumulants[0] ** 2 / cumulants[1]
+
+
+def _shifted_gamma(k1: float, k2: float, k3: float) -> tuple[float, float, float]:
+    """(shape, loc, scale) of the shifted gamma with cumulants k1, k2, k3 (k3 > 0)."""
+    scale = k3 / (2.0 * k2)
+    shape = k2 / scale**2
+    return shape, k1 - shape * scale, scale
+
+
+def _cell_distribution(cumulants: tuple[float, float, float]) -> stats.rv_continuous:
+    shape, loc, scale = _shifted_gamma(*cumulants)
+    return stats.gamma(shape, loc=loc, scale=scale)
+
+
+def _mean_distribution(cumulants: tuple[float, float, float], cells: int) -> stats.rv_continuous:
+    k1, k2, k3 = cumulants
+    return _cell_distribution((k1, k2 / cells, k3 / cells**2))
+
+
+def _noise_estimate_nodes(
+    kind: CfarKind, num_training: int, rank: int, cumulants: tuple[float, float, float]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Quadrature nodes and weights of the CFAR noise estimate's distribution.
+
+    Nodes at the quantiles ``Phi(s)`` of a normal grid ``s`` in -8..8, so both
+    tails are covered to 1e-15; weights ``phi(s) ds`` (they sum to 1).
+    """
+    s = np.linspace(-8.0, 8.0, 1601)
+    weights = stats.norm.pdf(s) * (s[1] - s[0])
+    u = stats.norm.cdf(s)
+    if kind == "ca":
+        z = _mean_distribution(cumulants, num_training).ppf(u)
+    else:
+        # The rank-th order statistic of M iid cells: F(Z) ~ Beta(rank, M - rank + 1).
+        z = _cell_distribution(cumulants).ppf(stats.beta(rank, num_training - rank + 1).ppf(u))
+    return z, weights / weights.sum()
+
+
+def false_alarm_probability(
+    factor: float,
+    kind: CfarKind,
+    num_training: int,
+    rank: int,
+    cumulants: tuple[float, float, float],
+) -> float:
+    """Pfa of the test ``X > factor * Z`` on noise (X: the cell, Z: the CFAR noise estimate).
+
+    ``X`` and the ``num_training`` independent training cells follow
+    :func:`cell_cumulants`' shifted gamma; ``Z`` is their mean (``"ca"``) or
+    their ``rank``-th smallest (``"os"``). ``Pfa = E_Z[ P(X > factor Z) ]``,
+    a quadrature over ``Z``'s distribution.
+    """
+    z, w = _noise_estimate_nodes(kind, num_training, rank, cumulants)
+    return float(np.dot(w, _cell_distribution(cumulants).sf(factor * z)))
+
+
+@functools.lru_cache(maxsize=1024)
+def cfar_factor(
+    kind: CfarKind,
+    num_training: int,
+    rank: int,
+    cumulants: tuple[float, float, float],
+    pfa: float,
+) -> float:
+    """The CFAR multiplier that gives ``pfa`` (:func:`false_alarm_probability`), by bisection.
+
+    Cached: the pipeline asks for the same few factors every cycle (one per
+    warm-up count, then the steady state).
+    """
+    if not 0 < pfa < 1:
+        raise DspError(f"pfa = {pfa!r} must be in (0, 1)")
+    if kind not in ("ca", "os"):
+        raise DspError(f"kind = {kind!r} must be 'ca' or 'os'")
+    if not 1 <= rank <= num_training:
+        raise DspError(f"rank = {rank} must be in 1..num_training = {num_training}")
+    z, w = _noise_estimate_nodes(kind, num_training, rank, cumulants)
+    cell = _cell_distribution(cumulants)
+
+    def log_pfa(factor: float) -> float:
+        p = float(np.dot(w, cell.sf(factor * z)))
+        return math.log(p) if p > 0 else -math.inf
+
+    target = math.log(pfa)
+    lo, hi = 0.0, 2.0
+    while log_pfa(hi) > target:
+        lo, hi = hi, 2.0 * hi
+        if hi > 1e9:
+            raise DspError(f"pfa = {pfa} too small for {kind}-CFAR with {num_training} cells")
+    while hi - lo > 1e-7 * hi:
+        mid = 0.5 * (lo + hi)
+        if log_pfa(mid) > target:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def training_stride(window_power: NDArray[np.floating], fft_size: int) -> int:
+    """Spacing (bins) of independent training cells for a range window.
+
+    The noise of two range bins ``s`` apart has squared correlation
+    ``|sum_n w_n^2 e^{-j 2 pi s n / F}|^2 / (sum_n w_n^2)^2`` (``F`` the FFT size);
+    the stride is the smallest ``s`` from which every lag has less than
+    :data:`INDEPENDENT_POWER_CORRELATION` (1 for a rectangular window, 2 for Hann).
+    """
+    w2 = np.asarray(window_power, dtype=np.float64) ** 2
+    n = np.arange(w2.size)
+    lags = np.arange(1, 9)
+    rho = np.abs(np.exp(-2j * np.pi * np.outer(lags, n) / fft_size) @ w2) ** 2 / np.sum(w2) ** 2
+    high = np.flatnonzero(rho >= INDEPENDENT_POWER_CORRELATION)
+    return 1 if high.size == 0 else int(lags[high[-1]] + 1)
+
+
+def training_offsets(guard_cells: int, training_cells: int, stride: int) -> NDArray[np.int64]:
+    """Range offsets of the training cells either side: ``guard + 1 + stride * i``, i < training."""
+    one = guard_cells + 1 + stride * np.arange(training_cells)
+    return np.concatenate((-one[::-1], one)).astype(np.int64)
+
+
+def cfar_noise_map(
+    maps: NDArray[np.float64], offsets: NDArray[np.int64], kind: CfarKind, rank: int
+) -> NDArray[np.float64]:
+    """CFAR noise estimate of every cell of ``maps`` (..., bins) from the cells at ``offsets``.
+
+    Edges reflect (the profile is mirrored at its ends). ``"ca"``: the mean of
+    the training cells, summed in a fixed order (bit-identical whatever the
+    batch shape); ``"os"``: the ``rank``-th smallest.
+    """
+    n = maps.shape[-1]
+    pad = int(np.max(np.abs(offsets)))
+    if pad >= n:
+        raise DspError(f"CFAR window of +-{pad} bins does not fit a profile of {n} bins")
+    widths = [(0, 0)] * (maps.ndim - 1) + [(pad, pad)]
+    padded = np.pad(maps, widths, mode="reflect")
+    if kind == "ca":
+        acc = padded[..., pad + offsets[0] : pad + offsets[0] + n].copy()
+        for o in offsets[1:]:
+            acc += padded[..., pad + o : pad + o + n]
+        return acc / offsets.size
+    win = np.stack([padded[..., pad + o : pad + o + n] for o in offsets], axis=-1)
+    return np.partition(win, rank - 1, axis=-1)[..., rank - 1]
+
+
+def local_maxima(maps: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Cells of ``maps`` (B, J, bins) that are maxima of their 3 x 3 beam x range neighbourhood."""
+    return maps >= maximum_filter(maps, size=(1, 3, 3), mode="nearest")
