@@ -81,12 +81,68 @@ def test_malformed_toml_names_line(tmp_path: Path) -> None:
     assert not (tmp_path / "b.mcap").exists()
 
 
-def test_target_beyond_max_range_exit_2(tmp_path: Path) -> None:
+def test_target_beyond_max_range_is_silent_not_an_error(tmp_path: Path) -> None:
     far = tmp_path / "far.toml"
-    far.write_text('[[point]]\nid = "far"\nrange_m = 250.0\nazimuth_deg = 0.0\n')
-    code, _, err = run("simulate", str(far), "-o", str(tmp_path / "f.mcap"))
-    assert code == 2 and "beyond max_range_m" in err and "Traceback" not in err
-    assert not (tmp_path / "f.mcap").exists()
+    far.write_text(
+        '[[point]]\nid = "far"\nrange_m = 250.0\nazimuth_deg = 0.0\n'
+        '[[point]]\nid = "near"\nrange_m = 30.0\nazimuth_deg = 0.0\n'
+    )
+    code, _, err = run("simulate", str(far), "-o", str(tmp_path / "f.mcap"), "--cycles", "2")
+    assert code == 0 and err == ""
+    with open_recording(tmp_path / "f.mcap") as rec:
+        assert rec.config.field_of_view_deg == 60.0  # the scene's fov_deg
+        assert [[t.object_id for t in c.truth or ()] for c in rec.cycles()] == [["near"]] * 2
+
+
+def test_highway_past_the_cycle_a_car_leaves_the_range(tmp_path: Path) -> None:
+    """Until issue 11 this failed at cycle 1019 (left-lane beyond the maximum range)."""
+    out = tmp_path / "hw.mcap"
+    code, _, err = run("simulate", "highway", "-o", str(out), "--cycles", "1100")
+    assert code == 0, err
+    assert "warning" not in err  # no clipping: the car ahead keeps its 30 m gap
+    present: dict[str, list[int]] = {}
+    ahead: list[float] = []
+    beam: list[np.ndarray] = []  # (bins,) power of a beam at left-lane's 1.04 deg
+    mu = np.pi * np.sin(np.radians(1.04))  # d = lambda / 2
+    steer = np.exp(1j * mu * np.arange(8)) / np.sqrt(8)  # unit noise gain, signal gain K
+    with open_recording(out) as rec:
+        assert rec.num_cycles == 1100
+        for c in rec.cycles(980):
+            for t in c.truth or ():
+                present.setdefault(t.object_id, []).append(c.index)
+                assert t.range_m > 0 and abs(t.azimuth_deg) <= 60.0
+                if t.object_id == "ahead":
+                    ahead.append(t.range_m)
+            spec = np.fft.fft(c.adc.astype(np.complex128), axis=-1)  # (N, K, bins)
+            beam.append(np.mean(np.abs(np.einsum("nkb,k->nb", spec, steer)) ** 2, axis=0))
+    assert present["left-lane"] == list(range(980, 1019))
+    assert "truck-right" not in present  # past the host, out of view from cycle 760
+    assert present["ahead"] == list(range(980, 1100))
+    assert min(ahead) == pytest.approx(30.0)
+    # left-lane's echo in the last range bins (190-191.9 m) goes with it, and nothing aliases
+    p = np.array(beam)  # (cycles, bins), cycle 980 first
+    gone = 1019 - 980
+    noise = p[gone:, 100:200].mean()
+    assert p[:gone, 253:].mean() > 1.5 * noise  # -2 dB per element, +9 dB from the beam
+    assert p[gone:, 253:].mean() == pytest.approx(noise, rel=0.15)
+    assert p[gone:, :3].mean() == pytest.approx(noise, rel=0.15)
+
+
+def test_clipping_summarised_once_with_the_cycles(tmp_path: Path) -> None:
+    toml = tmp_path / "through.toml"
+    toml.write_text(  # a 40 dBsm box in the host's lane, 1 m nearer each cycle, passed at 30
+        '[host]\nspeed_mps = 20.0\n[[point]]\nid = "box"\nx_m = 30.0\ny_m = 0.0\nrcs_dbsm = 40.0\n'
+    )
+    with warnings.catch_warnings():  # as outside pytest: warnings shown, not raised
+        warnings.simplefilter("always")
+        res = CliRunner().invoke(
+            main, ["simulate", str(toml), "-o", str(tmp_path / "t.mcap"), "--cycles", "40"]
+        )
+    assert res.exit_code == 0, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith("radarcli: warning: ADC clipping in 7 of 40 cycles (cycle 23-29): ")
+    assert lines[0].endswith("sample components exceeded full scale 1 V (of 12288 per cycle)")
 
 
 def test_grating_lobe_warning_on_stderr(tmp_path: Path) -> None:

@@ -46,8 +46,11 @@ def command(
 
     Synthesises FMCW ADC cycles (chirps, channels, samples) with thermal noise and
     ADC quantization, plus per-cycle ground truth (range m, azimuth deg positive
-    left, radial velocity m/s relative to the host). See docs/scenario-format.md
-    for the TOML format and `radarcli simulate --list` for the built-ins.
+    left, radial velocity m/s relative to the host). Objects beyond the maximum
+    range, outside the scene's field of view or behind the radar are silent and
+    left out of that cycle's truth. ADC clipping is reported once, at the end,
+    with the cycles it happened in. See docs/scenario-format.md for the TOML
+    format and `radarcli simulate --list` for the built-ins.
     """
     from radarcli.sim.scenario import builtin_scenarios, load_scenario
 

@@ -4,14 +4,18 @@ Cycle ``i`` starts at ``time_s = i * cycle_period_s``; scatterer positions are t
 time and the motion within the cycle appears as the chirp-to-chirp phase. Cycle ``i`` draws
 its randomness from ``numpy.random.default_rng([seed, i])``, so any cycle is reproducible on
 its own and the same seed gives identical bytes.
+
+Objects are visible while they are ahead, inside the scene's field of view and nearer than
+the radar's ``max_range_m`` (:mod:`radarcli.sim.scene`); the others are silent and left out
+of the cycle's truth, so a scene can run for any number of cycles.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
-from collections.abc import Callable, Iterator
+import warnings
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,33 +23,44 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli import __version__
-from radarcli.errors import ScenarioError, UsageError
+from radarcli.errors import UsageError
 from radarcli.sim.scenario import Scenario
 from radarcli.sim.scene import ObjectTruth
-from radarcli.sim.synth import synthesize_cycle
+from radarcli.sim.synth import ClippingWarning, sample_components, synthesize_cycle_counted
 
 MAX_CYCLES = 1_000_000
 
 
 @dataclass(frozen=True)
 class SimCycle:
-    """One simulated cycle: ``adc`` (N, K, S) complex64 / float32 volts, truth per target."""
+    """One simulated cycle.
+
+    ``adc``: (N, K, S) complex64 / float32 volts; ``truth``: the visible targets;
+    ``clipped_components``: real sample components clipped at the ADC full scale.
+    """
 
     index: int
     time_s: float
     adc: NDArray[np.complex64] | NDArray[np.float32]
     truth: tuple[ObjectTruth, ...]
+    clipped_components: int = 0
 
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """What :func:`simulate_to_file` wrote."""
+    """What :func:`simulate_to_file` wrote.
+
+    ``clipped_cycles``: runs ``(first, last)`` of consecutive cycle indices with ADC
+    clipping; ``clipped_components``: real sample components clipped over the run.
+    """
 
     path: Path
     scenario: str
     cycles: int
     seed: int
     duration_s: float
+    clipped_cycles: tuple[tuple[int, int], ...] = ()
+    clipped_components: int = 0
 
 
 def _check_counts(cycles: int, seed: int) -> None:
@@ -55,50 +70,44 @@ def _check_counts(cycles: int, seed: int) -> None:
         raise UsageError(f"--seed = {seed!r} is invalid: must be an integer >= 0")
 
 
-def check_ranges(scenario: Scenario, cycles: int) -> None:
-    """Raise ScenarioError if a visible target point is beyond the maximum range in any cycle.
-
-    Beyond ``max_range_m`` the beat frequency exceeds what the ADC can represent (``fs``
-    complex, ``fs / 2`` real) and the echo would alias to a wrong range.
-    """
-    cfg = scenario.radar
-    targets_only = dataclasses.replace(scenario.scene, rails=())
-    ids = [t.object_id for t in scenario.scene.targets]
-    for i in range(cycles):
-        time_s = i * cfg.cycle_period_s
-        scat = targets_only.scatterers(time_s)
-        bad = np.flatnonzero(scat.range_m >= cfg.max_range_m)
-        if bad.size:
-            j = int(bad[0])
-            r = float(scat.range_m[j])
-            where = scenario.source or scenario.name
-            raise ScenarioError(
-                f"{where}: object {ids[int(scat.owner[j])]!r} at cycle {i} "
-                f"(t = {time_s:g} s) is at range {r:.2f} m, beyond max_range_m "
-                f"{cfg.max_range_m:.2f} m (beat {cfg.beat_hz(r) / 1e6:.3f} MHz above the ADC "
-                f"limit {cfg.max_beat_hz / 1e6:.3f} MHz)"
-            )
-
-
 def simulate_cycles(
     scenario: Scenario, cycles: int | None = None, seed: int | None = None, *, start: int = 0
 ) -> Iterator[SimCycle]:
     """Yield cycles ``start .. start + cycles - 1`` of ``scenario`` (lazy, constant memory).
 
-    ``cycles`` and ``seed`` default to the scenario's. Ranges are checked for all cycles
-    before the first is yielded.
+    ``cycles`` and ``seed`` default to the scenario's. ADC clipping is reported in
+    ``SimCycle.clipped_components``, not warned (:func:`simulate_to_file` warns once).
     """
     n = scenario.cycles if cycles is None else cycles
     s = scenario.seed if seed is None else seed
     _check_counts(n, s)
-    check_ranges(scenario, start + n)
     cfg = scenario.radar
     for i in range(start, start + n):
         time_s = i * cfg.cycle_period_s
         scat = scenario.scene.scatterers(time_s, max_range_m=cfg.max_range_m)
         rng = np.random.default_rng([s, i])
-        adc = synthesize_cycle(cfg, scat, rng, noise_dbfs=scenario.noise_dbfs)
-        yield SimCycle(i, time_s, adc, scenario.scene.truth(time_s))
+        adc, clipped = synthesize_cycle_counted(cfg, scat, rng, noise_dbfs=scenario.noise_dbfs)
+        truth = scenario.scene.truth(time_s, max_range_m=cfg.max_range_m)
+        yield SimCycle(i, time_s, adc, truth, clipped)
+
+
+def format_runs(runs: Iterable[tuple[int, int]], max_runs: int = 8) -> str:
+    """``"3-5, 9, 12-20"``; beyond ``max_runs`` runs the first ones, ``...`` and the last."""
+    text = [f"{a}" if a == b else f"{a}-{b}" for a, b in runs]
+    if len(text) > max_runs:
+        text = [*text[: max_runs - 1], "...", text[-1]]
+    return ", ".join(text)
+
+
+def clipping_message(
+    runs: tuple[tuple[int, int], ...], components: int, cycles: int, per_cycle: int, fs_v: float
+) -> str:
+    """The one-line summary of a run's ADC clipping (see :func:`simulate_to_file`)."""
+    n = sum(b - a + 1 for a, b in runs)
+    return (
+        f"ADC clipping in {n} of {cycles} cycles (cycle {format_runs(runs)}): {components} "
+        f"sample components exceeded full scale {fs_v:g} V (of {per_cycle} per cycle)"
+    )
 
 
 def simulate_to_file(
@@ -126,7 +135,13 @@ def simulate_to_file(
 
     Raises
     ------
-    OutputExistsError, ScenarioError, UsageError
+    OutputExistsError, UsageError
+
+    Warns
+    -----
+    ClippingWarning
+        Once, after the recording is written, if any ADC sample was clipped: the number of
+        cycles, which (runs of cycle indices) and how many sample components.
     """
     from radarcli.io.recording import RecordingWriter, TruthObject
 
@@ -141,12 +156,20 @@ def simulate_to_file(
         "simulator": f"radarcli.sim {__version__}",
         "noise_dbfs": repr(scenario.noise_dbfs),
     }
+    runs: list[tuple[int, int]] = []  # cycles with clipping, as runs (first, last)
+    clipped = 0
     with RecordingWriter(path, scenario.radar, force=force, metadata=metadata) as writer:
         if scenario.toml_text is not None:
             writer.add_attachment(
                 f"{scenario.name}.toml", scenario.toml_text.encode(), "application/toml"
             )
         for cyc in simulate_cycles(scenario, n, s):
+            if cyc.clipped_components:
+                clipped += cyc.clipped_components
+                if runs and runs[-1][1] == cyc.index - 1:
+                    runs[-1] = (runs[-1][0], cyc.index)
+                else:
+                    runs.append((cyc.index, cyc.index))
             writer.write_cycle(cyc.index, cyc.time_s, cyc.adc)
             writer.write_truth(
                 cyc.index,
@@ -160,7 +183,20 @@ def simulate_to_file(
             )
             if on_cycle is not None:
                 on_cycle(cyc.index)
-    duration = (n - 1) * scenario.radar.cycle_period_s
+    cfg = scenario.radar
+    if runs:
+        warnings.warn(
+            clipping_message(tuple(runs), clipped, n, sample_components(cfg), cfg.adc_full_scale_v),
+            ClippingWarning,
+            stacklevel=2,
+        )
+    duration = (n - 1) * cfg.cycle_period_s
     return SimulationResult(
-        Path(path), scenario.name, n, s, duration if math.isfinite(duration) else 0.0
+        Path(path),
+        scenario.name,
+        n,
+        s,
+        duration if math.isfinite(duration) else 0.0,
+        tuple(runs),
+        clipped,
     )

@@ -228,6 +228,7 @@ def _vehicle(ctx: _Ctx, data: dict[str, Any]) -> Target:
         "amplitude",
         "lane_change",
         "points",
+        "min_gap_m",
     }
     ctx.keys(data, keys, frozenset({"id", "x_m", "y_m"}))
     x, y, vx = ctx.num(data, "x_m"), ctx.num(data, "y_m"), ctx.num(data, "vx_mps", 0.0)
@@ -262,7 +263,12 @@ def _vehicle(ctx: _Ctx, data: dict[str, Any]) -> Target:
             )
             for p in raw
         )
-    return Target(ctx.str_(data, "id"), traj, pts, _amplitude(ctx, data, "per-cycle"))
+    gap = ctx.num(data, "min_gap_m") if "min_gap_m" in data else None
+    if gap is not None and not gap > 0:
+        raise ctx.error(f"key 'min_gap_m' = {gap!r} is invalid: must be > 0", "min_gap_m")
+    return Target(
+        ctx.str_(data, "id"), traj, pts, _amplitude(ctx, data, "per-cycle"), min_gap_m=gap
+    )
 
 
 def _rail(ctx: _Ctx, data: dict[str, Any]) -> GuardRail:
@@ -279,6 +285,13 @@ def _rail(ctx: _Ctx, data: dict[str, Any]) -> GuardRail:
     )
 
 
+def _fov(ctx: _Ctx, data: dict[str, Any], default: float) -> float:
+    fov_deg = ctx.num(data, "fov_deg", default)
+    if not 0 < fov_deg <= 90:
+        raise ctx.error(f"key 'fov_deg' = {fov_deg!r} is invalid: must be in (0, 90]", "fov_deg")
+    return fov_deg
+
+
 def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
     """Parse and validate a scenario from TOML ``text``; ``source`` names it in errors."""
     try:
@@ -292,13 +305,22 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
     top = _Ctx(source, lines, None)
     tables = {"radar", "host", "scene", "point", "vehicle", "guard_rail"}
     top.keys(doc, {"name", "description", "cycles", "seed", "noise_dbfs"} | tables)
-    radar = _radar(_Ctx(source, lines, "radar"), top.table_of(doc, "radar", dict))
+    radar_ctx = _Ctx(source, lines, "radar")
+    radar_tbl = radar_ctx.table_of(doc, "radar", dict)
     host_ctx = _Ctx(source, lines, "host")
     host = host_ctx.table_of(doc, "host", dict)
     host_ctx.keys(host, {"speed_mps"})
     scene_ctx = _Ctx(source, lines, "scene")
     scene_tbl = scene_ctx.table_of(doc, "scene", dict)
     scene_ctx.keys(scene_tbl, {"fov_deg"})
+    # [scene] fov_deg limits the echoes and is the recording's radar field_of_view_deg, unless
+    # [radar] sets field_of_view_deg itself (which is then the default of fov_deg)
+    if "field_of_view_deg" in radar_tbl:
+        radar = _radar(radar_ctx, radar_tbl)
+        fov_deg = _fov(scene_ctx, scene_tbl, float(radar.field_of_view_deg or 60.0))
+    else:
+        fov_deg = _fov(scene_ctx, scene_tbl, 60.0)
+        radar = _radar(radar_ctx, radar_tbl | {"field_of_view_deg": fov_deg})
     targets: list[Target] = []
     rails: list[GuardRail] = []
     seen: dict[str, str] = {}
@@ -329,7 +351,7 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
             host_speed_mps=host_ctx.num(host, "speed_mps", 0.0),
             targets=tuple(targets),
             rails=tuple(rails),
-            fov_deg=scene_ctx.num(scene_tbl, "fov_deg", 60.0),
+            fov_deg=fov_deg,
         )
     except ScenarioError as err:
         raise top.error(str(err)) from None

@@ -13,6 +13,22 @@ left) and radial velocity (m/s, > 0 receding) relative to the host.
 Vehicles are reported at their reference point, the centre of the rear; their echo comes from
 one scatterer there by default, or from several points given as offsets from it (world axes:
 the offsets do not rotate during a lane change).
+
+Visibility
+----------
+A target is *visible* at a time when its reference point is ahead of the radar (``x > 0`` in
+the radar frame), inside the field of view (``|azimuth| <= fov_deg``) and nearer than the
+maximum range (``range < max_range_m``, the end of the last range bin). Only visible targets
+are in the ground truth and only they echo; of a visible target, the points that are
+themselves ahead, inside the field of view and nearer than the maximum range echo. So an
+object that leaves the range or the field of view, or that the host drives past, goes silent
+and drops out of the truth; nothing in the truth has a range <= 0 or an azimuth beyond
+``fov_deg``.
+
+A vehicle with ``min_gap_m`` that closes in on the host (slower than the host, ahead of it)
+does not come nearer than that: it speeds up at :data:`GAP_ACCEL_MPS2` so that it reaches the
+host's speed exactly ``min_gap_m`` ahead, and keeps that gap (as if it, or the host's cruise
+control, kept a safe distance; the host and the rest of the scene are unchanged).
 """
 
 from __future__ import annotations
@@ -37,6 +53,9 @@ chirps (echoes of different scatterers are coherent within a cycle).
 """
 
 AMPLITUDE_CODES: dict[str, int] = {name: i for i, name in enumerate(get_args(AmplitudeModel))}
+
+GAP_ACCEL_MPS2 = 1.0
+"""Acceleration (m/s^2) with which a vehicle with ``min_gap_m`` matches the host's speed."""
 
 
 def _check_finite(owner: str, **values: float) -> None:
@@ -139,12 +158,16 @@ class Target:
         Scattering points relative to the reference point (default: one, at it, 10 dBsm).
     amplitude : {"constant", "per-chirp", "per-cycle"}
         Amplitude model of every point (independent draws per point).
+    min_gap_m : float, optional
+        Closest approach (m, along x) to the host from ahead; see the module docstring.
+        None: no limit (an object the host catches up with is driven past).
     """
 
     object_id: str
     trajectory: Trajectory
     points: tuple[ScatterPoint, ...] = (ScatterPoint(),)
     amplitude: AmplitudeModel = "constant"
+    min_gap_m: float | None = None
 
     def __post_init__(self) -> None:
         owner = f"object {self.object_id!r}"
@@ -153,6 +176,12 @@ class Target:
         _check_amplitude(owner, self.amplitude)
         if not self.points:
             raise ScenarioError(f"{owner}: points = [] is invalid: needs at least one point")
+        if self.min_gap_m is not None:
+            _check_finite(owner, min_gap_m=self.min_gap_m)
+            if not self.min_gap_m > 0:
+                raise ScenarioError(
+                    f"{owner}: min_gap_m = {self.min_gap_m!r} is invalid: must be > 0"
+                )
 
 
 @dataclass(frozen=True)
@@ -247,8 +276,10 @@ def _polar(
 class Scene:
     """Host motion, tracked targets and static structures.
 
-    ``fov_deg``: echoes come only from scatterers ahead with ``|azimuth| <= fov_deg``
-    (the antenna pattern); objects outside it stay in the ground truth but are silent.
+    ``fov_deg``: the half-angle (deg) of the field of view; echoes come only from scatterers
+    ahead with ``|azimuth| <= fov_deg`` (the antenna pattern). Targets outside it, behind the
+    radar or beyond the maximum range are not visible: silent and not in the truth (see the
+    module docstring).
     """
 
     host_speed_mps: float = 0.0
@@ -267,37 +298,96 @@ class Scene:
         dup = sorted({i for i in ids if ids.count(i) > 1})
         if dup:
             raise ScenarioError(f"scene: object id {dup[0]!r} is used more than once")
+        for t in self.targets:
+            x0 = t.trajectory.state(0.0)[0]
+            if t.min_gap_m is not None and not x0 > t.min_gap_m:
+                raise ScenarioError(
+                    f"object {t.object_id!r}: min_gap_m = {t.min_gap_m!r} is invalid: must be "
+                    f"less than its distance ahead of the host at t = 0 (x_m = {x0!r})"
+                )
         object.__setattr__(self, "_rail_x", tuple(r.x_points_m() for r in self.rails))
 
-    def truth(self, time_s: float) -> tuple[ObjectTruth, ...]:
-        """Ground truth of every target at ``time_s`` (s), in the radar frame."""
+    def target_state(self, target: Target, time_s: float) -> tuple[float, float, float, float]:
+        """``(x_m, y_m, vx_mps, vy_mps)`` of ``target`` in the world frame at ``time_s`` (s).
+
+        Its trajectory's state, except that a vehicle with ``min_gap_m`` closing in on the
+        host from ahead speeds up at ``GAP_ACCEL_MPS2`` to the host's speed and then stays
+        ``min_gap_m`` ahead (the trajectories' forward speed is constant, so the relative
+        motion is: closing at ``c`` m/s, a constant-acceleration ramp of ``c / a`` s that
+        covers ``c**2 / (2 a)`` m, then at rest relative to the host).
+        """
+        x, y, vx, vy = target.trajectory.state(time_s)
+        gap = target.min_gap_m
+        closing = self.host_speed_mps - vx  # m/s, > 0 when the host catches up
+        if gap is None or not closing > 0:
+            return x, y, vx, vy
+        x0 = target.trajectory.state(0.0)[0]  # the host is at the origin at t = 0
+        brake_m = closing**2 / (2.0 * GAP_ACCEL_MPS2)
+        if x0 - gap >= brake_m:
+            accel, start_s = GAP_ACCEL_MPS2, (x0 - gap - brake_m) / closing
+        else:  # too close already at t = 0: a harder ramp from t = 0 that ends at the gap
+            accel, start_s = closing**2 / (2.0 * (x0 - gap)), 0.0
+        tau = time_s - start_s
+        if not tau > 0:
+            return x, y, vx, vy
+        if tau >= closing / accel:
+            dx, dvx = gap, 0.0
+        else:
+            dx = x0 - closing * start_s - closing * tau + accel * tau**2 / 2.0
+            dvx = -closing + accel * tau
+        host_x = self.host_speed_mps * time_s
+        return host_x + dx, y, self.host_speed_mps + dvx, vy
+
+    def _reference(self, time_s: float) -> list[tuple[ObjectTruth, float]]:
+        """Every target's reference point in the radar frame, with its azimuth in rad."""
         out = []
         for t in self.targets:
-            x, y, vx, vy = t.trajectory.state(time_s)
+            x, y, vx, vy = self.target_state(t, time_s)
             dx, dy = x - self.host_speed_mps * time_s, y
             r, az, vr = _polar(
                 np.array([dx]), np.array([dy]), np.array([vx - self.host_speed_mps]), np.array([vy])
             )
-            out.append(
-                ObjectTruth(t.object_id, dx, dy, float(r[0]), math.degrees(az[0]), float(vr[0]))
-            )
-        return tuple(out)
+            obj = ObjectTruth(t.object_id, dx, dy, float(r[0]), math.degrees(az[0]), float(vr[0]))
+            out.append((obj, float(az[0])))
+        return out
+
+    def _visible(self, obj: ObjectTruth, azimuth_rad: float, max_range_m: float) -> bool:
+        return (
+            obj.x_m > 0
+            and abs(azimuth_rad) <= math.radians(self.fov_deg)
+            and obj.range_m < max_range_m
+        )
+
+    def states(self, time_s: float) -> tuple[ObjectTruth, ...]:
+        """Every target at ``time_s`` (s) in the radar frame, visible or not."""
+        return tuple(obj for obj, _ in self._reference(time_s))
+
+    def truth(self, time_s: float, *, max_range_m: float = math.inf) -> tuple[ObjectTruth, ...]:
+        """Ground truth at ``time_s`` (s): the visible targets, in the radar frame.
+
+        A target is visible when its reference point is ahead (``x_m > 0``), inside the field
+        of view and nearer than ``max_range_m`` (m); the others are left out.
+        """
+        return tuple(
+            obj for obj, az in self._reference(time_s) if self._visible(obj, az, max_range_m)
+        )
 
     def scatterers(self, time_s: float, *, max_range_m: float = math.inf) -> ScattererSet:
-        """Every visible scatterer at ``time_s`` (s).
+        """Every scatterer that echoes at ``time_s`` (s).
 
-        Target points outside the field of view are dropped; rail points are also dropped
-        beyond ``max_range_m`` (the receiver's anti-alias filter removes them). A target point
-        beyond ``max_range_m`` is the caller's error to detect (see ``synth``).
+        Points behind the radar, outside the field of view or beyond ``max_range_m`` (m) are
+        dropped (beyond it the receiver's anti-alias filter removes them), and so are all the
+        points of a target that is not visible (see :meth:`truth`).
         """
         host_x = self.host_speed_mps * time_s
         cols: dict[str, list[NDArray[np.float64]]] = {k: [] for k in ("dx", "dy", "dvx", "dvy")}
         rcs: list[NDArray[np.float64]] = []
         code: list[NDArray[np.int64]] = []
         owner: list[NDArray[np.int64]] = []
-        is_rail: list[NDArray[np.bool_]] = []
+        live: list[NDArray[np.bool_]] = []  # the owner is visible (rails: always)
+        ref = self._reference(time_s) if self.targets else []
         for i, t in enumerate(self.targets):
-            x, y, vx, vy = t.trajectory.state(time_s)
+            x, y, vx, vy = self.target_state(t, time_s)
             n = len(t.points)
             cols["dx"].append(np.array([x - host_x + p.dx_m for p in t.points]))
             cols["dy"].append(np.array([y + p.dy_m for p in t.points]))
@@ -306,7 +396,7 @@ class Scene:
             rcs.append(np.array([p.rcs_dbsm for p in t.points]))
             code.append(np.full(n, AMPLITUDE_CODES[t.amplitude], dtype=np.int64))
             owner.append(np.full(n, i, dtype=np.int64))
-            is_rail.append(np.zeros(n, dtype=bool))
+            live.append(np.full(n, self._visible(*ref[i], max_range_m), dtype=bool))
         for rail, xs in zip(self.rails, self._rail_x, strict=True):
             n = xs.shape[0]
             cols["dx"].append(xs - host_x)
@@ -316,7 +406,7 @@ class Scene:
             rcs.append(np.full(n, rail.rcs_dbsm))
             code.append(np.full(n, AMPLITUDE_CODES[rail.amplitude], dtype=np.int64))
             owner.append(np.full(n, -1, dtype=np.int64))
-            is_rail.append(np.ones(n, dtype=bool))
+            live.append(np.ones(n, dtype=bool))
         if not rcs:
             empty = np.zeros(0)
             return ScattererSet(
@@ -324,9 +414,8 @@ class Scene:
             )
         dx, dy, dvx, dvy = (np.concatenate(cols[k]) for k in ("dx", "dy", "dvx", "dvy"))
         r, az, vr = _polar(dx, dy, dvx, dvy)
-        rail_mask = np.concatenate(is_rail)
-        keep = (dx > 0) & (np.abs(az) <= math.radians(self.fov_deg))
-        keep &= ~rail_mask | (r < max_range_m)
+        keep = (dx > 0) & (np.abs(az) <= math.radians(self.fov_deg)) & (r < max_range_m)
+        keep &= np.concatenate(live)
         return ScattererSet(
             range_m=r[keep],
             azimuth_rad=az[keep],

@@ -177,7 +177,38 @@ def synthesize_cycle(
     Warns
     -----
     ClippingWarning
-        When any sample exceeds the ADC full scale (it is clipped).
+        When any sample exceeds the ADC full scale (it is clipped). Use
+        :func:`synthesize_cycle_counted` to get the count instead.
+    """
+    out, clipped = synthesize_cycle_counted(config, scat, rng, noise_dbfs=noise_dbfs)
+    if clipped:
+        warnings.warn(
+            f"ADC clipping: {clipped} of {out.size * (2 if np.iscomplexobj(out) else 1)} "
+            f"sample components exceeded full scale {config.adc_full_scale_v} V",
+            ClippingWarning,
+            stacklevel=2,
+        )
+    return out
+
+
+def sample_components(config: RadarConfig) -> int:
+    """Real sample components of one cycle: ``N K S`` (real ADC) or ``2 N K S`` (complex)."""
+    n = config.chirps_per_cycle * config.num_channels * config.samples_per_chirp
+    return 2 * n if config.adc_kind == "complex" else n
+
+
+def synthesize_cycle_counted(
+    config: RadarConfig,
+    scat: ScattererSet,
+    rng: np.random.Generator,
+    *,
+    noise_dbfs: float = DEFAULT_NOISE_DBFS,
+) -> tuple[NDArray[np.complex64] | NDArray[np.float32], int]:
+    """:func:`synthesize_cycle` without the warning: ``(adc, clipped)``.
+
+    ``clipped`` is the number of real sample components (real and imaginary parts count
+    separately) that exceeded full scale and were clipped; the same random draws give the
+    same ``adc`` as :func:`synthesize_cycle`.
     """
     shape = (config.chirps_per_cycle, config.num_channels, config.samples_per_chirp)
     gains = amplitude_gains(scat.amplitude_code, config.chirps_per_cycle, rng)
@@ -189,13 +220,6 @@ def synthesize_cycle(
     else:
         noisy = x.real + (sigma / 2.0) * rng.standard_normal(shape)
     out, clipped = quantize(noisy, config.adc_bits, config.adc_full_scale_v)
-    if clipped:
-        warnings.warn(
-            f"ADC clipping: {clipped} of {out.size * (2 if np.iscomplexobj(out) else 1)} "
-            f"sample components exceeded full scale {config.adc_full_scale_v} V",
-            ClippingWarning,
-            stacklevel=2,
-        )
     if config.adc_kind == "complex":
-        return out.astype(np.complex64)
-    return np.real(out).astype(np.float32)
+        return out.astype(np.complex64), clipped
+    return np.real(out).astype(np.float32), clipped

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from radarcli.errors import OutputExistsError, ScenarioError, UsageError
+from radarcli.errors import OutputExistsError, UsageError
 from radarcli.io.recording import open_recording
-from radarcli.sim.run import check_ranges, simulate_cycles, simulate_to_file
+from radarcli.sim.run import simulate_cycles, simulate_to_file
 from radarcli.sim.scenario import load_scenario, parse_scenario
 
 FAR = """\
@@ -58,17 +59,27 @@ def test_side_by_side_echo_azimuths_in_truth() -> None:
     assert truth["vehicle1"].range_m == pytest.approx(50.0)
 
 
-def test_target_beyond_max_range_is_an_error() -> None:
+def test_target_beyond_max_range_is_silent_and_not_in_truth() -> None:
     s = parse_scenario(FAR, source="far.toml", default_name="far")
-    with pytest.raises(ScenarioError) as info:
-        check_ranges(s, 4)
-    msg = str(info.value)
-    assert msg.startswith("far.toml: object 'leaver' at cycle 1 (t = 0.05 s) is at range 193.00 m")
-    assert f"beyond max_range_m {s.radar.max_range_m:.2f} m" in msg
-    assert "above the ADC limit 10.000 MHz" in msg
-    check_ranges(s, 1)  # cycle 0 (190 m) is fine
-    with pytest.raises(ScenarioError):
-        next(simulate_cycles(s))
+    r_max = s.radar.max_range_m  # 191.87 m: 190 m at cycle 0, 193 m at cycle 1
+    c0, c1, *_ = simulate_cycles(s)
+    assert [t.object_id for t in c0.truth] == ["leaver"] and c0.truth[0].range_m < r_max
+    assert c1.truth == ()
+    assert s.scene.states(c1.time_s)[0].range_m == pytest.approx(193.0)
+    # no echo: the ADC of cycle 1 is that of the empty scene (same random draws, bit for bit)
+    empty = dataclasses.replace(s, scene=dataclasses.replace(s.scene, targets=()))
+    e0, e1 = simulate_cycles(empty, 2)
+    assert c1.adc.tobytes() == e1.adc.tobytes()
+    assert c0.adc.tobytes() != e0.adc.tobytes()
+
+
+def test_empty_truth_is_recorded_as_an_empty_list(tmp_path: Path) -> None:
+    s = parse_scenario(FAR, source="far.toml", default_name="far")
+    simulate_to_file(s, tmp_path / "far.mcap")
+    with open_recording(tmp_path / "far.mcap") as rec:
+        assert rec.has_truth
+        truth = [c.truth for c in rec.cycles()]
+    assert truth[1:] == [(), (), ()] and truth[0] is not None and len(truth[0]) == 1
 
 
 def test_bad_counts_are_usage_errors() -> None:
@@ -104,8 +115,13 @@ def test_recording_round_trip_with_truth(tmp_path: Path) -> None:
 def test_failed_run_leaves_no_file(tmp_path: Path) -> None:
     s = parse_scenario(FAR, source="far.toml", default_name="far")
     out = tmp_path / "far.mcap"
-    with pytest.raises(ScenarioError):
-        simulate_to_file(s, out)
+
+    def fail(index: int) -> None:
+        if index == 2:
+            raise OSError("disk gone")
+
+    with pytest.raises(OSError, match="disk gone"):
+        simulate_to_file(s, out, on_cycle=fail)
     assert list(tmp_path.iterdir()) == []
 
 

@@ -105,8 +105,9 @@ def test_highway_dimensions_and_rails() -> None:
 def test_toml_file_loads(tmp_path: Path) -> None:
     s = load_scenario(write(tmp_path, GOOD))
     assert (s.name, s.cycles, s.radar.num_channels, s.scene.host_speed_mps) == ("mine", 5, 4, 10.0)
-    truth = {t.object_id: t for t in s.scene.truth(2.0)}
+    truth = {t.object_id: t for t in s.scene.states(2.0)}
     car, post = truth["car"], truth["post"]
+    assert post.x_m < 0 and [t.object_id for t in s.scene.truth(2.0)] == ["car"]  # passed
     assert car.y_m == pytest.approx(3.5)
     assert post.x_m == pytest.approx(20 * math.cos(math.radians(10)) - 20.0)
     assert s.toml_text == GOOD
@@ -186,3 +187,25 @@ def test_documented_example_loads_and_runs() -> None:
     assert s.name == "cut-in" and len(s.scene.rails) == 1
     (last,) = simulate_cycles(s, 1, start=99)
     assert last.truth[0].y_m == pytest.approx(0.0)  # the cut-in is complete at t = 4.95 s
+
+
+def test_scene_fov_is_the_recordings_radar_field_of_view(tmp_path: Path) -> None:
+    for s in builtin_scenarios():  # none sets it: [scene] fov_deg, default 60
+        assert s.radar.field_of_view_deg == s.scene.fov_deg == 60.0
+    narrow = load_scenario(
+        write(tmp_path, GOOD.replace("[host]", "[scene]\nfov_deg = 30.0\n[host]"))
+    )
+    assert narrow.radar.field_of_view_deg == narrow.scene.fov_deg == 30.0
+    # [radar] field_of_view_deg set: kept, and the scene's default
+    own = GOOD.replace("num_channels = 4", "num_channels = 4\nfield_of_view_deg = 45.0")
+    s = load_scenario(write(tmp_path, own))
+    assert s.radar.field_of_view_deg == s.scene.fov_deg == 45.0
+    both = own.replace("[host]", "[scene]\nfov_deg = 20.0\n[host]")
+    s = load_scenario(write(tmp_path, both))
+    assert (s.radar.field_of_view_deg, s.scene.fov_deg) == (45.0, 20.0)
+    bad = write(tmp_path, GOOD.replace("[host]", "[scene]\nfov_deg = 95.0\n[host]"))
+    with pytest.raises(ScenarioError, match=r"scen\.toml:9: \[scene\]: key 'fov_deg' = 95\.0"):
+        load_scenario(bad)
+    bad = write(tmp_path, own.replace("45.0", "120.0"))
+    with pytest.raises(ScenarioError, match=r"scen\.toml:7: \[radar\]: field_of_view_deg = 120\.0"):
+        load_scenario(bad)

@@ -80,10 +80,36 @@ def test_vehicle_points_and_rails_in_scatterer_set() -> None:
     )
 
 
-def test_objects_behind_or_outside_fov_are_silent_but_in_truth() -> None:
-    scene = Scene(targets=(Target("behind", ConstantVelocity(-10.0, 0.0)),))
-    assert len(scene.scatterers(0.0)) == 0
-    assert scene.truth(0.0)[0].azimuth_deg == pytest.approx(180.0)
+def test_objects_behind_or_outside_fov_are_silent_and_not_in_truth() -> None:
+    behind = Target("behind", ConstantVelocity(-10.0, 0.0))
+    wide = Target("wide", ConstantVelocity(10.0, 20.0))  # 63.4 deg left
+    near = Target("near", ConstantVelocity(10.0, 5.0))  # 26.6 deg left
+    scene = Scene(targets=(behind, wide, near), fov_deg=60.0)
+    s = scene.scatterers(0.0)
+    assert s.owner.tolist() == [2]
+    assert [t.object_id for t in scene.truth(0.0)] == ["near"]
+    assert scene.truth(0.0, max_range_m=11.0) == ()  # near is at 11.18 m
+    # states() keeps every object, visible or not
+    states = scene.states(0.0)
+    assert [t.object_id for t in states] == ["behind", "wide", "near"]
+    assert states[0].azimuth_deg == pytest.approx(180.0)
+    assert states[1].azimuth_deg == pytest.approx(63.43, abs=0.01)
+
+
+def test_multi_point_vehicle_echoes_only_points_in_view_and_range() -> None:
+    car = Target(
+        "car",
+        ConstantVelocity(2.5, -3.0),  # reference at -50.2 deg: visible
+        (ScatterPoint(0.0, 0.0), ScatterPoint(0.0, -2.0), ScatterPoint(200.0, 0.0)),
+    )
+    scene = Scene(targets=(car,), fov_deg=60.0)
+    s = scene.scatterers(0.0, max_range_m=100.0)
+    # the point at y = -5 is at -63.4 deg (outside), the one 202.5 m ahead beyond the range
+    np.testing.assert_allclose(np.degrees(s.azimuth_rad), [-50.19], atol=0.01)
+    assert len(scene.truth(0.0, max_range_m=100.0)) == 1
+    # once the reference point is out of view, no point of it echoes
+    gone = Scene(targets=(car,), fov_deg=45.0)
+    assert len(gone.scatterers(0.0)) == 0 and gone.truth(0.0) == ()
 
 
 def test_invalid_scene_values_raise() -> None:
