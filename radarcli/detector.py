@@ -21,7 +21,8 @@ Per cycle (:meth:`Detector.step_block`):
    the map: ``N`` chirps for one cycle, the eq. 23 weights of the cycles
    averaged so far for ``M`` (:func:`~radarcli.dsp.detection.cfar_factor`).
    ``profile = "both"`` tests ``P`` and ``M`` at ``pfa / 2`` each, so the union
-   keeps ``pfa``.
+   keeps ``pfa`` (on the first cycle of an average, where ``M = P``, one test
+   at ``pfa``).
 4. Cells above threshold that are local maxima over 3 x 3 beams x bins; per
    range bin the cell of highest SNR is the bin's detection.
 """
@@ -147,15 +148,16 @@ class Detector:
         return ddet.cell_cumulants(self.looks_per_cycle, self.config.alpha, cycles)
 
     def factor(self, test: str, cycles_averaged: int) -> float:
-        """CFAR multiplier of ``test`` ("cycle" or "averaged") after ``cycles_averaged`` cycles."""
+        """CFAR multiplier of ``test`` ("cycle" or "averaged") after ``cycles_averaged`` cycles.
+
+        On the first cycle of an average the two tests of ``profile = "both"``
+        see the same map, so each gets the whole ``pfa``.
+        """
         cycles = 1 if test == "cycle" else min(cycles_averaged, self._steady)
+        pfa = self.config.pfa if cycles_averaged == 1 else self.pfa_per_test
         try:
             return ddet.cfar_factor(
-                self.config.cfar,
-                self.num_training,
-                self.rank,
-                self._cumulants(cycles),
-                self.pfa_per_test,
+                self.config.cfar, self.num_training, self.rank, self._cumulants(cycles), pfa
             )
         except DspError as err:
             raise ConfigError(f"detection: {err}") from None

@@ -20,11 +20,11 @@ from numpy.typing import NDArray
 from radarcli import dsp
 from radarcli.detector import BinDetections, Detector, DetectorState
 from radarcli.dsp.cluster import cluster_labels
-from radarcli.dsp.doppler import radial_velocity_mps
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.products import CycleResult, TargetList
 from radarcli.radar import RadarConfig
+from radarcli.velocity import VelocityEstimator, VelocityState
 
 #: Working memory of one block of cycles in :meth:`Pipeline.step_block` (bytes).
 BLOCK_BYTES = 64 * 1024 * 1024
@@ -43,6 +43,7 @@ class PipelineState:
     cycles_averaged : cycles folded into ``covariance`` since the last reset.
     resets : number of resets (gaps) so far.
     detection : the detection stage's own time average (:class:`DetectorState`).
+    velocity : the velocity stage's averaged lag-one covariance (:class:`VelocityState`).
     """
 
     covariance: NDArray[np.generic] | None = None
@@ -51,6 +52,7 @@ class PipelineState:
     cycles_averaged: int = 0
     resets: int = 0
     detection: DetectorState = field(default_factory=DetectorState)
+    velocity: VelocityState = field(default_factory=VelocityState)
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,7 @@ class _Waves:
     power_db: NDArray[np.float64]
     snr_db: NDArray[np.float64]
     velocity_mps: NDArray[np.float64]
+    now_power: NDArray[np.float64]
 
 
 def warmup_snapshots(n_per_cycle: float, alpha: float, cycles: int) -> float:
@@ -140,7 +143,7 @@ class Pipeline:
         self._warmup_cache: dict[int, float] = {}
         self.first_bin = int(np.ceil(config.detection.min_range_m / radar.range_resolution_m))
         self.detector = Detector(radar, config, az_lo, az_hi, self.first_bin)
-        self.wavelength_m = radar.wavelength_m
+        self.velocity = VelocityEstimator(radar, config.detection.velocity_alpha)
         #: (N, K, S) of one ADC cycle.
         self.adc_shape = (radar.chirps_per_cycle, radar.num_channels, radar.samples_per_chirp)
         #: Cycles per :meth:`step_block` call in :func:`radarcli.process.run_pipeline`:
@@ -319,6 +322,7 @@ class Pipeline:
         if alpha > 0:
             r = dsp.time_average_block(state.covariance, r_new, alpha, fresh)
         dets, det_states, beam_maps = self.detector.step_block(cube, det_fresh, state.detection)
+        lag, vel_states = self.velocity.step_block(cube, det_fresh, state.velocity)
         states: list[PipelineState] = []
         total_resets = state.resets
         for j in range(B):
@@ -331,6 +335,7 @@ class Pipeline:
                     cycles_averaged=averaged[j],
                     resets=total_resets,
                     detection=det_states[j],
+                    velocity=vel_states[j],
                 )
             )
         snaps = self.snapshots_for(np.array([s.cycles_averaged for s in states]))
@@ -348,7 +353,7 @@ class Pipeline:
             image_db = image_db.reshape(B, nb, -1)
 
         targets, num_sources = self._targets(
-            idx, tim, r_rows, cube, beam_maps, dets, snaps, analysed
+            idx, tim, r_rows, cube, lag, beam_maps, dets, snaps, analysed
         )
         results = [
             CycleResult(
@@ -370,6 +375,7 @@ class Pipeline:
         time_s: list[float],
         r: NDArray[np.generic],
         cube: NDArray[np.complexfloating],
+        lag: NDArray[np.complex128] | None,
         beam_maps: NDArray[np.float64],
         dets: list[BinDetections],
         snaps: NDArray[np.float64] | None,
@@ -378,7 +384,8 @@ class Pipeline:
         """Waves of the detected bins (and their neighbours) as targets, per cycle.
 
         ``r``: (B * bins, M, M) averaged covariances, cycle-major; ``cube``:
-        (B, N, K, bins) range cubes; ``beam_maps``: (B, J, bins) this cycle's
+        (B, N, K, bins) range cubes; ``lag``: the velocity stage's (B, bins, K,
+        K) lag covariances or None; ``beam_maps``: (B, J, bins) this cycle's
         detection beam maps; ``dets``: each cycle's detections; ``analysed``:
         the output of ``plan.analyse`` for all of ``r`` when the image was computed.
 
@@ -500,7 +507,7 @@ class Pipeline:
         keep.sort(key=lambda k: (w_cycle[k], w_bin[k], w_az[k]))
         sel = np.array(keep, dtype=np.int64)
         rr, cc = rows[sel], cols[sel]
-        vel = self._velocities(cube, cand_row[rr], cand_bin[rr], az[rr], cc)
+        vel = self.velocity.velocities(cube, lag, cand_row[rr], cand_bin[rr], az[rr], cc)
         pw = powers[rr, cc]
         with np.errstate(divide="ignore"):
             p_db = 10.0 * np.log10(np.maximum(pw, 1e-30))
@@ -512,6 +519,7 @@ class Pipeline:
             power_db=p_db,
             snr_db=snr_db,
             velocity_mps=vel,
+            now_power=self._map_power(beam_maps, cand_row[rr], cand_bin[rr], az[rr, cc]),
         )
         det_bounds = np.concatenate(([0], np.cumsum(counts)))
         src_det = num_src[det_pos]
@@ -520,7 +528,12 @@ class Pipeline:
         return targets, sources
 
     def _objects(self, waves: _Waves, j: int, index: int, time_s: float) -> TargetList:
-        """Cycle ``j``'s waves as targets, one per object (strongest of each cluster)."""
+        """Cycle ``j``'s waves as targets, one per object.
+
+        Of each cluster the wave strongest in this cycle's beam map is kept:
+        the time-averaged covariance of a bin that a moving object has just
+        left can give a stronger wave than the bin it is in now.
+        """
         det_cfg = self.config.detection
         a, b = np.searchsorted(waves.cycle, [j, j + 1])
         labels = cluster_labels(
@@ -528,10 +541,10 @@ class Pipeline:
             waves.azimuth_deg[a:b],
             waves.velocity_mps[a:b],
             range_gap_m=det_cfg.cluster_range_bins * self.radar.range_resolution_m,
-            azimuth_gap_deg=det_cfg.cluster_azimuth_deg,
+            lateral_gap_m=det_cfg.cluster_lateral_m,
             velocity_gap_mps=det_cfg.cluster_velocity_mps,
         )
-        strongest = np.lexsort((-waves.power_db[a:b], labels))
+        strongest = np.lexsort((-waves.now_power[a:b], labels))
         first = np.ones(strongest.size, dtype=bool)
         first[1:] = labels[strongest[1:]] != labels[strongest[:-1]]
         keep = a + np.sort(strongest[first])  # in the waves' order: by bin, then azimuth
@@ -552,41 +565,23 @@ class Pipeline:
             cluster_size=size,
         )
 
-    def _velocities(
+    def _map_power(
         self,
-        cube: NDArray[np.complexfloating],
+        beam_maps: NDArray[np.float64],
         rows: NDArray[np.int64],
         bins: NDArray[np.int64],
-        az: NDArray[np.floating[Any]],
-        col: NDArray[np.int64],
+        azimuth_deg: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        """Radial velocity (m/s) of wave ``az[i, col[i]]`` of cycle ``rows[i]``, bin ``bins[i]``.
-
-        The wave's amplitude on each chirp is the least-squares fit of all the
-        bin's waves (``az[i]``, NaN-padded) to the bin's K channels, so the
-        other waves at this range do not bias its Doppler phase; then
-        :func:`radarcli.dsp.doppler.radial_velocity_mps`.
-        """
-        out = np.full(rows.size, np.nan)
-        if rows.size == 0 or self.radar.chirps_per_cycle < 2:
-            return out
-        x = cube[rows, :, :, bins]  # (W, N, K)
-        k = self.radar.num_channels
-        valid = np.isfinite(az)
-        nl = valid.sum(axis=1)
-        for lcount in np.unique(nl):
-            sel = np.flatnonzero(nl == lcount)
-            cols = np.argsort(np.where(valid[sel], az[sel], np.inf), axis=1, kind="stable")
-            cols = cols[:, :lcount]
-            angles = np.take_along_axis(az[sel], cols, 1)
-            a = dsp.steering_matrix(
-                k, angles.ravel(), self.radar.element_spacing_wavelengths
-            ).reshape(k, sel.size, int(lcount))
-            pinv = np.linalg.pinv(np.ascontiguousarray(a.transpose(1, 0, 2)))  # (n, L, K)
-            which = np.argmax(cols == col[sel, None], axis=1)
-            filt = pinv[np.arange(sel.size), which]  # (n, K)
-            s = np.einsum("wk,wnk->wn", filt, x[sel])
-            out[sel] = radial_velocity_mps(s, self.wavelength_m, self.radar.chirp_period_s)
+        """This cycle's beam-map power at each wave: its bin, the beam nearest its azimuth."""
+        beams = self.detector.beam_azimuth_deg
+        j = np.clip(np.searchsorted(beams, azimuth_deg), 1, max(1, beams.size - 1))
+        if beams.size > 1:
+            j = np.where(
+                np.abs(beams[j - 1] - azimuth_deg) <= np.abs(beams[j] - azimuth_deg), j - 1, j
+            )
+        else:
+            j = np.zeros_like(j)
+        out: NDArray[np.float64] = beam_maps[rows, j, bins]
         return out
 
     def _peaks_here_all(

@@ -90,20 +90,26 @@ class DetectionConfig:
     spurious waves an order rule adds at very high SNR (model mismatch:
     window leakage, quantization), which carry almost no power.
 
-    One target per object: targets of one cycle closer than
-    ``cluster_range_bins`` range bins, ``cluster_azimuth_deg`` and
-    ``cluster_velocity_mps`` to each other (chained) are one object; the
-    strongest is kept with the count in ``cluster_size`` (0 in any of the
-    three switches the merging off).
+    One target per object: targets of one cycle at most
+    ``cluster_range_bins`` range bins apart in range, ``cluster_lateral_m``
+    apart across the line of sight (``range * delta azimuth``) and
+    ``cluster_velocity_mps`` apart in radial velocity (chained) are one
+    object; the one strongest in this cycle's beam map is kept, with the
+    count in ``cluster_size`` (0 in any of the three switches the merging
+    off). The defaults are the scale of cars: a truck's scatterers 1 m apart
+    merge, cars in adjacent 3.5 m lanes do not; for people or indoor scenes
+    set ``cluster_lateral_m`` smaller. Radial velocity: see
+    :mod:`radarcli.velocity`; with few chirps its lag-one covariance is
+    time-averaged with ``velocity_alpha`` (dimensionless).
     """
 
     cfar: CfarKind = "os"
     profile: DetectionProfile = "both"
     guard_cells: int = 2
-    training_cells: int = 8
+    training_cells: int = 12
     alpha: float = 0.9
-    pfa: float = 1e-5
-    os_rank_fraction: float = 0.75
+    pfa: float = 1e-6
+    os_rank_fraction: float = 0.6
     beam_oversampling: float = 3.0
     min_range_m: float = 1.0
     max_detections: int = 64
@@ -111,9 +117,10 @@ class DetectionConfig:
     wave_dynamic_range_db: float = 30.0
     neighbour_bins: int = 1
     merge_azimuth_deg: float = 1.0
-    cluster_range_bins: float = 1.5
-    cluster_azimuth_deg: float = 2.0
+    cluster_range_bins: float = 3.0
+    cluster_lateral_m: float = 2.0
     cluster_velocity_mps: float = 1.0
+    velocity_alpha: float = 0.8
 
     def __post_init__(self) -> None:
         self.validate("pipeline")
@@ -145,6 +152,13 @@ class DetectionConfig:
             f"one of {get_args(DetectionProfile)}",
         )
         _check(0 <= self.alpha < 1, s, "alpha", self.alpha, "must satisfy 0 <= alpha < 1")
+        _check(
+            0 <= self.velocity_alpha < 1,
+            s,
+            "velocity_alpha",
+            self.velocity_alpha,
+            "must satisfy 0 <= velocity_alpha < 1",
+        )
         _check(0 < self.pfa < 1, s, "pfa", self.pfa, "in (0, 1)")
         _check(
             1 <= self.beam_oversampling <= 16,
@@ -153,7 +167,7 @@ class DetectionConfig:
             self.beam_oversampling,
             "in 1..16",
         )
-        for name in ("cluster_range_bins", "cluster_azimuth_deg", "cluster_velocity_mps"):
+        for name in ("cluster_range_bins", "cluster_lateral_m", "cluster_velocity_mps"):
             value = getattr(self, name)
             _check(math.isfinite(value) and value >= 0, s, name, value, "finite and >= 0")
         _check(

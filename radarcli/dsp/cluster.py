@@ -16,14 +16,15 @@ def cluster_labels(
     velocity_mps: NDArray[np.floating],
     *,
     range_gap_m: float,
-    azimuth_gap_deg: float,
+    lateral_gap_m: float,
     velocity_gap_mps: float,
 ) -> NDArray[np.int64]:
     """Label of each peak's object: connected components of "close" pairs.
 
     Two peaks are close when they are at most ``range_gap_m`` apart in range,
-    ``azimuth_gap_deg`` in azimuth and ``velocity_gap_mps`` in radial velocity
-    (a NaN velocity is close to any). Closeness chains: the three scatterers of
+    ``lateral_gap_m`` across the line of sight (the arc ``mean range * delta
+    azimuth``, m) and ``velocity_gap_mps`` in radial velocity (a NaN velocity
+    is close to any). Closeness chains: the three scatterers of
     a truck 1 m apart laterally are one object even when the outer two are
     further apart than the gap. Labels are 0..C-1 in order of first peak.
     A gap of 0 anywhere disables merging (every peak its own object).
@@ -38,13 +39,14 @@ def cluster_labels(
     if not r.shape == a.shape == v.shape or r.ndim != 1:
         raise DspError(f"range {r.shape}, azimuth {a.shape}, velocity {v.shape}: need equal (P,)")
     p = r.size
-    if p == 0 or min(range_gap_m, azimuth_gap_deg, velocity_gap_mps) <= 0:
+    if p == 0 or min(range_gap_m, lateral_gap_m, velocity_gap_mps) <= 0:
         return np.arange(p, dtype=np.int64)
+    arc_m = 0.5 * (r[:, None] + r[None, :]) * np.deg2rad(np.abs(a[:, None] - a[None, :]))
     with np.errstate(invalid="ignore"):
         dv = np.abs(v[:, None] - v[None, :])
     close = (
         (np.abs(r[:, None] - r[None, :]) <= range_gap_m)
-        & (np.abs(a[:, None] - a[None, :]) <= azimuth_gap_deg)
+        & (arc_m <= lateral_gap_m)
         & ~(dv > velocity_gap_mps)
     )
     _, labels = connected_components(csr_array(close), directed=False)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -95,15 +95,16 @@ def beam_power(
 
 
 def average_maps(
-    previous: NDArray[np.float64] | None,
-    maps: NDArray[np.float64],
+    previous: NDArray[Any] | None,
+    maps: NDArray[Any],
     alpha: float,
     fresh: list[bool],
-) -> NDArray[np.float64]:
+) -> NDArray[Any]:
     """Eq. 23 on beam maps over consecutive cycles: ``M_j = alpha M_{j-1} + (1 - alpha) P_j``.
 
     ``previous``: the average before the first cycle (None: none); ``maps``:
-    (B, J, bins); ``fresh[j]``: the average restarts at cycle ``j`` (``M_j = P_j``).
+    (B, ...) (beam maps (B, J, bins), or any per-cycle array, real or
+    complex); ``fresh[j]``: the average restarts at cycle ``j`` (``M_j = P_j``).
     """
     if not 0 <= alpha < 1:
         raise DspError(f"alpha = {alpha!r} must satisfy 0 <= alpha < 1")

@@ -79,3 +79,34 @@ def radial_velocity_mps(
     v = step * wavelength_m / (4.0 * np.pi * chirp_period_s)
     vmax = max_unambiguous_velocity_mps(wavelength_m, chirp_period_s)
     return np.where(v >= vmax, v - 2 * vmax, v).astype(np.float64)
+
+
+def lag_covariance(cube: NDArray[np.complexfloating]) -> NDArray[np.complex128]:
+    """Chirp-to-chirp (lag one) covariance of every range bin of a block of cycles.
+
+    ``C1[b] = 1/(N-1) sum_n x_{n+1}[b] x_n[b]^H`` over the chirps of each cycle:
+    (B, N, K, bins) range cubes in, (B, bins, K, K) complex128 out (N >= 2).
+    Noise averages out of it (independent chirps); a wave of steering ``a`` and
+    velocity ``v`` contributes ``p e^{j phi} a a^H`` with ``phi`` the Doppler
+    phase step, so ``w C1 w^H`` for a filter ``w`` that passes only that wave
+    has the phase ``phi``.
+    """
+    c = np.asarray(cube)
+    if c.ndim != 4 or c.shape[1] < 2:
+        raise DspError(f"cube shape {c.shape} must be (B, N >= 2, K, bins)")
+    x = np.ascontiguousarray(c.transpose(0, 3, 2, 1), dtype=np.complex128)  # (B, bins, K, N)
+    lag = x[..., 1:] @ np.conj(x[..., :-1]).swapaxes(-1, -2)
+    lag /= c.shape[1] - 1
+    return lag
+
+
+def pulse_pair_velocity_mps(
+    lag_product: NDArray[np.complexfloating], wavelength_m: float, chirp_period_s: float
+) -> NDArray[np.float64]:
+    """Radial velocity (m/s, > 0 receding) from lag-one products ``s_{n+1} conj(s_n)`` (any shape).
+
+    ``v = angle(product) lambda / (4 pi T_c)``, in ``[-v_max, v_max)``.
+    """
+    v = np.angle(lag_product) * wavelength_m / (4.0 * np.pi * chirp_period_s)
+    vmax = max_unambiguous_velocity_mps(wavelength_m, chirp_period_s)
+    return np.where(v >= vmax, v - 2 * vmax, v).astype(np.float64)
