@@ -29,6 +29,7 @@ Per cycle (:meth:`Detector.step_block`):
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -214,14 +215,26 @@ class Detector:
         test: str,
         counts: list[int],
     ) -> list[BinDetections]:
-        above, noise = self.exceedances(maps, test, counts)
-        hit = above & ddet.local_maxima(maps)
-        snr = maps / noise
-        out = []
-        for j in range(maps.shape[0]):
-            beams, bins = np.nonzero(hit[j])
-            out.append(self._per_bin(beams, bins, maps[j], noise[j], snr[j]))
-        return out
+        """One test's detections per cycle: local maxima above the threshold.
+
+        The CFAR noise is estimated at the local maxima only (the same values as
+        :meth:`exceedances` there, about a ninth of the work).
+        """
+        peak = ddet.local_maxima(maps)
+        peak[..., : self.first_bin] = False
+        cells = np.nonzero(peak)  # cycle-major
+        noise = ddet.cfar_noise_cells(maps, self.offsets, self.config.cfar, self.rank, cells)
+        noise = np.maximum(noise, np.finfo(np.float64).tiny)
+        factor = np.array([self.factor(test, c) for c in counts])
+        power = maps[cells]
+        hit = power > factor[cells[0]] * noise
+        cyc, beams, bins = cells[0][hit], cells[1][hit], cells[2][hit]
+        power, noise = power[hit], noise[hit]
+        bounds = np.searchsorted(cyc, np.arange(maps.shape[0] + 1))
+        return [
+            self._per_bin(*(v[lo:hi] for v in (beams, bins, power, noise)))
+            for lo, hi in itertools.pairwise(bounds)
+        ]
 
     def _per_bin(
         self,
@@ -229,25 +242,25 @@ class Detector:
         bins: NDArray[np.intp],
         power: NDArray[np.float64],
         noise: NDArray[np.float64],
-        snr: NDArray[np.float64],
     ) -> BinDetections:
-        """One detection per range bin (its cell of highest SNR), at most ``max_detections``."""
-        s = snr[beams, bins]
+        """One detection per range bin (its cell of highest SNR), at most ``max_detections``.
+
+        Arguments: the detected cells of one cycle, parallel arrays.
+        """
+        s = power / noise
         order = np.lexsort((-s, bins))  # by bin, best first within a bin
-        beams, bins, s = beams[order], bins[order], s[order]
         first = np.ones(bins.size, dtype=bool)
-        first[1:] = bins[1:] != bins[:-1]
-        beams, bins, s = beams[first], bins[first], s[first]
+        first[1:] = bins[order][1:] != bins[order][:-1]
+        keep = order[first]
         limit = self.config.max_detections
-        if bins.size > limit:  # keep the highest SNR of a crowded cycle
-            best = np.sort(np.argsort(-s, kind="stable")[:limit])
-            beams, bins = beams[best], bins[best]
-        p, n = power[beams, bins], noise[beams, bins]
+        if keep.size > limit:  # keep the highest SNR of a crowded cycle
+            keep = keep[np.sort(np.argsort(-s[keep], kind="stable")[:limit])]
+        p, n = power[keep], noise[keep]
         with np.errstate(divide="ignore"):
             snr_db = 10.0 * np.log10(np.maximum(p - n, 0.0) / (self.num_channels * n))
         return BinDetections(
-            bins=bins.astype(np.int64),
-            beams=beams.astype(np.int64),
+            bins=bins[keep].astype(np.int64),
+            beams=beams[keep].astype(np.int64),
             power=p,
             noise=n,
             snr_db=snr_db,

@@ -375,7 +375,7 @@ class Pipeline:
         time_s: list[float],
         r: NDArray[np.generic],
         cube: NDArray[np.complexfloating],
-        lag: NDArray[np.complex128] | None,
+        lag: NDArray[np.complexfloating] | None,
         beam_maps: NDArray[np.float64],
         dets: list[BinDetections],
         snaps: NDArray[np.float64] | None,

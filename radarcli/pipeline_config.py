@@ -115,7 +115,7 @@ class DetectionConfig:
     max_detections: int = 64
     min_wave_snr_db: float = 3.0
     wave_dynamic_range_db: float = 30.0
-    neighbour_bins: int = 1
+    neighbour_bins: int = 0
     merge_azimuth_deg: float = 1.0
     cluster_range_bins: float = 3.0
     cluster_lateral_m: float = 2.0

@@ -34,9 +34,9 @@ from radarcli.radar import RadarConfig
 
 @dataclass(frozen=True)
 class VelocityState:
-    """``lag``: (bins, K, K) complex128 time-averaged lag-one covariance, or None."""
+    """``lag``: (bins, K, K) time-averaged lag-one covariance (the cube's precision), or None."""
 
-    lag: NDArray[np.complex128] | None = None
+    lag: NDArray[np.complexfloating] | None = None
 
 
 class VelocityEstimator:
@@ -56,7 +56,7 @@ class VelocityEstimator:
 
     def step_block(
         self, cube: NDArray[np.complexfloating], fresh: list[bool], state: VelocityState
-    ) -> tuple[NDArray[np.complex128] | None, list[VelocityState]]:
+    ) -> tuple[NDArray[np.complexfloating] | None, list[VelocityState]]:
         """The (B, bins, K, K) averaged lag covariances of a block (None: not used) and states."""
         if not self.pulse_pair:
             return None, [state] * len(fresh)
@@ -66,7 +66,7 @@ class VelocityEstimator:
     def velocities(
         self,
         cube: NDArray[np.complexfloating],
-        lag: NDArray[np.complex128] | None,
+        lag: NDArray[np.complexfloating] | None,
         rows: NDArray[np.int64],
         bins: NDArray[np.int64],
         az: NDArray[np.floating[Any]],

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import csr_array
-from scipy.sparse.csgraph import connected_components
 
 from radarcli.errors import DspError
 
@@ -49,8 +47,15 @@ def cluster_labels(
         & (arc_m <= lateral_gap_m)
         & ~(dv > velocity_gap_mps)
     )
-    _, labels = connected_components(csr_array(close), directed=False)
-    # Renumber in order of first appearance.
-    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
-    rank = np.argsort(np.argsort(first))
-    return rank[inverse].astype(np.int64)
+    # Connected components by label propagation: each peak takes the smallest
+    # label among its neighbours until nothing changes (at most P rounds; a
+    # cycle's few dozen peaks settle in a handful).
+    labels = np.arange(p)
+    while True:
+        new = np.min(np.where(close, labels[None, :], p), axis=1)
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    # Renumber 0..C-1 in order of first appearance (the smallest index of each).
+    _, inverse = np.unique(labels, return_inverse=True)
+    return inverse.astype(np.int64).reshape(-1)

@@ -296,6 +296,34 @@ def cfar_noise_map(
     return np.partition(win, rank - 1, axis=-1)[..., rank - 1]
 
 
+def cfar_noise_cells(
+    maps: NDArray[np.float64],
+    offsets: NDArray[np.int64],
+    kind: CfarKind,
+    rank: int,
+    cells: tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]],
+) -> NDArray[np.float64]:
+    """:func:`cfar_noise_map` at some cells only: the same values, bit for bit.
+
+    ``maps``: (B, J, bins); ``cells``: index arrays (cycle, beam, bin) of the
+    cells to estimate, e.g. the local maxima (a ninth of the cells in noise).
+    """
+    b, j, r = cells
+    n = maps.shape[-1]
+    if int(np.max(np.abs(offsets))) >= n:
+        raise DspError(f"CFAR window of +-{np.max(np.abs(offsets))} bins does not fit {n} bins")
+    idx = np.abs(r[:, None] + offsets[None, :])  # reflect at bin 0 ...
+    idx = np.where(idx > n - 1, 2 * (n - 1) - idx, idx)  # ... and at the last bin
+    win = maps[b[:, None], j[:, None], idx]  # (cells, M)
+    if kind == "ca":
+        acc = win[:, 0].copy()
+        for c in range(1, win.shape[1]):
+            acc += win[:, c]
+        out: NDArray[np.float64] = acc / offsets.size
+        return out
+    return np.partition(win, rank - 1, axis=-1)[:, rank - 1]
+
+
 def local_maxima(maps: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Cells of ``maps`` (B, J, bins) that are maxima of their 3 x 3 beam x range neighbourhood."""
     return maps >= maximum_filter(maps, size=(1, 3, 3), mode="nearest")

@@ -81,11 +81,12 @@ def radial_velocity_mps(
     return np.where(v >= vmax, v - 2 * vmax, v).astype(np.float64)
 
 
-def lag_covariance(cube: NDArray[np.complexfloating]) -> NDArray[np.complex128]:
+def lag_covariance(cube: NDArray[np.complexfloating]) -> NDArray[np.complexfloating]:
     """Chirp-to-chirp (lag one) covariance of every range bin of a block of cycles.
 
     ``C1[b] = 1/(N-1) sum_n x_{n+1}[b] x_n[b]^H`` over the chirps of each cycle:
-    (B, N, K, bins) range cubes in, (B, bins, K, K) complex128 out (N >= 2).
+    (B, N, K, bins) range cubes in, (B, bins, K, K) out in the cube's complex
+    precision (N >= 2).
     Noise averages out of it (independent chirps); a wave of steering ``a`` and
     velocity ``v`` contributes ``p e^{j phi} a a^H`` with ``phi`` the Doppler
     phase step, so ``w C1 w^H`` for a filter ``w`` that passes only that wave
@@ -94,8 +95,8 @@ def lag_covariance(cube: NDArray[np.complexfloating]) -> NDArray[np.complex128]:
     c = np.asarray(cube)
     if c.ndim != 4 or c.shape[1] < 2:
         raise DspError(f"cube shape {c.shape} must be (B, N >= 2, K, bins)")
-    x = np.ascontiguousarray(c.transpose(0, 3, 2, 1), dtype=np.complex128)  # (B, bins, K, N)
-    lag = x[..., 1:] @ np.conj(x[..., :-1]).swapaxes(-1, -2)
+    x = c.transpose(0, 3, 2, 1)  # (B, bins, K, N) view
+    lag: NDArray[np.complexfloating] = x[..., 1:] @ np.conj(x[..., :-1]).swapaxes(-1, -2)
     lag /= c.shape[1] - 1
     return lag
 

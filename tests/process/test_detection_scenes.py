@@ -113,7 +113,7 @@ def test_guard_rails_still_arcs_in_the_image(tmp_path: Path) -> None:
         ridge = 0
         ranges = np.arange(12.0, 61.0, 4.0)
         for r_m in ranges:
-            row = img[int(round(r_m / rec.config.range_resolution_m))]
+            row = img[round(r_m / rec.config.range_resolution_m)]
             az = np.degrees(np.arcsin(y_m / r_m))
             col = np.abs(pipe.azimuth_deg - az) <= 1.5
             ridge += bool(row[col].max() > np.median(row) + 10.0)
