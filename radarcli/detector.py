@@ -133,6 +133,7 @@ class Detector:
         self.tests = tests[det.profile] if det.alpha > 0 else ["cycle"]
         self.pfa_per_test = det.pfa / len(self.tests)
         self._steady = self._steady_cycles()
+        self._factors: dict[tuple[int, float], float] = {}
 
     def _steady_cycles(self) -> int:
         """Cycles after which the averaged map's statistics are those of the steady state."""
@@ -156,12 +157,15 @@ class Detector:
         """
         cycles = 1 if test == "cycle" else min(cycles_averaged, self._steady)
         pfa = self.config.pfa if cycles_averaged == 1 else self.pfa_per_test
-        try:
-            return ddet.cfar_factor(
-                self.config.cfar, self.num_training, self.rank, self._cumulants(cycles), pfa
-            )
-        except DspError as err:
-            raise ConfigError(f"detection: {err}") from None
+        key = (cycles, pfa)
+        if key not in self._factors:
+            try:
+                self._factors[key] = ddet.cfar_factor(
+                    self.config.cfar, self.num_training, self.rank, self._cumulants(cycles), pfa
+                )
+            except DspError as err:
+                raise ConfigError(f"detection: {err}") from None
+        return self._factors[key]
 
     def beam_maps(self, cube: NDArray[np.complexfloating]) -> NDArray[np.float64]:
         """(B, J, bins) beam maps of a block of range cubes (B, N, K, bins)."""
@@ -222,49 +226,57 @@ class Detector:
         """
         peak = ddet.local_maxima(maps)
         peak[..., : self.first_bin] = False
-        cells = np.nonzero(peak)  # cycle-major
-        noise = ddet.cfar_noise_cells(maps, self.offsets, self.config.cfar, self.rank, cells)
+        cyc, beams, bins = np.nonzero(peak)  # cycle-major
+        noise = ddet.cfar_noise_cells(
+            maps, self.offsets, self.config.cfar, self.rank, (cyc, beams, bins)
+        )
         noise = np.maximum(noise, np.finfo(np.float64).tiny)
         factor = np.array([self.factor(test, c) for c in counts])
-        power = maps[cells]
-        hit = power > factor[cells[0]] * noise
-        cyc, beams, bins = cells[0][hit], cells[1][hit], cells[2][hit]
-        power, noise = power[hit], noise[hit]
+        power = maps[cyc, beams, bins]
+        hit = power > factor[cyc] * noise
+        cyc, beams, bins, power, noise = cyc[hit], beams[hit], bins[hit], power[hit], noise[hit]
+        keep = self._one_per_bin(cyc, bins, power / noise)
+        cyc, beams, bins, power, noise = (
+            cyc[keep],
+            beams[keep],
+            bins[keep],
+            power[keep],
+            noise[keep],
+        )
+        with np.errstate(divide="ignore"):
+            snr_db = 10.0 * np.log10(np.maximum(power - noise, 0.0) / (self.num_channels * noise))
         bounds = np.searchsorted(cyc, np.arange(maps.shape[0] + 1))
         return [
-            self._per_bin(*(v[lo:hi] for v in (beams, bins, power, noise)))
+            BinDetections(
+                bins=bins[lo:hi].astype(np.int64),
+                beams=beams[lo:hi].astype(np.int64),
+                power=power[lo:hi],
+                noise=noise[lo:hi],
+                snr_db=snr_db[lo:hi],
+            )
             for lo, hi in itertools.pairwise(bounds)
         ]
 
-    def _per_bin(
-        self,
-        beams: NDArray[np.intp],
-        bins: NDArray[np.intp],
-        power: NDArray[np.float64],
-        noise: NDArray[np.float64],
-    ) -> BinDetections:
-        """One detection per range bin (its cell of highest SNR), at most ``max_detections``.
-
-        Arguments: the detected cells of one cycle, parallel arrays.
-        """
-        s = power / noise
-        order = np.lexsort((-s, bins))  # by bin, best first within a bin
-        first = np.ones(bins.size, dtype=bool)
-        first[1:] = bins[order][1:] != bins[order][:-1]
+    def _one_per_bin(
+        self, cyc: NDArray[np.intp], bins: NDArray[np.intp], snr: NDArray[np.float64]
+    ) -> NDArray[np.intp]:
+        """Indices of the detected cells kept: per cycle and range bin the cell of highest SNR,
+        at most ``max_detections`` bins a cycle (highest SNR first); by cycle, then bin."""
+        order = np.lexsort((-snr, bins, cyc))
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = (bins[order][1:] != bins[order][:-1]) | (cyc[order][1:] != cyc[order][:-1])
         keep = order[first]
+        counts = np.bincount(cyc[keep]) if keep.size else np.zeros(0, dtype=np.intp)
         limit = self.config.max_detections
-        if keep.size > limit:  # keep the highest SNR of a crowded cycle
-            keep = keep[np.sort(np.argsort(-s[keep], kind="stable")[:limit])]
-        p, n = power[keep], noise[keep]
-        with np.errstate(divide="ignore"):
-            snr_db = 10.0 * np.log10(np.maximum(p - n, 0.0) / (self.num_channels * n))
-        return BinDetections(
-            bins=bins[keep].astype(np.int64),
-            beams=beams[keep].astype(np.int64),
-            power=p,
-            noise=n,
-            snr_db=snr_db,
-        )
+        if np.any(counts > limit):  # keep the highest SNR of a crowded cycle
+            drop = np.zeros(keep.size, dtype=bool)
+            ends = np.cumsum(counts)
+            for c in np.flatnonzero(counts > limit):
+                lo = ends[c] - counts[c]
+                weak = np.argsort(-snr[keep[lo : ends[c]]], kind="stable")[limit:]
+                drop[lo + weak] = True
+            keep = keep[~drop]
+        return keep
 
 
 def _union(

@@ -301,7 +301,7 @@ def cfar_noise_cells(
     offsets: NDArray[np.int64],
     kind: CfarKind,
     rank: int,
-    cells: tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]],
+    cells: tuple[NDArray[np.intp], ...],
 ) -> NDArray[np.float64]:
     """:func:`cfar_noise_map` at some cells only: the same values, bit for bit.
 
