@@ -35,13 +35,39 @@ def _ints(name: str, text: str | None) -> tuple[int, ...] | None:
     return tuple(int(v) for v in values)
 
 
+def run_detection_study(
+    opts: dict[str, Any], pipelines: tuple[str, ...]
+) -> tuple[str, dict[str, Any], Any]:
+    """Run ``--study detection``: (table, JSON object, result)."""
+    from radarcli.compare import report
+    from radarcli.compare.detection_study import DetectionStudyConfig, detection_study
+    from radarcli.compare.run import load_pipelines
+    from radarcli.errors import UsageError
+
+    if len(pipelines) > 1:
+        raise UsageError("compare --study detection takes at most one --pipeline")
+    (pipeline,) = load_pipelines(pipelines or ("proposed",))
+    swerling = (0, 1) if opts["swerling"] is None else (int(opts["swerling"]),)
+    cfg = DetectionStudyConfig(
+        pipeline=pipeline,
+        swerling=swerling,
+        pfa=opts["pfa"],
+        cycles=1000 if opts["trials"] is None else opts["trials"],
+        seed=opts["seed"],
+        snr_db=_floats("snr", opts["snr"]),
+        noise_cells=opts["noise_cells"],
+    )
+    s = detection_study(cfg)
+    return report.format_detection_study(s), report.detection_study_json(s), s
+
+
 def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], Any]:
-    """Run ``--study`` with the command-line options: (table, JSON object, result)."""
+    """Run ``--study snapshots|snr`` with the command-line options: (table, JSON, result)."""
     from radarcli.compare import report, studies
 
     base = studies.StudyConfig()
     cfg = studies.StudyConfig(
-        trials=opts["trials"],
+        trials=500 if opts["trials"] is None else opts["trials"],
         seed=opts["seed"],
         num_channels=opts["channels"],
         spacing_wavelengths=opts["spacing"],
@@ -104,11 +130,16 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
 @click.option("--strict", is_flag=True, help="A truncated recording is an error, not a warning.")
 @click.option(
     "--study",
-    type=click.Choice(["snapshots", "snr"]),
+    type=click.Choice(["snapshots", "snr", "detection"]),
     default=None,
     help="Run a seeded Monte Carlo study instead of comparing a recording.",
 )
-@click.option("--trials", type=int, default=500, show_default=True, help="Study: trials per point.")
+@click.option(
+    "--trials",
+    type=int,
+    default=None,
+    help="Study: trials per point [500]; detection: steady-state cycles per SNR point [1000].",
+)
 @click.option("--seed", type=int, default=0, show_default=True, help="Study: random seed.")
 @click.option(
     "-K", "--channels", type=int, default=8, show_default=True, help="Study: array elements K."
@@ -128,7 +159,12 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
     show_default=True,
     help="Snapshot study: per-element SNR (dB).",
 )
-@click.option("--snr", default=None, help="SNR study: SNR points, dB, comma-separated [0,5,..,40].")
+@click.option(
+    "--snr",
+    default=None,
+    help="SNR study: SNR points, dB, comma-separated [0,5,..,40]; detection study: "
+    "per-element SNR points [every 0.5 dB from 2 below to 2.5 above the ideal's Pd 0.9].",
+)
 @click.option(
     "--snapshots",
     default=None,
@@ -152,6 +188,24 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
     help="Study: cycles averaged by the proposed method.",
 )
 @click.option("--coherent", is_flag=True, help="Study: the waves are fully coherent (same signal).")
+@click.option(
+    "--swerling",
+    type=click.Choice(["0", "1"]),
+    default=None,
+    help="Detection study: target model, 0 (constant) or 1 (new amplitude every cycle) [both].",
+)
+@click.option(
+    "--pfa",
+    type=float,
+    default=None,
+    help="Detection study: false-alarm probability per range-beam cell [the pipeline's].",
+)
+@click.option(
+    "--noise-cells",
+    type=int,
+    default=None,
+    help="Detection study: noise-only range-beam cells for the measured Pfa [100/pfa, <= 3e7].",
+)
 def command(
     recording: Path | None,
     pipelines: tuple[str, ...],
@@ -172,8 +226,10 @@ def command(
     resolution rate of pairs at the same range, the longest run each object is
     held and the time per cycle; the better value of each row is marked `*`.
     Without ground truth it gives targets per cycle and the agreement between
-    pipelines. `--study snapshots` (paper Fig. 4/5) and `--study snr` need no
-    recording.
+    pipelines. `--study snapshots` (paper Fig. 4/5), `--study snr` and
+    `--study detection` (Pd against per-element SNR of the pipeline's detector
+    and of the ideal detector, measured Pfa; one --pipeline, default proposed)
+    need no recording.
 
     Exit codes: 0 the comparison ran; 1 a recording or plotting error; 2 bad usage.
     """
@@ -182,16 +238,27 @@ def command(
     from radarcli.errors import UsageError
 
     if study is not None:
-        if recording is not None or pipelines:
-            raise UsageError("compare --study takes no RECORDING and no --pipeline")
-        text, obj, result = run_study(study, study_opts)
+        if recording is not None:
+            raise UsageError("compare --study takes no RECORDING")
+        if pipelines and study != "detection":
+            raise UsageError(f"compare --study {study} takes no --pipeline")
+        if plot_dir is not None:
+            from radarcli.compare.plots import require_matplotlib
+
+            require_matplotlib()  # fail before the study runs
+        if study == "detection":
+            text, obj, result = run_detection_study(study_opts, pipelines)
+        else:
+            text, obj, result = run_study(study, study_opts)
         if plot_dir is not None:
             from radarcli.compare import plots
 
             if study == "snapshots":
                 plots.plot_snapshot_study(result, plot_dir, force=force)
-            else:
+            elif study == "snr":
                 plots.plot_snr_study(result, plot_dir, force=force)
+            else:
+                plots.plot_detection_study(result, plot_dir, force=force)
         click.echo(json.dumps(obj, indent=2, allow_nan=False) if as_json else text)
         return
 
@@ -201,7 +268,7 @@ def command(
     from radarcli.errors import ConfigError
 
     if recording is None:
-        raise UsageError("compare: give a RECORDING (.mcap) or --study snapshots|snr")
+        raise UsageError("compare: give a RECORDING (.mcap) or --study snapshots|snr|detection")
     configs = load_pipelines(pipelines or ("conventional", "proposed"))
     try:
         gate = Gate(gate_range_m, gate_azimuth_deg)

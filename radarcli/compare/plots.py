@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from radarcli.compare.detection_study import PD_REFERENCE, DetectionStudy
 from radarcli.compare.run import Comparison, PlotSnapshot
 from radarcli.compare.studies import SnapshotStudy, SnrStudy, StudyConfig
 from radarcli.errors import RadarcliError, UsageError
@@ -253,3 +254,37 @@ def plot_snr_study(s: SnrStudy, out_dir: str | Path, *, force: bool = False) -> 
         fontsize=9,
     )
     return _save(fig, d / "study_snr.png", force)
+
+
+def plot_detection_study(s: DetectionStudy, out_dir: str | Path, *, force: bool = False) -> Path:
+    """Pd against per-element SNR: the pipeline (points, +-1 standard error), the ideal (dashed)."""
+    d = _out_dir(out_dir)
+    fig = _figure(6.5, 4.2)
+    ax = fig.add_subplot()
+    for k, c in enumerate(s.curves):
+        color = f"C{k}"
+        ax.plot(c.snr_db, c.pd_ideal, "--", color=color, label=f"{c.label}: ideal (exact)")
+        ax.errorbar(
+            c.snr_db,
+            c.pd,
+            yerr=np.nan_to_num(np.asarray(c.pd_stderr, dtype=np.float64)),
+            fmt="o-",
+            color=color,
+            markersize=4,
+            capsize=2,
+            label=f"{c.label}: {s.pipeline.name} "
+            f"({c.loss_at_pd90_db:+.2f} dB at Pd {PD_REFERENCE:g})",
+        )
+    ax.axhline(PD_REFERENCE, color="k", linewidth=0.8, linestyle=":")
+    ax.set_xlabel("per-element SNR after the windowed range FFT (dB)")
+    ax.set_ylabel("probability of detection")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right", fontsize=7)
+    ax.set_title(
+        f"Detection study: K={s.radar.num_channels}, N={s.radar.chirps_per_cycle}, "
+        f"Pfa {s.pfa_configured:.0e} (measured {s.pfa_measured:.2e}), looks {s.looks:.0f}, "
+        f"{s.cycles} cycles/point",
+        fontsize=9,
+    )
+    return _save(fig, d / "study_detection.png", force)

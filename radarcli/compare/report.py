@@ -10,6 +10,12 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
+from radarcli.compare.detection_study import (
+    MAX_PFA_RATIO,
+    MAX_SNR_LOSS_DB,
+    PD_REFERENCE,
+    DetectionStudy,
+)
 from radarcli.compare.run import Comparison
 from radarcli.compare.studies import SnapshotStudy, SnrStudy, StudyConfig
 
@@ -406,6 +412,128 @@ def snr_study_json(s: SnrStudy) -> dict[str, Any]:
                 "crb_deg": [_num(v) for v in cv.crb_deg],
             }
             for cv in s.curves
+        ],
+        "seconds": s.seconds,
+    }
+
+
+# ---- detection study ----------------------------------------------------------------------
+def _ok(flag: bool) -> str:
+    return "ok" if flag else "NOT MET"
+
+
+def format_detection_study(s: DetectionStudy) -> str:
+    """The human-readable report of the detection study."""
+    r, d = s.radar, s.pipeline.detection
+    head = [
+        f"detection study: pipeline {s.pipeline.name!r} ({d.cfar}-CFAR, 2 x {d.training_cells} "
+        f"training cells, profile {d.profile}, detection alpha {d.alpha:g}); one point target "
+        f"at bin {s.config.target_bin} ({s.target_range_m:.1f} m), azimuth 0 deg (beam centre)",
+        f"radar: K={r.num_channels}, N={r.chirps_per_cycle}, {r.num_range_bins} bins, "
+        f"{s.beams} beams, {s.pipeline.window!r} window; {s.cycles} steady-state cycles per "
+        f"point after {s.warmup_cycles} warm-up, seed {s.config.seed}",
+        f"ideal detector: looks {s.looks:.1f} (kappa1^2/kappa2 of the statistic in steady "
+        f"state), threshold {s.ideal_threshold:.4f} x noise power",
+        "",
+        f"Pfa configured {s.pfa_configured:.3g} ({' + '.join(s.tests)}, {s.pfa_per_test:.3g} "
+        f"each); measured {s.pfa_measured:.3g} +- {s.pfa_measured_stderr:.2g} "
+        f"(ratio {s.pfa_ratio:.2f}, requirement within {MAX_PFA_RATIO:g}x: {_ok(s.pfa_ok)}) "
+        f"over {s.noise_cells} noise cells ({s.noise_cycles} cycles)",
+        "  per test measured: "
+        + ", ".join(f"{t} {v:.3g}" for t, v in s.pfa_measured_per_test.items())
+        + "; exact for independent training cells: "
+        + ", ".join(f"{t} {v:.3g}" for t, v in s.pfa_model_per_test.items())
+        + f"; interior bins {s.pfa_measured_interior:.3g}",
+        f"  false detections per noise cycle (local maxima, per bin): "
+        f"{s.false_detections_per_cycle:.4f}",
+    ]
+    rows: list[tuple[str, Sequence[float | None], str, Better]] = []
+    for c in s.curves:
+        rows.append((f"{c.label}: pipeline", [c.snr_at_pd90_db], ".2f", "none"))
+        rows.append(("  ideal (configured pfa)", [c.ideal_snr_at_pd90_db], ".2f", "none"))
+        rows.append(
+            ("  ideal at the pfa of one test", [c.ideal_split_snr_at_pd90_db], ".2f", "none")
+        )
+        rows.append(
+            ("  model: one test with its CFAR", [c.cfar_model_snr_at_pd90_db], ".2f", "none")
+        )
+        rows.append(("  pipeline loss (dB)", [c.loss_at_pd90_db], "+.2f", "none"))
+    out = [*head, "", table([f"SNR at Pd {PD_REFERENCE:g} (dB per element)", "value"], rows)]
+    out.append(
+        f"requirement: loss at most {MAX_SNR_LOSS_DB:g} dB for every curve: {_ok(s.snr_loss_ok)}"
+    )
+    for c in s.curves:
+        header = ["SNR (dB)", "Pd pipeline", "+-", "Pd ideal"]
+        cells = [
+            [f"{x:.2f}", _fmt(p, ".3f"), _fmt(e, ".3f"), _fmt(i, ".3f")]
+            for x, p, e, i in zip(c.snr_db, c.pd, c.pd_stderr, c.pd_ideal, strict=True)
+        ]
+        widths = [max(len(row[i]) for row in [header, *cells]) for i in range(len(header))]
+        out += ["", c.label]
+        out.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
+        out.append("  ".join("-" * w for w in widths))
+        out += ["  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
+    out += ["", f"({s.seconds:.1f} s)"]
+    return "\n".join(out)
+
+
+def detection_study_json(s: DetectionStudy) -> dict[str, Any]:
+    """The documented JSON object of the detection study (docs/compare-json.md)."""
+    r = s.radar
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "kind": "study",
+        "study": "detection",
+        "pipeline": s.pipeline.name,
+        "detection_config": s.pipeline.to_dict()["detection"],
+        "window": s.pipeline.window,
+        "num_channels": r.num_channels,
+        "chirps_per_cycle": r.chirps_per_cycle,
+        "num_range_bins": r.num_range_bins,
+        "beams": s.beams,
+        "target_bin": s.config.target_bin,
+        "target_range_m": s.target_range_m,
+        "target_azimuth_deg": 0.0,
+        "seed": s.config.seed,
+        "cycles": s.cycles,
+        "warmup_cycles": s.warmup_cycles,
+        "tests": list(s.tests),
+        "pfa_configured": s.pfa_configured,
+        "pfa_per_test": s.pfa_per_test,
+        "pfa_measured": s.pfa_measured,
+        "pfa_measured_stderr": _num(s.pfa_measured_stderr),
+        "pfa_ratio": s.pfa_ratio,
+        "pfa_measured_per_test": dict(s.pfa_measured_per_test),
+        "pfa_measured_interior": _num(s.pfa_measured_interior),
+        "pfa_model_per_test": dict(s.pfa_model_per_test),
+        "false_detections_per_cycle": s.false_detections_per_cycle,
+        "noise_cells": s.noise_cells,
+        "noise_cycles": s.noise_cycles,
+        "looks_per_cycle": s.looks_per_cycle,
+        "looks": s.looks,
+        "ideal_threshold": s.ideal_threshold,
+        "pd_reference": PD_REFERENCE,
+        "requirements": {
+            "max_snr_loss_db": MAX_SNR_LOSS_DB,
+            "max_pfa_ratio": MAX_PFA_RATIO,
+            "snr_loss_ok": s.snr_loss_ok,
+            "pfa_ok": s.pfa_ok,
+        },
+        "curves": [
+            {
+                "label": c.label,
+                "swerling": c.swerling,
+                "snr_db": list(c.snr_db),
+                "pd": list(c.pd),
+                "pd_stderr": [_num(v) for v in c.pd_stderr],
+                "pd_ideal": list(c.pd_ideal),
+                "snr_at_pd90_db": _num(c.snr_at_pd90_db),
+                "ideal_snr_at_pd90_db": c.ideal_snr_at_pd90_db,
+                "ideal_split_snr_at_pd90_db": c.ideal_split_snr_at_pd90_db,
+                "cfar_model_snr_at_pd90_db": c.cfar_model_snr_at_pd90_db,
+                "loss_at_pd90_db": _num(c.loss_at_pd90_db),
+            }
+            for c in s.curves
         ],
         "seconds": s.seconds,
     }
