@@ -134,11 +134,11 @@ def process_recording(
     on_cycle : called as ``on_cycle(done, total)`` after each cycle (progress).
     """
     from radarcli import interrupts
+    from radarcli.io.atomic import check_not_input
     from radarcli.io.recording import open_recording
 
     kind = output_kind(output_path)
-    if Path(output_path).resolve() == Path(input_path).resolve():
-        raise UsageError(f"{output_path}: output is the input recording; choose another name")
+    check_not_input(output_path, [input_path])
     t0 = time.perf_counter()
     with open_recording(input_path, strict=strict) as rec:
         try:

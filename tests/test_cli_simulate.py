@@ -234,3 +234,24 @@ def test_recording_that_cannot_be_written_is_one_line_and_nothing_left(tmp_path:
         f"radarcli: error: {out}: cannot write the recording: File too large"
     )
     assert list(out.parent.iterdir()) == []
+
+
+@pytest.mark.parametrize("link", ["same", "symlink"])
+def test_scenario_file_as_output_is_refused_even_with_force(tmp_path: Path, link: str) -> None:
+    """Issue 12: a scenario TOML (whatever its name) is an input, never the output."""
+    from importlib import resources
+
+    text = resources.files("radarcli.sim").joinpath("scenarios", "two-sources.toml").read_text()
+    scen = tmp_path / "scene.mcap"  # an odd name for a TOML, but load_scenario reads it
+    scen.write_text(text)
+    out = scen
+    if link == "symlink":
+        out = tmp_path / "out.mcap"
+        out.symlink_to(scen.name)
+    code, stdout, err = run("simulate", str(scen), "-o", str(out), "--cycles", "2", "--force")
+    assert code == 2 and stdout == ""
+    assert err.strip() == (
+        f"radarcli: error: {out}: output is an input ({scen}: the same file); choose another name"
+    )
+    assert scen.read_text() == text
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted({scen.name, out.name})

@@ -43,6 +43,8 @@ _PCAPNG_MAGIC = b"\x0a\x0d\x0d\x0a"
 _PCAPNG_BYTE_ORDER = (b"\x4d\x3c\x2b\x1a", b"\x1a\x2b\x3c\x4d")
 _NPY_MAGIC = b"\x93NUMPY"
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
+_ZIP_MAGIC = b"PK\x03\x04"  # .npz
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,7 @@ def guess_format(path: str | Path) -> SourceFormat:
         raise CaptureError(f"{p}: cannot read capture: {err.strerror}") from None
     if head[:4] in _PCAP_MAGICS or head[:4] == _PCAPNG_MAGIC:
         return "pcap"
-    if head.startswith(_NPY_MAGIC) or head.startswith(_HDF5_MAGIC[:4]):
+    if head.startswith((_NPY_MAGIC, _HDF5_MAGIC[:4], _ZIP_MAGIC)):
         return "array"
     return "dca1000"
 
@@ -116,24 +118,43 @@ def is_pcap_header(head: bytes) -> bool:
     return magic == _PCAPNG_MAGIC and head[8:12] in _PCAPNG_BYTE_ORDER
 
 
-def _refuse_as_raw(path: Path) -> None:
-    """UsageError if a file given as DCA1000 raw data is a pcap/pcapng capture or an array."""
+def _read_head(path: Path) -> bytes:
     try:
         with path.open("rb") as fh:
-            head = fh.read(12)
+            return fh.read(12)
     except OSError as err:
         raise CaptureError(f"{path}: cannot read capture: {err.strerror}") from None
+
+
+def _refuse_recording(path: Path) -> None:
+    """UsageError if a source is an MCAP file: already a recording, whatever ``--from`` says."""
+    if _read_head(path).startswith(_MCAP_MAGIC):
+        raise UsageError(
+            f"{path} is already an MCAP recording (radarcli info / process read it); "
+            "record converts raw captures"
+        )
+
+
+def _refuse_as_raw(path: Path) -> None:
+    """UsageError if a file given as DCA1000 raw data is a pcap/pcapng capture or an array."""
+    head = _read_head(path)
     if is_pcap_header(head):
         raise UsageError(f"{path}: looks like a pcap capture; use --from pcap")
-    if head.startswith(_NPY_MAGIC) or head.startswith(_HDF5_MAGIC):
-        kind = "a NumPy .npy" if head.startswith(_NPY_MAGIC) else "an HDF5"
-        raise UsageError(f"{path}: looks like {kind} file; use --from array")
+    for magic, kind in (
+        (_NPY_MAGIC, "a NumPy .npy"),
+        (_HDF5_MAGIC, "an HDF5"),
+        (_ZIP_MAGIC, "a zip (.npz)"),
+    ):
+        if head.startswith(magic):
+            raise UsageError(f"{path}: looks like {kind} file; use --from array")
 
 
-def _check_output(output: Path, force: bool) -> None:
-    """The output must be a new (or ``force``) ``.mcap`` file in an existing directory."""
-    from radarcli.io.atomic import check_output
+def _check_output(output: Path, force: bool, inputs: Sequence[Path]) -> None:
+    """The output must be a new (or ``force``) ``.mcap`` file in an existing directory,
+    and none of the ``inputs`` (not even with ``force``)."""
+    from radarcli.io.atomic import check_not_input, check_output
 
+    check_not_input(output, inputs)
     if output.suffix.lower() != ".mcap":
         raise UsageError(
             f"{output}: output extension {output.suffix or '(none)'!r} is not .mcap "
@@ -212,6 +233,7 @@ def record_capture(
     array_options: ArrayOptions | None = None,
     port: int = DCA_DATA_PORT,
     mirror: bool = False,
+    strict: bool = False,
 ) -> RecordResult:
     """Convert a capture into an MCAP recording at ``output``.
 
@@ -235,18 +257,30 @@ def record_capture(
         Reverse the stored channel order (channel 0 becomes the leftmost
         element): for a board mounted upside down (rotated about boresight) or
         an antenna layout that differs from the assumed one. Mirrors azimuth.
+    strict : bool
+        ADC clipping (array samples in volts beyond ``adc_full_scale_v``) is an
+        error instead of a warning.
 
     Raises
     ------
     UsageError
         The arguments are wrong (exit code 2): no or missing source files, an
-        unknown format or device, no or missing configuration, a pcap capture
-        given as DCA1000 raw data, several files where one is needed, an output
-        that is not ``.mcap``, a port outside 1..65535.
+        unknown format or device, no or missing configuration, an output that
+        is one of the sources or the configuration (also through links, even
+        with ``force``), a source that is already an MCAP recording, a pcap
+        capture, NumPy, zip or HDF5 file given as DCA1000 raw data, several
+        files where one is needed, an output that is not ``.mcap``, a port
+        outside 1..65535.
     CaptureError
         The sources or configuration cannot be converted (exit code 1):
-        malformed configuration, data that does not fit it, no DCA1000 packets.
-        Nothing is written in either case.
+        malformed configuration, data that does not fit it, no DCA1000 packets,
+        ADC clipping with ``strict``. Nothing is written in either case.
+
+    Warns
+    -----
+    ClippingWarning
+        Once, after the recording is written, if array samples in volts were
+        clipped at full scale: how many cycles, which, and how many components.
     """
     from radarcli.io.recording import RecordingWriter
 
@@ -257,7 +291,9 @@ def record_capture(
         if not p.is_file():
             raise UsageError(f"{p}: capture file not found")
     output = Path(output)
-    _check_output(output, force)
+    _check_output(output, force, [*paths, *([Path(config_path)] if config_path else [])])
+    for p in paths:
+        _refuse_recording(p)
     fmt = guess_format(paths[0]) if source_format is None else source_format
     if fmt not in get_args(SourceFormat):
         raise UsageError(f"--from {fmt!r}: must be one of {', '.join(get_args(SourceFormat))}")
@@ -274,7 +310,7 @@ def record_capture(
         raise UsageError(f"--config {cfg_path}: configuration file not found")
     if fmt == "array":
         return _record_array(
-            paths, output, cfg_path, array_options or ArrayOptions(), force, mirror
+            paths, output, cfg_path, array_options or ArrayOptions(), force, mirror, strict
         )
 
     if device is not None:
@@ -338,6 +374,22 @@ def record_capture(
     )
 
 
+def _clipped_components(adc: np.ndarray, volts_per_code: float, limit: int) -> int:
+    """Real components of ``adc`` (volts) whose rounded code is outside ``-limit..limit - 1``:
+    the ones :class:`~radarcli.io.recording.RecordingWriter` clips at full scale."""
+    parts = np.stack([adc.real, adc.imag], axis=-1) if np.iscomplexobj(adc) else adc
+    codes = np.rint(parts / volts_per_code)
+    return int(np.count_nonzero((codes < -limit) | (codes > limit - 1)))
+
+
+def _add_to_runs(runs: list[tuple[int, int]], index: int) -> None:
+    """Add cycle ``index`` to ``runs`` of consecutive indices ``(first, last)``."""
+    if runs and runs[-1][1] == index - 1:
+        runs[-1] = (runs[-1][0], index)
+    else:
+        runs.append((index, index))
+
+
 def _channel_order(mirror: bool) -> str:
     if mirror:
         return "mirrored: channel 0 leftmost"
@@ -351,9 +403,12 @@ def _record_array(
     options: ArrayOptions,
     force: bool,
     mirror: bool,
+    strict: bool,
 ) -> RecordResult:
-    from radarcli.io.mcap_codec import volts_per_code
+    from radarcli.io.mcap_codec import is_integer_format, volts_per_code
     from radarcli.io.recording import RecordingWriter
+    from radarcli.sim.run import clipping_message
+    from radarcli.sim.synth import ClippingWarning, sample_components
 
     if len(paths) != 1:
         raise UsageError(f"--from array: give one array file, got {len(paths)}")
@@ -386,6 +441,8 @@ def _record_array(
             "units": "codes" if codes else "volts",
             "channel_order": "mirrored: stored channels reversed" if mirror else "as stored",
         }
+        runs: list[tuple[int, int]] = []  # cycles with ADC clipping, as runs (first, last)
+        clipped = 0
         with RecordingWriter(output, config, force=force, metadata=metadata) as writer:
             writer.add_attachment(cfg_path.name, cfg_path.read_bytes(), "application/toml")
             limit = 2 ** (config.adc_bits - 1)
@@ -394,6 +451,11 @@ def _record_array(
                 time_s = index * config.cycle_period_s
                 if not codes:
                     adc = frame.astype(np.complex64 if src.is_complex else np.float32)
+                    if is_integer_format(writer.sample_format):
+                        n = _clipped_components(adc, volts_per_code(config), limit)
+                        if n:
+                            clipped += n
+                            _add_to_runs(runs, index)
                     writer.write_cycle(index, time_s, adc)
                     continue
                 parts = np.stack([frame.real, frame.imag], -1) if src.is_complex else frame
@@ -410,6 +472,16 @@ def _record_array(
                     writer.write_cycle(index, time_s, parts.astype(np.int16))
                 else:
                     writer.write_cycle(index, time_s, frame * volts_per_code(config))
+            if runs:
+                per_cycle, fs_v = sample_components(config), config.adc_full_scale_v
+                clipping = (
+                    f"{paths[0]}: {clipping_message(tuple(runs), clipped, frames, per_cycle, fs_v)}"
+                    f"; check adc_full_scale_v in {cfg_path} or --units"
+                )
+                if strict:
+                    raise CaptureError(f"{clipping}; not written (--strict)")
+    if runs:
+        warnings.warn(clipping, ClippingWarning, stacklevel=3)
     return RecordResult(
         output=output,
         source_format="array",

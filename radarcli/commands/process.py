@@ -11,15 +11,37 @@ import click
 
 
 def check_not_inputs(items: Any) -> None:
-    """Refuse an output that is one of the inputs (even with --force: it would be lost)."""
-    import os
+    """Refuse an output that is one of the inputs (even with --force: it would be lost).
 
+    The same file also through hard or symbolic links (:func:`radarcli.io.atomic.first_same`).
+    """
     from radarcli.errors import UsageError
+    from radarcli.io.atomic import first_same
 
-    inputs = {os.path.realpath(it.input) for it in items}
-    for it in items:
-        if os.path.realpath(it.output) in inputs:
-            raise UsageError(f"{it.output}: output is an input recording; choose another name")
+    same = first_same([it.output for it in items], [it.input for it in items])
+    if same is not None:
+        raise UsageError(
+            f"{same[0]}: output is an input ({same[1]}: the same file); choose another name"
+        )
+
+
+def check_report(report: str, items: Any, other_inputs: list[str]) -> None:
+    """Refuse a ``--report`` file that is an input or an output (same file, also through links).
+
+    ``other_inputs``: files read besides the recordings (pipeline TOML, --from-list).
+    """
+    from radarcli.errors import UsageError
+    from radarcli.io.atomic import first_same
+
+    for what, paths in (
+        ("an input", [it.input for it in items] + other_inputs),
+        ("an output", [it.output for it in items]),
+    ):
+        same = first_same([report], paths)
+        if same is not None:
+            raise UsageError(
+                f"--report {report}: is {what} ({same[1]}: the same file); choose another name"
+            )
 
 
 def resolve_config(spec: str, alpha: float | None, sources: str | None) -> Any:
@@ -100,7 +122,7 @@ def resolve_config(spec: str, alpha: float | None, sources: str | None) -> Any:
     type=click.Path(dir_okay=False, allow_dash=True),
     default=None,
     help="Append one JSON line per input (input, output, status, error, cycles, targets, "
-    "seconds, truncated, warnings) to FILE, or '-' for stdout.",
+    "seconds, truncated, warnings) to FILE, or '-' for stdout; FILE must be no input or output.",
 )
 @click.option(
     "--from-list",
@@ -182,6 +204,9 @@ def command(
             dup = next(o for o in outs if outs.count(o) > 1)
             raise UsageError(f"process: two inputs would both write {dup}")
     check_not_inputs(items)
+    if report is not None and report != "-":
+        read = [p for p in (pipeline_spec, from_list) if p is not None and Path(p).is_file()]
+        check_report(report, items, read)
 
     report_file: Any = None
     if report == "-":

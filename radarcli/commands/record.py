@@ -65,6 +65,11 @@ _DEVICES = ("xwr12xx", "xwr14xx", "xwr16xx", "xwr18xx", "iwr6843", "awr2243")
     "or a different antenna layout. Default: channel 0 = rightmost element (TX1/RX1).",
 )
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option(
+    "--strict",
+    is_flag=True,
+    help="array: samples in volts beyond full scale (ADC clipping) are an error, not a warning.",
+)
 def command(
     sources: tuple[Path, ...],
     output: Path,
@@ -78,6 +83,7 @@ def command(
     port: int,
     mirror: bool,
     force: bool,
+    strict: bool,
 ) -> None:
     """Convert real ADC captures SOURCE... into the MCAP recording OUT.
 
@@ -89,6 +95,9 @@ def command(
     configuration file is attached. TI boards get field_of_view_deg = 60
     (the antenna's documented azimuth half-angle, deg); an array's radar TOML
     may set field_of_view_deg (default: none, the unambiguous region).
+    Array samples in volts beyond adc_full_scale_v are clipped and reported
+    once, at the end, with the cycles (--strict: an error, nothing written).
+    The output can be none of the inputs, even with --force.
     """
     from radarcli.capture.arrays import ArrayOptions
     from radarcli.capture.convert import record_capture
@@ -109,6 +118,7 @@ def command(
         array_options=options,
         port=port,
         mirror=mirror,
+        strict=strict,
     )
     cfg = result.config
     parts = [

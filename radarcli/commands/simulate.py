@@ -63,13 +63,15 @@ def command(
     if output is None:
         raise click.UsageError("missing option -o / --output")
 
-    from radarcli.io.atomic import check_output
+    from radarcli.io.atomic import check_not_input, check_output
     from radarcli.sim.run import simulate_to_file
 
     if output.suffix.lower() != ".mcap":
         from radarcli.errors import UsageError
 
         raise UsageError(f"{output}: a recording is an MCAP file: give a name ending in .mcap")
+    if Path(scenario).is_file():  # a scenario TOML: never the output, even with --force
+        check_not_input(output, [scenario])
     check_output(output, force=force)  # fail before any work
     scen = load_scenario(scenario)
     n = scen.cycles if cycles is None else cycles

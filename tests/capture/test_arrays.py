@@ -103,11 +103,12 @@ def test_array_field_of_view_comes_from_the_toml_or_stays_none(tmp_path: Path) -
     src = tmp_path / "cap.npy"
     np.save(src, _codes((2, 3, 4, 32)))
     out = tmp_path / "a.mcap"
-    result = record_capture([src], out, config_path=_toml(tmp_path))
+    codes = ArrayOptions(units="codes")  # complex128 holds codes, not volts (which would clip)
+    result = record_capture([src], out, config_path=_toml(tmp_path), array_options=codes)
     assert result.config.field_of_view_deg is None
     assert result.config.azimuth_limit_deg == 90.0  # lambda/2 spacing: unambiguous to +-90
     wide = _toml(tmp_path, SMALL_TOML + "field_of_view_deg = 45.0\n", "wide.toml")
-    result = record_capture([src], out, config_path=wide, force=True)
+    result = record_capture([src], out, config_path=wide, force=True, array_options=codes)
     assert result.config.field_of_view_deg == 45.0
     with open_recording(out) as rec:
         assert rec.config.field_of_view_deg == 45.0

@@ -200,3 +200,114 @@ def test_output_that_cannot_be_written_is_one_line_and_nothing_left(
     assert len(lines) == 1 and "Traceback" not in proc.stderr
     assert lines[0] == f"radarcli: error: {out}: cannot write the output: File too large"
     assert list(out_dir.iterdir()) == []
+
+
+# --- issue 12: no input or output is ever lost --------------------------------------------
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (temporaries included) and its bytes."""
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and not p.is_symlink()
+    }
+
+
+def _one_error(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("radarcli: error: "), err
+    return lines[0].removeprefix("radarcli: error: ")
+
+
+@pytest.mark.parametrize("link", ["hard", "symlink"])
+def test_output_that_is_the_input_through_a_link_is_refused(
+    scenes: dict[str, Path], tmp_path: Path, link: str
+) -> None:
+    rec = tmp_path / "rec.mcap"
+    shutil.copy(scenes["two-sources"], rec)
+    out = tmp_path / "out.mcap"
+    if link == "hard":
+        os.link(rec, out)
+    else:
+        out.symlink_to(rec.name)
+    before = _snapshot(tmp_path)
+    code, _, err = run("process", str(rec), "-o", str(out), "--force")
+    assert code == 2
+    assert (
+        _one_error(err) == f"{out}: output is an input ({rec}: the same file); choose another name"
+    )
+    assert _snapshot(tmp_path) == before
+    # a batch whose output folder holds the inputs under another name (a linked folder)
+    (tmp_path / "outdir").mkdir()
+    shutil.copy(scenes["two-sources"], tmp_path / "outdir" / "drive.mcap")
+    (tmp_path / "indir").symlink_to("outdir")
+    before = _snapshot(tmp_path)
+    code, _, err = run(
+        "process", str(tmp_path / "indir" / "drive.mcap"), str(rec), "-o", str(tmp_path / "outdir"),
+        "--format", "mcap", "--force",
+    )  # fmt: skip
+    assert code == 2 and "output is an input" in _one_error(err)
+    assert _snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("case", ["input", "input-symlink", "output", "output-hardlink", "list"])
+def test_report_that_is_an_input_or_an_output_is_refused(
+    scenes: dict[str, Path], tmp_path: Path, case: str
+) -> None:
+    rec = tmp_path / "rec.mcap"
+    shutil.copy(scenes["two-sources"], rec)
+    out = tmp_path / "out.h5"
+    listing = tmp_path / "inputs.txt"
+    listing.write_text(f"{rec}\n")
+    report = {"input": rec, "output": out, "list": listing}.get(case, tmp_path / "r.jsonl")
+    if case == "input-symlink":
+        report.symlink_to(rec.name)
+    if case == "output-hardlink":
+        out.write_bytes(b"an earlier output")
+        os.link(out, report)
+    what, target = ("an output", out) if case.startswith("output") else ("an input", rec)
+    if case == "list":
+        target = listing
+    before = _snapshot(tmp_path)
+    code, stdout, err = run(
+        "process", "--from-list", str(listing), "-o", str(out), "--no-image", "--force",
+        "--report", str(report),
+    )  # fmt: skip
+    assert code == 2 and stdout == ""
+    assert _one_error(err) == (
+        f"--report {report}: is {what} ({target}: the same file); choose another name"
+    )
+    assert _snapshot(tmp_path) == before  # no line appended, no 221-byte output, no temporary
+    assert out.exists() == (case == "output-hardlink")
+
+
+def test_output_appearing_during_the_run_is_not_replaced(
+    scenes: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two runs to one output without --force: the one finishing second says so (exit 1)."""
+    import radarcli.process
+
+    out = tmp_path / "out.h5"
+    real_run = radarcli.process.run_pipeline
+
+    def other_run_finishes_first(*args: object, **kwargs: object) -> object:
+        for i, item in enumerate(real_run(*args, **kwargs)):  # type: ignore[arg-type]
+            if i == 3:
+                out.write_bytes(b"the other run's output")
+            yield item
+
+    monkeypatch.setattr(radarcli.process, "run_pipeline", other_run_finishes_first)
+    code, stdout, err = run("process", str(scenes["two-sources"]), "-o", str(out), "--no-image")
+    assert code == 1 and stdout == ""
+    assert _one_error(err) == (
+        f"{out} appeared while this run was writing it; not replaced (use --force)"
+    )
+    assert out.read_bytes() == b"the other run's output"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.h5"]  # no temporary left
+    code, _, err = run(
+        "process", str(scenes["two-sources"]), "-o", str(out), "--no-image", "--force"
+    )
+    assert code == 0, err
+    assert out.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n"  # --force replaces what appeared
+    assert [p.name for p in tmp_path.iterdir()] == ["out.h5"]
