@@ -15,6 +15,11 @@ The DSP facade of radarcli, in the order of the paper's processing chain:
 - direction finding: :func:`steering_matrix`, :class:`DoaPlan` (BF, Capon,
   MUSIC spectra over an azimuth grid, batched over bins, with off-grid peaks),
   :func:`estimate_num_sources` (MDL/AIC);
+- detection in range x azimuth (:mod:`radarcli.dsp.detection`: beam maps, their
+  time average, CFAR thresholds from the looks; :mod:`radarcli.dsp.detection_theory`:
+  the ideal detector's exact Pd), radial velocity (:mod:`radarcli.dsp.doppler`) and
+  one target per object (:mod:`radarcli.dsp.cluster`), used by the pipeline's stages
+  :mod:`radarcli.detector` and :mod:`radarcli.velocity`;
 - the physical limit: :func:`crb_stochastic_deg`;
 - option: signal-subspace tracking :func:`track_subspace` (warm-started orthogonal
   iteration, explicit state) passed to the plan as ``subspace=`` instead of ``eigh``.
