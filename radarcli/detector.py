@@ -16,7 +16,8 @@ Per cycle (:meth:`Detector.step_block`):
    pipelines differ in their DOA, not in what they detect).
 3. CFAR along range in every beam (CA or OS over ``2 x training_cells``
    training cells spaced so that their noise is independent for the range
-   window, :func:`~radarcli.dsp.detection.training_stride`), with the
+   window, :func:`~radarcli.dsp.detection.training_stride`; near the ends of
+   the profile all on the side that has them), with the
    multiplier that gives ``pfa`` per range–beam cell for the looks actually in
    the map: ``N`` chirps for one cycle, the eq. 23 weights of the cycles
    averaged so far for ``M`` (:func:`~radarcli.dsp.detection.cfar_factor`).
@@ -116,17 +117,19 @@ class Detector:
         samples = radar.samples_per_chirp
         window = scipy.signal.get_window(config.window, samples)
         self.stride = ddet.training_stride(window, samples)
-        self.offsets = ddet.training_offsets(det.guard_cells, det.training_cells, self.stride)
         bins = radar.num_range_bins
-        reach = int(np.max(self.offsets))
-        if reach >= bins:
+        try:
+            #: (bins, 2 x training_cells) training cells of every range bin.
+            self.table = ddet.training_table(bins, det.guard_cells, det.training_cells, self.stride)
+        except DspError:
+            reach = det.guard_cells + 1 + self.stride * (det.training_cells - 1)
             raise ConfigError(
                 f"pipeline {config.name!r}: detection.training_cells = {det.training_cells} "
                 f"(guard_cells = {det.guard_cells}, every {self.stride} bins for the "
                 f"{config.window!r} window) reaches +-{reach} bins, beyond a profile of {bins} "
                 "range bins"
-            )
-        m = self.offsets.size
+            ) from None
+        m = self.table.shape[1]
         self.num_training = m
         self.rank = max(1, min(m, round(det.os_rank_fraction * m)))
         tests = {"cycle": ["cycle"], "averaged": ["averaged"], "both": ["cycle", "averaged"]}
@@ -179,7 +182,7 @@ class Detector:
         Bins before ``first_bin`` never exceed. No local-maximum condition: the
         fraction of noise cells set is the false-alarm rate per cell.
         """
-        noise = ddet.cfar_noise_map(maps, self.offsets, self.config.cfar, self.rank)
+        noise = ddet.cfar_noise_map(maps, self.table, self.config.cfar, self.rank)
         noise = np.maximum(noise, np.finfo(np.float64).tiny)
         f = np.array([self.factor(test, c) for c in cycles_averaged])[:, None, None]
         above = maps > f * noise
@@ -228,7 +231,7 @@ class Detector:
         peak[..., : self.first_bin] = False
         cyc, beams, bins = np.nonzero(peak)  # cycle-major
         noise = ddet.cfar_noise_cells(
-            maps, self.offsets, self.config.cfar, self.rank, (cyc, beams, bins)
+            maps, self.table, self.config.cfar, self.rank, (cyc, beams, bins)
         )
         noise = np.maximum(noise, np.finfo(np.float64).tiny)
         factor = np.array([self.factor(test, c) for c in counts])

@@ -423,7 +423,7 @@ def false_alarms(
     per_cycle_cells = det.beam_azimuth_deg.size * (bins - det.first_bin)
     steady = max(min_cycles, math.ceil(cells / per_cycle_cells))
     total = warmup + steady
-    reach = int(np.max(np.abs(det.offsets)))
+    reach = det.config.guard_cells + 1 + det.stride * (det.config.training_cells - 1)
     inner = np.zeros(bins, dtype=bool)
     inner[max(det.first_bin, reach) : bins - reach] = True
     scat = Scene(fov_deg=radar.azimuth_limit_deg).scatterers(0.0)

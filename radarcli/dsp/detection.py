@@ -266,39 +266,70 @@ def training_stride(window_power: NDArray[np.floating], fft_size: int) -> int:
     return 1 if high.size == 0 else int(lags[high[-1]] + 1)
 
 
-def training_offsets(guard_cells: int, training_cells: int, stride: int) -> NDArray[np.int64]:
-    """Range offsets of the training cells either side: ``guard + 1 + stride * i``, i < training."""
-    one = guard_cells + 1 + stride * np.arange(training_cells)
-    return np.concatenate((-one[::-1], one)).astype(np.int64)
+def training_table(
+    num_bins: int, guard_cells: int, training_cells: int, stride: int
+) -> NDArray[np.int64]:
+    """Training cells of every range bin: (bins, 2 x training_cells) bin indices.
+
+    In the interior, the ``training_cells`` nearest cells either side beyond
+    ``guard_cells``, ``stride`` bins apart (``guard + 1 + stride * i``); near
+    an end of the profile, the missing cells are taken further out on the
+    other side, so every bin has ``2 x training_cells`` distinct, independent
+    cells (a reflected window would count cells twice, and its noise estimate
+    would vary more than the threshold assumes: measured 3x the configured
+    false-alarm rate within 25 bins of the ends). Order: the nearest first,
+    left cells, then right. A profile too short for that (fewer than
+    ``2 x training_cells`` cells beside a bin) reuses cells there, with a
+    higher false-alarm rate than configured; a window that does not fit either
+    side of the profile is an error.
+    """
+    t = training_cells
+    i = np.arange(2 * t)
+    r = np.arange(num_bins)[:, None]
+    left = r - (guard_cells + 1) - stride * i[None, :]
+    right = r + (guard_cells + 1) + stride * i[None, :]
+    n_left = np.sum(left >= 0, axis=1)
+    n_right = np.sum(right <= num_bins - 1, axis=1)
+    reach = guard_cells + 1 + stride * (t - 1)
+    if reach >= num_bins:
+        raise DspError(
+            f"CFAR window of {t} training cells each side every {stride} bins beyond "
+            f"{guard_cells} guard cells reaches +-{reach} bins, beyond a profile of {num_bins}"
+        )
+    n_l = np.minimum(n_left, np.maximum(t, 2 * t - n_right))[:, None]
+    cols = i[None, :]
+    from_left = np.take_along_axis(left, np.minimum(cols, 2 * t - 1), axis=1)
+    from_right = np.take_along_axis(right, np.clip(cols - n_l, 0, 2 * t - 1), axis=1)
+    table = np.where(cols < n_l, from_left, from_right)
+    for row in np.flatnonzero(n_left + n_right < 2 * t):  # a short profile: cells repeat
+        have = np.concatenate((left[row, : n_left[row]], right[row, : n_right[row]]))
+        table[row] = np.resize(have, 2 * t)
+    return table.astype(np.int64)
 
 
 def cfar_noise_map(
-    maps: NDArray[np.float64], offsets: NDArray[np.int64], kind: CfarKind, rank: int
+    maps: NDArray[np.float64], table: NDArray[np.int64], kind: CfarKind, rank: int
 ) -> NDArray[np.float64]:
-    """CFAR noise estimate of every cell of ``maps`` (..., bins) from the cells at ``offsets``.
+    """CFAR noise estimate of every cell of ``maps`` (..., bins) from the cells in ``table``.
 
-    Edges reflect (the profile is mirrored at its ends). ``"ca"``: the mean of
-    the training cells, summed in a fixed order (bit-identical whatever the
-    batch shape); ``"os"``: the ``rank``-th smallest.
+    ``table``: (bins, M) training cells of each bin (:func:`training_table`).
+    ``"ca"``: the mean of the training cells, summed in the table's order
+    (bit-identical whatever the batch shape); ``"os"``: the ``rank``-th smallest.
     """
-    n = maps.shape[-1]
-    pad = int(np.max(np.abs(offsets)))
-    if pad >= n:
-        raise DspError(f"CFAR window of +-{pad} bins does not fit a profile of {n} bins")
-    widths = [(0, 0)] * (maps.ndim - 1) + [(pad, pad)]
-    padded = np.pad(maps, widths, mode="reflect")
+    if table.shape[0] != maps.shape[-1]:
+        raise DspError(f"training table for {table.shape[0]} bins, maps of {maps.shape[-1]}")
     if kind == "ca":
-        acc = padded[..., pad + offsets[0] : pad + offsets[0] + n].copy()
-        for o in offsets[1:]:
-            acc += padded[..., pad + o : pad + o + n]
-        return acc / offsets.size
-    win = np.stack([padded[..., pad + o : pad + o + n] for o in offsets], axis=-1)
-    return np.partition(win, rank - 1, axis=-1)[..., rank - 1]
+        acc = maps[..., table[:, 0]].copy()
+        for c in range(1, table.shape[1]):
+            acc += maps[..., table[:, c]]
+        out: NDArray[np.float64] = acc / table.shape[1]
+        return out
+    return np.partition(maps[..., table], rank - 1, axis=-1)[..., rank - 1]
 
 
 def cfar_noise_cells(
     maps: NDArray[np.float64],
-    offsets: NDArray[np.int64],
+    table: NDArray[np.int64],
     kind: CfarKind,
     rank: int,
     cells: tuple[NDArray[np.intp], ...],
@@ -309,17 +340,14 @@ def cfar_noise_cells(
     cells to estimate, e.g. the local maxima (a ninth of the cells in noise).
     """
     b, j, r = cells
-    n = maps.shape[-1]
-    if int(np.max(np.abs(offsets))) >= n:
-        raise DspError(f"CFAR window of +-{np.max(np.abs(offsets))} bins does not fit {n} bins")
-    idx = np.abs(r[:, None] + offsets[None, :])  # reflect at bin 0 ...
-    idx = np.where(idx > n - 1, 2 * (n - 1) - idx, idx)  # ... and at the last bin
-    win = maps[b[:, None], j[:, None], idx]  # (cells, M)
+    if table.shape[0] != maps.shape[-1]:
+        raise DspError(f"training table for {table.shape[0]} bins, maps of {maps.shape[-1]}")
+    win = maps[b[:, None], j[:, None], table[r]]  # (cells, M)
     if kind == "ca":
         acc = win[:, 0].copy()
         for c in range(1, win.shape[1]):
             acc += win[:, c]
-        out: NDArray[np.float64] = acc / offsets.size
+        out: NDArray[np.float64] = acc / table.shape[1]
         return out
     return np.partition(win, rank - 1, axis=-1)[:, rank - 1]
 

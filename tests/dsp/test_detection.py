@@ -224,59 +224,75 @@ def test_hann_adjacent_bins_power_correlation_monte_carlo() -> None:
     assert corr[1] < ddet.INDEPENDENT_POWER_CORRELATION < corr[0]
 
 
-def test_training_offsets() -> None:
-    np.testing.assert_array_equal(ddet.training_offsets(1, 2, 2), [-4, -2, 2, 4])
-    np.testing.assert_array_equal(ddet.training_offsets(0, 3, 1), [-3, -2, -1, 1, 2, 3])
-    assert ddet.training_offsets(2, 3, 1).dtype == np.int64
+def test_training_table_interior_and_edges() -> None:
+    n, guard, t, stride = 40, 1, 3, 2
+    table = ddet.training_table(n, guard, t, stride)
+    assert table.shape == (n, 2 * t) and table.dtype == np.int64
+    # interior: the nearest t cells each side beyond the guard, every stride bins
+    np.testing.assert_array_equal(table[20], [18, 16, 14, 22, 24, 26])
+    for r in range(n):
+        row = table[r]
+        assert np.unique(row).size == 2 * t  # distinct cells, also at the ends
+        assert np.all((row >= 0) & (row < n))
+        assert np.all(np.abs(row - r) > guard)  # never the cell or its guard cells
+        same_side = np.sort(row[row < r]), np.sort(row[row > r])
+        for side in same_side:  # every stride bins: independent noise
+            assert np.all(np.diff(side) == stride)
+    # the first bin has no left neighbours: all 2t cells on the right
+    np.testing.assert_array_equal(table[0], [2, 4, 6, 8, 10, 12])
+    np.testing.assert_array_equal(table[-1], [37, 35, 33, 31, 29, 27])
+    # bin 2: one cell on the left (bin 0), five on the right
+    np.testing.assert_array_equal(table[2], [0, 4, 6, 8, 10, 12])
+
+
+def test_training_table_short_profile_reuses_cells_and_too_short_is_an_error() -> None:
+    table = ddet.training_table(10, 1, 3, 2)  # 9 cells beside a bin at most
+    assert np.all((table >= 0) & (table < 10))
+    assert np.all(np.abs(table - np.arange(10)[:, None]) > 1)
+    with pytest.raises(DspError, match="beyond a profile of 6"):
+        ddet.training_table(6, 1, 3, 2)  # reaches 1 + 1 + 2 * 2 = 6 bins
 
 
 def test_cfar_noise_map_by_hand() -> None:
-    maps = np.array([1.0, 2, 4, 8, 16, 32, 64, 128])
-    offsets = ddet.training_offsets(1, 2, 2)  # -4 -2 2 4
-    ca = ddet.cfar_noise_map(maps, offsets, "ca", 1)
-    # Reflected edges: index -i -> i, 7 + i -> 7 - i.
-    # cell 0: cells 4, 2, 2, 4; cell 3: 1, 1, 5, 7; cell 7: 3, 5, 5, 3.
-    assert ca[0] == (16 + 4 + 4 + 16) / 4
-    assert ca[3] == (2 + 2 + 32 + 128) / 4
-    assert ca[7] == (8 + 32 + 32 + 8) / 4
-    assert ca[4] == (1 + 4 + 64 + 64) / 4  # cell 4: 0, 2, 6, 8 -> 6
-    os2 = ddet.cfar_noise_map(maps, offsets, "os", 2)
-    os3 = ddet.cfar_noise_map(maps, offsets, "os", 3)
-    assert (os2[3], os3[3]) == (2.0, 32.0)
-    assert (os2[4], os3[4]) == (4.0, 64.0)
-    # Every cell against an explicit reflection.
-    padded = np.concatenate((maps[4:0:-1], maps, maps[-2:-6:-1]))
-    win = np.stack([padded[4 + o : 4 + o + 8] for o in offsets], axis=-1)
-    np.testing.assert_allclose(ca, win.mean(axis=-1), rtol=1e-15)
-    np.testing.assert_array_equal(os3, np.sort(win, axis=-1)[:, 2])
-    with pytest.raises(DspError, match="does not fit"):
-        ddet.cfar_noise_map(maps[:4], offsets, "ca", 1)
+    maps = np.array([1.0, 2, 4, 8, 16, 32, 64, 128, 256, 512])
+    table = ddet.training_table(10, 0, 2, 2)  # interior: r-1, r-3, r+1, r+3
+    ca = ddet.cfar_noise_map(maps, table, "ca", 1)
+    assert ca[4] == (8 + 2 + 32 + 128) / 4  # cells 3, 1, 5, 7
+    assert ca[0] == (2 + 8 + 32 + 128) / 4  # cells 1, 3, 5, 7: all on the right
+    assert ca[9] == (256 + 64 + 16 + 4) / 4  # cells 8, 6, 4, 2
+    os2 = ddet.cfar_noise_map(maps, table, "os", 2)
+    os3 = ddet.cfar_noise_map(maps, table, "os", 3)
+    assert (os2[4], os3[4]) == (8.0, 32.0)
+    np.testing.assert_allclose(ca, maps[table].mean(axis=-1), rtol=1e-15)
+    np.testing.assert_array_equal(os3, np.sort(maps[table], axis=-1)[:, 2])
+    with pytest.raises(DspError, match="training table for 10 bins"):
+        ddet.cfar_noise_map(maps[:4], table, "ca", 1)
 
 
 @pytest.mark.parametrize("kind", ["ca", "os"])
 def test_cfar_noise_map_bit_identical_whatever_the_batch(kind: ddet.CfarKind) -> None:
     rng = np.random.default_rng(8)
     maps = rng.exponential(size=(5, 7, 64))
-    offsets = ddet.training_offsets(2, 8, 2)
-    full = ddet.cfar_noise_map(maps, offsets, kind, 12)
+    table = ddet.training_table(64, 2, 8, 2)
+    full = ddet.cfar_noise_map(maps, table, kind, 12)
     for b in range(5):
         for j in range(7):
-            one = ddet.cfar_noise_map(maps[b, j], offsets, kind, 12)
+            one = ddet.cfar_noise_map(maps[b, j], table, kind, 12)
             np.testing.assert_array_equal(full[b, j], one)
-    np.testing.assert_array_equal(ddet.cfar_noise_map(maps[2:3], offsets, kind, 12), full[2:3])
+    np.testing.assert_array_equal(ddet.cfar_noise_map(maps[2:3], table, kind, 12), full[2:3])
 
 
 @pytest.mark.parametrize("kind", ["ca", "os"])
 def test_cfar_noise_cells_equal_the_map_at_those_cells(kind: ddet.CfarKind) -> None:
     rng = np.random.default_rng(10)
     maps = rng.exponential(size=(3, 5, 40))
-    offsets = ddet.training_offsets(1, 6, 2)  # reaches 12 bins: edge cells reflect
+    table = ddet.training_table(40, 1, 6, 2)  # one-sided within 12 bins of the ends
     cells = np.nonzero(ddet.local_maxima(maps))
     assert np.any(cells[2] < 12) and np.any(cells[2] >= 40 - 12)
-    got = ddet.cfar_noise_cells(maps, offsets, kind, 9, cells)
-    np.testing.assert_array_equal(got, ddet.cfar_noise_map(maps, offsets, kind, 9)[cells])
-    with pytest.raises(DspError, match="does not fit"):
-        ddet.cfar_noise_cells(maps[..., :12], offsets, kind, 9, cells)
+    got = ddet.cfar_noise_cells(maps, table, kind, 9, cells)
+    np.testing.assert_array_equal(got, ddet.cfar_noise_map(maps, table, kind, 9)[cells])
+    with pytest.raises(DspError, match="training table for 40 bins"):
+        ddet.cfar_noise_cells(maps[..., :12], table, kind, 9, cells)
 
 
 # ---- CFAR factors ---------------------------------------------------------------
@@ -315,20 +331,21 @@ def _independent_cells(
 @pytest.mark.parametrize("alpha", [0.0, 0.9])
 def test_cfar_false_alarm_rate_monte_carlo(alpha: float) -> None:
     # Every cell of 100 independent rows is tested against 2 x 8 training cells next to it
-    # (guard 1) with cfar_noise_map, as the detector does; edge cells (reflected training
-    # cells) are left out. 100 x 2048 = 204,800 tests at pfa 1e-3 give ~205 false alarms,
-    # a binomial error of 7 %: the factor-1.5 band is > 5 standard errors wide.
+    # (guard 1) with cfar_noise_map, as the detector does, the ends included (one-sided
+    # training cells there). 100 x 2048 = 204,800 tests at pfa 1e-3 give ~205 false
+    # alarms, a binomial error of 7 %: the factor-1.5 band is > 5 standard errors wide.
     pfa, rows, bins = 1e-3, 100, 2048
-    offsets = ddet.training_offsets(1, 8, 1)
-    pad = int(offsets.max())
+    table = ddet.training_table(bins, 1, 8, 1)
     rng = np.random.default_rng(9)
-    cells, cumulants = _independent_cells(rng, alpha, (rows, bins + 2 * pad))
+    cells, cumulants = _independent_cells(rng, alpha, (rows, bins))
     assert cells.var() == pytest.approx(cumulants[1], rel=0.02)
     cases: tuple[tuple[ddet.CfarKind, int], ...] = (("ca", 1), ("os", 12))
     for kind, rank in cases:
-        factor = ddet.cfar_factor(kind, offsets.size, rank, cumulants, pfa)
-        z = ddet.cfar_noise_map(cells, offsets, kind, rank)
-        rate = float(np.mean((cells > factor * z)[:, pad:-pad]))
+        factor = ddet.cfar_factor(kind, table.shape[1], rank, cumulants, pfa)
+        z = ddet.cfar_noise_map(cells, table, kind, rank)
+        rate = float(np.mean(cells > factor * z))
+        edges = float(np.mean((cells > factor * z)[:, np.r_[0:100, bins - 100 : bins]]))
+        assert edges < 2.5 * pfa, (kind, edges)  # the ends no worse (3x with reflection)
         assert pfa / 1.5 < rate < 1.5 * pfa, (kind, rate)
 
 
