@@ -157,7 +157,7 @@ def process_recording(
             range_m=pipeline.range_m,
             azimuth_deg=pipeline.azimuth_deg,
             radar_config=rec.config.to_dict(),
-            pipeline_config=config.to_dict(),
+            pipeline_config=pipeline.config.to_dict(),  # the grid resolved for this radar
             source=Path(input_path).name,
             image=image,
             force=force,
