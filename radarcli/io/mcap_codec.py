@@ -163,6 +163,8 @@ def _parse_json(data: bytes, *, source: str) -> dict[str, Any]:
         obj = json.loads(data)
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise RecordingError(f"{source}: message is not valid JSON ({err})") from None
+    except RecursionError:
+        raise RecordingError(f"{source}: message is JSON nested too deeply") from None
     if not isinstance(obj, dict):
         raise RecordingError(
             f"{source}: message is a JSON {type(obj).__name__}, expected an object"
@@ -198,19 +200,114 @@ def encode_config(config: RadarConfig) -> bytes:
     return json.dumps(config.to_dict(), sort_keys=False).encode()
 
 
+#: ``/radar/config`` fields a message may omit, with the value they then take:
+#: ``field_of_view_deg`` was added after the first recordings (schemas/README.md).
+OPTIONAL_CONFIG_FIELDS: dict[str, Any] = {"field_of_view_deg": None}
+
+#: JSON type of every ``/radar/config`` field (as in ``schemas/radarcli.RadarConfig.json``):
+#: "number" (finite int or float), "integer", "string", or "number?" (number or null).
+CONFIG_FIELD_TYPES: dict[str, str] = {
+    "carrier_hz": "number",
+    "bandwidth_hz": "number",
+    "chirp_duration_s": "number",
+    "chirp_period_s": "number",
+    "sample_rate_hz": "number",
+    "samples_per_chirp": "integer",
+    "chirps_per_cycle": "integer",
+    "cycle_period_s": "number",
+    "num_channels": "integer",
+    "element_spacing_wavelengths": "number",
+    "adc_kind": "string",
+    "adc_bits": "integer",
+    "adc_full_scale_v": "number",
+    "snr_ref_db": "number",
+    "ref_range_m": "number",
+    "ref_rcs_dbsm": "number",
+    "noise_figure_db": "number?",
+    "field_of_view_deg": "number?",
+}
+
+#: Largest dimensions a recording may declare (checked on reading, before anything is
+#: allocated from them): samples per chirp S, chirps per cycle N, channels K, and
+#: samples per cycle N*K*S (2**22: a 4-chip cascade's 256 x 64 x 192 = 3.1 M fits; one
+#: cycle of complex64 volts is then at most 32 MiB, its ci16 message about 22 MB).
+MAX_SAMPLES_PER_CHIRP = 65536
+MAX_CHIRPS_PER_CYCLE = 65536
+MAX_CHANNELS = 1024
+MAX_SAMPLES_PER_CYCLE = 2**22
+
+
+def _check_config_field(name: str, value: Any, kind: str, *, source: str) -> None:
+    ok: bool
+    if isinstance(value, bool):
+        ok = False
+    elif kind == "string":
+        ok = isinstance(value, str)
+    elif kind == "integer":
+        ok = isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+    else:
+        ok = (value is None and kind == "number?") or (
+            isinstance(value, int | float) and math.isfinite(value)
+        )
+    if not ok:
+        want = {
+            "string": "a string",
+            "integer": "an integer",
+            "number": "a finite number",
+            "number?": "a finite number or null",
+        }[kind]
+        raise RecordingError(f"{source}: field {name!r} = {value!r:.80} must be {want}")
+
+
+def check_config_limits(config: RadarConfig, *, source: str) -> None:
+    """Refuse dimensions beyond :data:`MAX_SAMPLES_PER_CYCLE` and the other limits."""
+    n, k, s = config.chirps_per_cycle, config.num_channels, config.samples_per_chirp
+    for name, value, limit in (
+        ("samples_per_chirp", s, MAX_SAMPLES_PER_CHIRP),
+        ("chirps_per_cycle", n, MAX_CHIRPS_PER_CYCLE),
+        ("num_channels", k, MAX_CHANNELS),
+    ):
+        if value > limit:
+            raise RecordingError(f"{source}: field {name!r} = {value} exceeds the limit {limit}")
+    if n * k * s > MAX_SAMPLES_PER_CYCLE:
+        raise RecordingError(
+            f"{source}: chirps_per_cycle * num_channels * samples_per_chirp = {n} * {k} * {s} "
+            f"= {n * k * s} samples per cycle exceeds the limit {MAX_SAMPLES_PER_CYCLE}"
+        )
+
+
 def decode_config(data: bytes, *, source: str) -> RadarConfig:
     """Parse and validate a ``/radar/config`` message.
+
+    Every field of :data:`CONFIG_FIELD_TYPES` is required with its JSON type,
+    except those of :data:`OPTIONAL_CONFIG_FIELDS`; the dimensions must be
+    within :data:`MAX_SAMPLES_PER_CYCLE` and the other limits.
 
     Raises
     ------
     RecordingError
-        If the JSON is malformed or a field is missing, unknown or invalid.
+        If the JSON is malformed, or a field is missing, mistyped, unknown,
+        invalid or beyond a limit (naming the field).
     """
     obj = _parse_json(data, source=source)
+    unknown = sorted(set(obj) - set(CONFIG_FIELD_TYPES))
+    if unknown:
+        raise RecordingError(
+            f"{source}: unknown field {unknown[0]!r} "
+            f"(known: {', '.join(sorted(CONFIG_FIELD_TYPES))})"
+        )
+    for name, kind in CONFIG_FIELD_TYPES.items():
+        if name not in obj:
+            if name in OPTIONAL_CONFIG_FIELDS:
+                continue
+            raise RecordingError(f"{source}: required field {name!r} is missing")
+        _check_config_field(name, obj[name], kind, source=source)
     try:
-        return RadarConfig.from_dict(obj, source=source)
+        config = RadarConfig.from_dict(obj, source=source)
     except ConfigError as err:
         raise RecordingError(str(err)) from None
+    check_config_limits(config, source=source)
+    return config
 
 
 # ---- /radar/adc --------------------------------------------------------------------------
