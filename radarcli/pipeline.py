@@ -24,7 +24,7 @@ from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.products import CycleResult, TargetList
 from radarcli.radar import RadarConfig
-from radarcli.velocity import VelocityEstimator, VelocityState
+from radarcli.velocity import VelocityBlock, VelocityEstimator, VelocityState
 
 #: Working memory of one block of cycles in :meth:`Pipeline.step_block` (bytes).
 BLOCK_BYTES = 64 * 1024 * 1024
@@ -375,7 +375,7 @@ class Pipeline:
         time_s: list[float],
         r: NDArray[np.generic],
         cube: NDArray[np.complexfloating],
-        lag: NDArray[np.complexfloating] | None,
+        lag: VelocityBlock,
         beam_maps: NDArray[np.float64],
         dets: list[BinDetections],
         snaps: NDArray[np.float64] | None,
@@ -384,8 +384,8 @@ class Pipeline:
         """Waves of the detected bins (and their neighbours) as targets, per cycle.
 
         ``r``: (B * bins, M, M) averaged covariances, cycle-major; ``cube``:
-        (B, N, K, bins) range cubes; ``lag``: the velocity stage's (B, bins, K,
-        K) lag covariances or None; ``beam_maps``: (B, J, bins) this cycle's
+        (B, N, K, bins) range cubes; ``lag``: the velocity stage's block (its
+        averaged lag covariances); ``beam_maps``: (B, J, bins) this cycle's
         detection beam maps; ``dets``: each cycle's detections; ``analysed``:
         the output of ``plan.analyse`` for all of ``r`` when the image was computed.
 
@@ -507,7 +507,7 @@ class Pipeline:
         keep.sort(key=lambda k: (w_cycle[k], w_bin[k], w_az[k]))
         sel = np.array(keep, dtype=np.int64)
         rr, cc = rows[sel], cols[sel]
-        vel = self.velocity.velocities(cube, lag, cand_row[rr], cand_bin[rr], az[rr], cc)
+        vel = self.velocity.velocities(cube, lag, cand_row[rr], cand_bin[rr], az[rr], cc, noise[rr])
         pw = powers[rr, cc]
         with np.errstate(divide="ignore"):
             p_db = 10.0 * np.log10(np.maximum(pw, 1e-30))

@@ -16,6 +16,13 @@ another car at the same range does not bias its Doppler phase. Then:
   amplitudes (:func:`radarcli.dsp.doppler.radial_velocity_mps`), which has the
   looks already and separates echoes at different speeds.
 - one chirp: NaN.
+
+An estimate the data cannot support is NaN ("unknown") rather than a random
+number in ``+-v_max``: with few chirps, when ``|f C1 f^H|`` is below
+:data:`MIN_LAG_SNR` standard deviations of its value on noise alone,
+``|f|^2 s2 sqrt(sum_c w_c^2 / (N - 1))`` (``s2`` the CFAR noise of the
+target's bin, ``w_c`` the weights of the average; the lag products of
+different chirp pairs and cycles are uncorrelated on noise).
 """
 
 from __future__ import annotations
@@ -27,16 +34,33 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli.dsp import doppler
-from radarcli.dsp.detection import average_maps
+from radarcli.dsp.detection import average_maps, average_weights
 from radarcli.dsp.steering import steering_matrix
 from radarcli.radar import RadarConfig
+
+#: Lag-product magnitude, in standard deviations of its noise, below which a velocity is NaN.
+MIN_LAG_SNR = 4.0
 
 
 @dataclass(frozen=True)
 class VelocityState:
-    """``lag``: (bins, K, K) time-averaged lag-one covariance (the cube's precision), or None."""
+    """``lag``: (bins, K, K) time-averaged lag-one covariance (the cube's precision), or
+    None; ``cycles_averaged``: cycles in it since the last restart."""
 
     lag: NDArray[np.complexfloating] | None = None
+    cycles_averaged: int = 0
+
+
+@dataclass(frozen=True)
+class VelocityBlock:
+    """What :meth:`VelocityEstimator.velocities` needs of a block of cycles.
+
+    ``lag``: (B, bins, K, K) averaged lag covariances (None: not used);
+    ``weight_sumsq``: (B,) ``sum_c w_c^2`` of each cycle's average.
+    """
+
+    lag: NDArray[np.complexfloating] | None
+    weight_sumsq: NDArray[np.float64]
 
 
 class VelocityEstimator:
@@ -56,25 +80,34 @@ class VelocityEstimator:
 
     def step_block(
         self, cube: NDArray[np.complexfloating], fresh: list[bool], state: VelocityState
-    ) -> tuple[NDArray[np.complexfloating] | None, list[VelocityState]]:
-        """The (B, bins, K, K) averaged lag covariances of a block (None: not used) and states."""
+    ) -> tuple[VelocityBlock, list[VelocityState]]:
+        """The block's averaged lag covariances and the state after each cycle."""
+        b = len(fresh)
         if not self.pulse_pair:
-            return None, [state] * len(fresh)
+            return VelocityBlock(None, np.ones(b)), [state] * b
         lag = average_maps(state.lag, doppler.lag_covariance(cube), self.alpha, fresh)
-        return lag, [VelocityState(lag[j]) for j in range(len(fresh))]
+        counts, c = [], state.cycles_averaged
+        for j, f in enumerate(fresh):
+            c = 1 if (f or (j == 0 and state.lag is None)) else c + 1
+            counts.append(c)
+        sumsq = np.array([float(np.sum(average_weights(self.alpha, c) ** 2)) for c in counts])
+        states = [VelocityState(lag[j], counts[j]) for j in range(b)]
+        return VelocityBlock(lag, sumsq), states
 
     def velocities(
         self,
         cube: NDArray[np.complexfloating],
-        lag: NDArray[np.complexfloating] | None,
+        block: VelocityBlock,
         rows: NDArray[np.int64],
         bins: NDArray[np.int64],
         az: NDArray[np.floating[Any]],
         col: NDArray[np.int64],
+        noise: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         """Velocity (m/s) of wave ``az[i, col[i]]`` of block cycle ``rows[i]``, bin ``bins[i]``.
 
-        ``az[i]``: all waves of that bin (deg, NaN-padded), for the spatial filter.
+        ``az[i]``: all waves of that bin (deg, NaN-padded), for the spatial filter;
+        ``noise[i]``: the bin's per-element noise power (CFAR estimate).
         """
         out = np.full(rows.size, np.nan)
         if rows.size == 0 or self.radar.chirps_per_cycle < 2:
@@ -84,12 +117,16 @@ class VelocityEstimator:
         for lcount in np.unique(nl):
             sel = np.flatnonzero(nl == lcount)
             filt = self._filters(az[sel], valid[sel], col[sel], int(lcount))
-            if lag is not None:
-                c1 = lag[rows[sel], bins[sel]]  # (n, K, K)
+            if block.lag is not None:
+                c1 = block.lag[rows[sel], bins[sel]]  # (n, K, K)
                 rho = np.einsum("wk,wkl,wl->w", filt, c1, np.conj(filt))
-                out[sel] = doppler.pulse_pair_velocity_mps(
+                v = doppler.pulse_pair_velocity_mps(
                     rho, self.radar.wavelength_m, self.radar.chirp_period_s
                 )
+                pairs = self.radar.chirps_per_cycle - 1
+                sigma = np.sum(np.abs(filt) ** 2, axis=1) * noise[sel]
+                sigma = sigma * np.sqrt(block.weight_sumsq[rows[sel]] / pairs)
+                out[sel] = np.where(np.abs(rho) >= MIN_LAG_SNR * sigma, v, np.nan)
             else:
                 x = cube[rows[sel], :, :, bins[sel]]  # (n, N, K)
                 s = np.einsum("wk,wnk->wn", filt, x)
