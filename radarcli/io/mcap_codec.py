@@ -181,6 +181,17 @@ def _field(obj: dict[str, Any], name: str, kind: type | tuple[type, ...], *, sou
     return value
 
 
+#: Cycle indices are 0 <= index < 2**63 (int64 in the HDF5 output).
+MAX_CYCLE_INDEX = 2**63 - 1
+
+
+def _cycle_index(obj: dict[str, Any], *, source: str) -> int:
+    index: int = _field(obj, "cycle_index", int, source=source)
+    if not 0 <= index <= MAX_CYCLE_INDEX:
+        raise RecordingError(f"{source}: field 'cycle_index' = {index} must be in 0..2**63-1")
+    return index
+
+
 def _decode_timestamp(obj: dict[str, Any], *, source: str) -> int:
     ts = _field(obj, "timestamp", dict, source=source)
     sec = _field(ts, "sec", int, source=f"{source}: timestamp")
@@ -235,6 +246,9 @@ MAX_SAMPLES_PER_CHIRP = 65536
 MAX_CHIRPS_PER_CYCLE = 65536
 MAX_CHANNELS = 1024
 MAX_SAMPLES_PER_CYCLE = 2**22
+#: Largest ``num_channels**2 * samples_per_chirp``: the entries of one cycle's covariances
+#: ``(bins, K, K)``, 2 GiB as float64 (the cascade above needs 9.4 M).
+MAX_COVARIANCE_ENTRIES = 2**28
 
 
 def _check_config_field(name: str, value: Any, kind: str, *, source: str) -> None:
@@ -273,6 +287,11 @@ def check_config_limits(config: RadarConfig, *, source: str) -> None:
         raise RecordingError(
             f"{source}: chirps_per_cycle * num_channels * samples_per_chirp = {n} * {k} * {s} "
             f"= {n * k * s} samples per cycle exceeds the limit {MAX_SAMPLES_PER_CYCLE}"
+        )
+    if k * k * s > MAX_COVARIANCE_ENTRIES:
+        raise RecordingError(
+            f"{source}: num_channels**2 * samples_per_chirp = {k}**2 * {s} = {k * k * s} "
+            f"covariance entries per cycle exceeds the limit {MAX_COVARIANCE_ENTRIES}"
         )
 
 
@@ -369,9 +388,7 @@ def decode_adc(data: bytes, config: RadarConfig, *, source: str) -> tuple[int, i
         match the shape, or non-finite float samples.
     """
     obj = _parse_json(data, source=source)
-    index = _field(obj, "cycle_index", int, source=source)
-    if index < 0:
-        raise RecordingError(f"{source}: field 'cycle_index' = {index} must be >= 0")
+    index = _cycle_index(obj, source=source)
     src = f"{source} (cycle {index})"
     time_ns = _decode_timestamp(obj, source=src)
     shape = _field(obj, "shape", list, source=src)
@@ -450,7 +467,7 @@ def encode_truth(index: int, time_ns: int, objects: tuple[TruthObject, ...]) -> 
 def decode_truth(data: bytes, *, source: str) -> tuple[int, tuple[TruthObject, ...]]:
     """Parse and validate a ``/ground_truth/targets`` message; return ``(index, objects)``."""
     obj = _parse_json(data, source=source)
-    index = _field(obj, "cycle_index", int, source=source)
+    index = _cycle_index(obj, source=source)
     src = f"{source} (cycle {index})"
     _decode_timestamp(obj, source=src)
     items = _field(obj, "objects", list, source=src)

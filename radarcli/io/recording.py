@@ -23,6 +23,14 @@ that fails to decompress, fails its CRC or holds malformed records is skipped
 with a :class:`CorruptChunkWarning` naming how many cycles were lost; a damaged
 ``/radar/config`` is an error. A ``radarcli process`` output (it has a
 ``/radar/pipeline`` channel) is refused with a message saying so.
+
+The writer's order rule holds on reading too: a ``/radar/adc`` message whose
+cycle index is not greater than the last one read (duplicate, reversed or
+repeated), or whose time is earlier, is skipped, and the iteration ends with one
+:class:`CycleOrderWarning` naming the file, how many were skipped and the first.
+The first ``/radar/adc`` message is decoded when the recording is opened: a
+payload whose size does not match the config's ``(N, K, S)`` is an error before
+any cycle is processed.
 """
 
 from __future__ import annotations
@@ -76,6 +84,7 @@ __all__ = [
     "TRUTH_TOPIC",
     "CorruptChunkWarning",
     "Cycle",
+    "CycleOrderWarning",
     "Recording",
     "RecordingWriter",
     "TruncatedRecordingWarning",
@@ -97,6 +106,11 @@ class TruncatedRecordingWarning(UserWarning):
 
 class CorruptChunkWarning(UserWarning):
     """A damaged chunk of an indexed recording was skipped; its cycles are lost."""
+
+
+class CycleOrderWarning(UserWarning):
+    """``/radar/adc`` messages whose cycle index did not increase (or time went back) were
+    skipped: the writer refuses them, so the reader does not pass them on."""
 
 
 @dataclass(frozen=True)
@@ -431,6 +445,7 @@ class Recording:
             which = "message" if self._indexed else "complete message"
             raise RecordingError(f"{path}: channel {CONFIG_TOPIC} has no {which}")
         self.config = decode_config(first.data, source=f"{path}: {CONFIG_TOPIC}")
+        self._check_first_cycle(view)
         self.metadata: dict[str, str] = {}
         for record in view.metadata:
             if record.name == METADATA_NAME:
@@ -445,6 +460,20 @@ class Recording:
                 f"{path}: recording is truncated (no summary section); "
                 f"{self.recovered_cycles} complete cycles are recoverable without strict mode"
             )
+
+    def _check_first_cycle(self, view: mcap_scan.McapOverview) -> None:
+        """Decode the first ``/radar/adc`` message: its size must match the config.
+
+        Run at open time, so that nothing sized from the config (a header could
+        claim any dimensions) is allocated for data that does not have them. A
+        chunk too damaged to read is left to :meth:`cycles` (skipped with a warning).
+        """
+        try:
+            message = mcap_scan.first_message(view, ADC_TOPIC)
+        except RecordingError:
+            return
+        if message is not None:
+            decode_adc(message.data, self.config, source=f"{self.path}: {ADC_TOPIC}")
 
     def _check_channels(self, channels: list[Any], schemas: dict[int, Any]) -> None:
         by_topic = {c.topic: c for c in channels}
@@ -527,9 +556,19 @@ class Recording:
         return self._iter_cycles(start, stop, truth and self.has_truth)
 
     def _iter_cycles(self, start: int, stop: int | None, truth: bool) -> Iterator[Cycle]:
+        skipped: list[str] = []
         with mcap_scan.open_binary(self.path) as stream:
-            yield from itertools.islice(self._merged(stream, truth), start, stop)
+            yield from itertools.islice(self._merged(stream, truth, skipped), start, stop)
             exhausted = stop is None or (self.recovered_cycles <= stop)
+        if skipped:
+            warnings.warn(
+                CycleOrderWarning(
+                    f"{self.path}: skipped {len(skipped)} {ADC_TOPIC} messages out of order "
+                    f"(cycle indices must increase and times must not decrease): {skipped[0]}"
+                    + (f" and {len(skipped) - 1} more" if len(skipped) > 1 else "")
+                ),
+                stacklevel=2,
+            )
         if self.truncated and exhausted:
             warnings.warn(
                 TruncatedRecordingWarning(
@@ -573,14 +612,23 @@ class Recording:
                     stacklevel=4,
                 )
 
-    def _merged(self, stream: IO[bytes], truth: bool) -> Iterator[Cycle]:
+    def _merged(self, stream: IO[bytes], truth: bool, skipped: list[str]) -> Iterator[Cycle]:
         pending: Cycle | None = None  # adc waiting for its truth
         truths: dict[int, tuple[TruthObject, ...]] = {}
+        last: tuple[int, int] | None = None  # (index, time_ns) of the last accepted cycle
         for topic, message in self._messages(stream, truth):
             if topic == ADC_TOPIC:
                 index, time_ns, adc = decode_adc(
                     message.data, self.config, source=f"{self.path}: {ADC_TOPIC}"
                 )
+                if last is not None and (index <= last[0] or time_ns < last[1]):
+                    # the writer's rule (RecordingWriter._check_order), applied on reading
+                    skipped.append(
+                        f"cycle {index} at {time_ns / 1e9:.9g} s after cycle {last[0]} "
+                        f"at {last[1] / 1e9:.9g} s"
+                    )
+                    continue
+                last = (index, time_ns)
                 if pending is not None:
                     yield pending
                     pending = None
