@@ -5,16 +5,69 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import re
+import socket
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from radarcli.errors import OutputError, OutputExistsError, RadarcliError, UsageError
+from radarcli.errors import (
+    OutputError,
+    OutputExistsError,
+    RadarcliError,
+    UsageError,
+    output_error,
+)
 
 StrPath = str | os.PathLike[str]
 
 #: errno of a link(2) the file system does not support (FAT, some network and FUSE mounts)
 _NO_HARD_LINKS = {errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.ENOSYS}
+
+#: errno of a write that failed for lack of room: the output's fault, whatever the call
+_NO_ROOM = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
+
+#: a temporary output: ``.NAME.PID@HOST.RANDOM.part`` (HOST: see :func:`_host`)
+_TEMPORARY = re.compile(r"\.(?P<name>.+)\.(?P<pid>[0-9]+)@(?P<host>[A-Za-z0-9-]+)\.\w+\.part")
+
+
+def _host() -> str:
+    """This host's name as it appears in temporary names (letters, digits, ``-``)."""
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:63] or "localhost"
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists on this host (one of another user counts)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: StrPath) -> list[Path]:
+    """Remove the temporaries in ``folder`` of writers that died (``kill -9``); return them.
+
+    Only a name that is radarcli's exactly, written on this host by a process
+    that no longer exists, is removed: a temporary of a live writer, of another
+    host (a shared file system) or of another program is left alone.
+    """
+    host, removed = _host(), []
+    try:
+        names = [n for n in os.listdir(folder) if n.endswith(".part")]
+    except OSError:
+        return []
+    for name in names:
+        m = _TEMPORARY.fullmatch(name)
+        if m is None or m["host"] != host or pid_alive(int(m["pid"])):
+            continue
+        path = Path(folder, name)
+        with contextlib.suppress(FileNotFoundError, PermissionError):
+            path.unlink()
+            removed.append(path)
+    return removed
 
 
 def check_output(path: str | os.PathLike[str], *, force: bool) -> Path:
@@ -63,17 +116,22 @@ def atomic_path(path: str | os.PathLike[str], *, force: bool = False) -> Iterato
     """Yield a temporary path in the target's directory; rename it to ``path`` on success.
 
     On any exception (including KeyboardInterrupt) the temporary file is removed
-    and nothing appears under ``path``. An existing ``path`` is left alone unless
-    ``force``, also one that appeared while the temporary was written (another
-    run): without ``force`` the temporary is hard-linked to ``path``, which fails
-    if the name exists, instead of renamed over it.
+    and nothing appears under ``path``; a disk-full error names ``path``. An
+    existing ``path`` is left alone unless ``force``, also one that appeared
+    while the temporary was written (another run): without ``force`` the
+    temporary is hard-linked to ``path``, which fails if the name exists,
+    instead of renamed over it. The temporary's name carries this process's id
+    and host, so a later run removes it if this one is killed
+    (:func:`remove_stale_temporaries`).
     """
     target = check_output(path, force=force)
     parent = target.parent if str(target.parent) else Path(".")
     if not parent.is_dir():
         raise UsageError(f"{target}: output directory {parent} does not exist")
+    remove_stale_temporaries(parent)
+    prefix = f".{target.name}.{os.getpid()}@{_host()}."
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=parent)
+        fd, tmp_name = tempfile.mkstemp(prefix=prefix, suffix=".part", dir=parent)
     except OSError as err:
         raise RadarcliError(
             f"{target}: cannot create the output in {parent}: {err.strerror}"
@@ -87,9 +145,11 @@ def atomic_path(path: str | os.PathLike[str], *, force: bool = False) -> Iterato
             os.replace(tmp, target)
         else:
             _link_new(tmp, target)
-    except BaseException:
+    except BaseException as err:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if isinstance(err, OSError) and err.errno in _NO_ROOM and err.filename in (None, tmp_name):
+            raise output_error(target, err) from err
         raise
 
 

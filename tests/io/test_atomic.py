@@ -4,12 +4,22 @@ from __future__ import annotations
 
 import errno
 import os
+import subprocess
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from radarcli.errors import OutputError, OutputExistsError, UsageError
-from radarcli.io.atomic import atomic_path, check_not_input, file_key, first_same
+from radarcli.io.atomic import (
+    _host,
+    atomic_path,
+    check_not_input,
+    file_key,
+    first_same,
+    remove_stale_temporaries,
+)
 
 
 def _leftovers(folder: Path) -> list[str]:
@@ -101,3 +111,65 @@ def test_same_file_through_hard_and_symbolic_links(tmp_path: Path) -> None:
     assert str(info.value) == (
         f"{hard}: output is an input ({rec}: the same file); choose another name"
     )
+
+
+@pytest.fixture
+def live_pid() -> Iterator[int]:
+    """The pid of a sleeping child process (a writer that is still running)."""
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        yield child.pid
+    finally:
+        child.kill()
+        child.wait(timeout=10)
+
+
+def dead_pid() -> int:
+    """The pid of a child process that has exited (a writer killed with kill -9)."""
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait(timeout=10)
+    return child.pid
+
+
+def test_temporary_names_this_process_and_host(tmp_path: Path) -> None:
+    with atomic_path(tmp_path / "out.h5") as tmp:
+        assert tmp.name.startswith(f".out.h5.{os.getpid()}@{_host()}.")
+        assert tmp.name.endswith(".part")
+
+
+def test_stale_temporaries_of_dead_writers_are_removed_by_the_next_run(
+    tmp_path: Path, live_pid: int
+) -> None:
+    """kill -9 leaves a temporary: only radarcli's, of a dead process on this host, goes."""
+    dead, host = dead_pid(), _host()
+    stale = [f".a.h5.{dead}@{host}.k2j4_x9q.part", f".b.mcap.x.{dead}@{host}.abcdefgh.part"]
+    kept = [
+        f".a.h5.{live_pid}@{host}.abcdefgh.part",  # a live writer
+        f".a.h5.{os.getpid()}@{host}.abcdefgh.part",  # this process
+        f".a.h5.{dead}@{host}x.abcdefgh.part",  # another host (shared file system)
+        f".a.h5.{dead}@other-host.abcdefgh.part",
+        ".a.h5.k2j4_x9q.part",  # no pid: cannot be proven dead
+        f"a.h5.{dead}@{host}.abcdefgh.part",  # not a hidden temporary
+        f".a.h5.{dead}@{host}.abcdefgh.part.bak",
+        f".a.h5.{dead}@{host}.abc.def.part",
+    ]
+    for name in stale + kept:
+        (tmp_path / name).write_bytes(b"half")
+    with atomic_path(tmp_path / "new.h5") as tmp:
+        tmp.write_bytes(b"complete")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*kept, "new.h5"])
+    assert remove_stale_temporaries(tmp_path) == []
+    assert remove_stale_temporaries(tmp_path / "missing") == []
+
+
+def test_disk_full_names_the_output(tmp_path: Path) -> None:
+    """ENOSPC from a write or close has no file name: the error names the output."""
+    out = tmp_path / "out.h5"
+    with pytest.raises(OutputError) as info, atomic_path(out) as tmp:
+        tmp.write_bytes(b"half")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert str(info.value) == f"{out}: cannot write the output: No space left on device"
+    assert not out.exists() and _leftovers(tmp_path) == []
+    with pytest.raises(OSError) as other, atomic_path(out):  # a read error is left as it is
+        raise OSError(errno.EIO, "Input/output error", "input.mcap")
+    assert not isinstance(other.value, OutputError)
