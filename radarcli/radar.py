@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import warnings
 from dataclasses import dataclass
 from typing import Any, Literal, get_args
@@ -44,6 +45,34 @@ AdcKind = Literal["complex", "real"]
 def _require(cond: bool, field: str, value: Any, limit: str) -> None:
     if not cond:
         raise ConfigError(f"radar config: {field} = {value!r} is invalid: {limit}")
+
+
+#: the float fields; each must be a finite real number (``None`` allowed where the type says
+#: so). ``field_of_view_deg`` has its own check, with its range in the message.
+_FLOAT_FIELDS = (
+    "carrier_hz",
+    "bandwidth_hz",
+    "chirp_duration_s",
+    "chirp_period_s",
+    "sample_rate_hz",
+    "cycle_period_s",
+    "element_spacing_wavelengths",
+    "adc_full_scale_v",
+    "snr_ref_db",
+    "ref_range_m",
+    "ref_rcs_dbsm",
+    "noise_figure_db",
+)
+_OPTIONAL_FIELDS = ("noise_figure_db",)
+
+
+def _is_finite_real(value: Any) -> bool:
+    """A finite int or float (numpy scalars too), not a bool."""
+    return (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool)
+        and math.isfinite(float(value))
+    )
 
 
 @dataclass(frozen=True)
@@ -85,6 +114,11 @@ class RadarConfig:
     field_of_view_deg: float | None = None
 
     def __post_init__(self) -> None:
+        for name in _FLOAT_FIELDS:
+            value = getattr(self, name)
+            if value is None and name in _OPTIONAL_FIELDS:
+                continue
+            _require(_is_finite_real(value), name, value, "must be a finite number")
         _require(self.carrier_hz > 0, "carrier_hz", self.carrier_hz, "must be > 0")
         _require(self.bandwidth_hz != 0, "bandwidth_hz", self.bandwidth_hz, "must be non-zero")
         _require(

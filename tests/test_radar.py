@@ -68,3 +68,35 @@ def test_missing_field_of_view_reads_as_none_and_unknown_keys_still_fail() -> No
     assert RadarConfig.from_dict(old).field_of_view_deg is None
     with pytest.raises(ConfigError, match=r"x\.json: unknown field 'fov_deg' \(known: "):
         RadarConfig.from_dict(old | {"fov_deg": 60.0}, source="x.json")
+
+
+_FLOAT_FIELDS = [
+    "carrier_hz",
+    "bandwidth_hz",
+    "chirp_duration_s",
+    "chirp_period_s",
+    "sample_rate_hz",
+    "cycle_period_s",
+    "element_spacing_wavelengths",
+    "adc_full_scale_v",
+    "snr_ref_db",
+    "ref_range_m",
+    "ref_rcs_dbsm",
+    "noise_figure_db",
+]
+
+
+@pytest.mark.parametrize("bad", [math.inf, -math.inf, math.nan, True, "1e9"])
+@pytest.mark.parametrize("field", _FLOAT_FIELDS)
+def test_every_float_field_must_be_a_finite_number(field: str, bad: object) -> None:
+    """Issue 12: carrier_hz = Infinity reached the MCAP writer (NaN samples)."""
+    with pytest.raises(ConfigError) as info:
+        RadarConfig.from_dict({field: bad}, source="radar.toml")
+    assert str(info.value) == f"radar.toml: {field} = {bad!r} is invalid: must be a finite number"
+
+
+def test_numpy_and_int_values_still_accepted() -> None:
+    import numpy as np
+
+    cfg = RadarConfig(carrier_hz=np.float32(77e9), adc_full_scale_v=2, noise_figure_db=None)  # type: ignore[arg-type]
+    assert cfg.wavelength_m == pytest.approx(299_792_458.0 / 77e9)
