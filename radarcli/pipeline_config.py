@@ -464,10 +464,16 @@ def load_pipeline(spec: str) -> PipelineConfig:
         text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise ConfigError(f"{path}: cannot read pipeline file: {err.strerror}") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"{path}: not a TOML file: byte {err.start} is not UTF-8 (pipeline files are UTF-8)"
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: malformed TOML: {err}") from None
+    except (RecursionError, MemoryError):
+        raise ConfigError(f"{path}: malformed TOML: nested too deeply") from None
     base_name = data.pop("preset", "proposed")
     if not isinstance(base_name, str) or base_name not in PRESETS:
         raise ConfigError(f"{path}: preset = {base_name!r} is not one of {', '.join(PRESETS)}")

@@ -84,3 +84,25 @@ def test_overrides_and_array_check() -> None:
     cfg.check_for_array(8)
     with pytest.raises(ConfigError, match="sources = 8"):
         apply_overrides(cfg, {"sources": 8}, "cli").check_for_array(8)
+
+
+def test_load_pipeline_not_utf8(tmp_path: Path) -> None:
+    bad = tmp_path / "p.toml"
+    bad.write_bytes(b"alpha = 0.5\n# caf\xe9\n")
+    with pytest.raises(ConfigError, match=r"p\.toml: not a TOML file: byte 17 is not UTF-8"):
+        load_pipeline(str(bad))
+
+
+@pytest.mark.parametrize("depth", [1_000, 100_000])
+def test_load_pipeline_nested_too_deeply(tmp_path: Path, depth: int) -> None:
+    deep = tmp_path / "deep.toml"
+    deep.write_text("alpha = " + "[" * depth + "]" * depth + "\n")
+    with pytest.raises(ConfigError, match=r"deep\.toml: malformed TOML: nested too deeply"):
+        load_pipeline(str(deep))
+
+
+def test_load_pipeline_bogus_detection_profile(tmp_path: Path) -> None:
+    bogus = tmp_path / "bogus.toml"
+    bogus.write_text('[detection]\nprofile = "bogus"\n')
+    with pytest.raises(ConfigError, match=r"bogus\.toml: .*profile = 'bogus' is invalid"):
+        load_pipeline(str(bogus))

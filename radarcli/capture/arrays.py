@@ -78,6 +78,8 @@ def load_toml_config(path: str | Path) -> RadarConfig:
         raise CaptureError(f"{p}: not a TOML file: byte {err.start} is not UTF-8") from None
     except tomllib.TOMLDecodeError as err:
         raise CaptureError(f"{p}: not valid TOML: {err}") from None
+    except (RecursionError, MemoryError):
+        raise CaptureError(f"{p}: not valid TOML: nested too deeply") from None
     table = doc.get("radar", doc)
     if not isinstance(table, dict):
         raise CaptureError(f"{p}: [radar] must be a table")

@@ -62,6 +62,8 @@ def parse_studio_json(path: str | Path) -> TiProfile:
         raise CaptureError(f"{source}: cannot read configuration: {err.strerror}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise CaptureError(f"{source}: not valid JSON: {err}") from None
+    except (RecursionError, MemoryError):
+        raise CaptureError(f"{source}: not valid JSON: nested too deeply") from None
     rf = ("mmWaveDevices", 0, "rfConfig")
     _check_bits(_intf(doc, (*rf, "rlAdcOutCfg_t", "fmt", "b2AdcBits"), source), source)
     fmt_code = _intf(doc, (*rf, "rlAdcOutCfg_t", "fmt", "b2AdcOutFmt"), source)

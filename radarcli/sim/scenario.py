@@ -301,6 +301,8 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
         loc = f"{source}:{m.group(1)}" if m else source
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(err))
         raise ScenarioError(f"{loc}: malformed TOML: {msg}") from None
+    except (RecursionError, MemoryError):
+        raise ScenarioError(f"{source}: malformed TOML: nested too deeply") from None
     lines = _Lines(text)
     top = _Ctx(source, lines, None)
     tables = {"radar", "host", "scene", "point", "vehicle", "guard_rail"}
