@@ -42,6 +42,11 @@ IqOrder = Literal["iq", "qi"]
 
 _ADC_FORMATS: tuple[AdcFormat, ...] = ("real", "complex1x", "complex2x")
 
+#: highest chirp index of a frame: TI's mmWave devices hold 512 chirp configurations
+MAX_CHIRP_INDEX = 511
+#: most loops per frame (frameCfg numLoops, mmWave SDK user guide: 1 to 255)
+MAX_LOOPS = 255
+
 
 @dataclass(frozen=True)
 class TiProfile:
@@ -113,8 +118,8 @@ class TiProfile:
         for tx in self.chirp_tx:
             if not self.tx_mask >> tx & 1:
                 raise bad("chirp TX", f"TX{tx + 1}", f"not enabled in txChannelEn {self.tx_mask}")
-        if self.num_loops < 1:
-            raise bad("numLoops", self.num_loops, "must be >= 1")
+        if not 1 <= self.num_loops <= MAX_LOOPS:
+            raise bad("numLoops", self.num_loops, f"must be in 1..{MAX_LOOPS}")
         if self.num_frames < 0:
             raise bad("numFrames", self.num_frames, "must be >= 0")
 
@@ -289,7 +294,17 @@ def _check_bits(code: int, where: str) -> None:
 def _chirp_tx(
     chirps: list[tuple[int, int, int, int, str]], start: int, end: int, profile_id: int, where: str
 ) -> tuple[int, ...]:
-    """TX (0-based) of chirps start..end from (start, end, profile, txmask, where) entries."""
+    """TX (0-based) of chirps start..end from (start, end, profile, txmask, where) entries.
+
+    The indices are checked against the device's chirp table (:data:`MAX_CHIRP_INDEX`)
+    before the range is expanded, so a hostile file cannot make it cost time or memory.
+    """
+    for name, value in (("chirpStartIdx", start), ("chirpEndIdx", end)):
+        if not 0 <= value <= MAX_CHIRP_INDEX:
+            raise CaptureError(
+                f"{where}: {name} = {value} is invalid: must be in 0..{MAX_CHIRP_INDEX} "
+                f"(the {MAX_CHIRP_INDEX + 1} chirp configurations of TI's mmWave devices)"
+            )
     if end < start:
         raise CaptureError(f"{where}: chirpEndIdx = {end} < chirpStartIdx = {start}")
     result = []

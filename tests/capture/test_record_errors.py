@@ -435,3 +435,83 @@ def test_toml_that_is_not_utf8_is_one_line_error(tmp_path: Path) -> None:
     )
     assert code == 1
     assert f"{toml}: not a TOML file: byte 0 is not UTF-8" in _one_line_error(stderr)
+
+
+# The 365-byte TI .cfg of issue 12: chirp range 1e7 (29 s and 3.2 GB before a clean
+# error) or 1e8 (still running after 60 s). The indices are checked before expanding.
+_HUGE_CHIRP_CFG = """\
+% ***************************************************************
+% Platform:xWR18xx
+sensorStop
+flushCfg
+dfeDataOutputMode 1
+channelCfg 15 5 0
+adcCfg 2 1
+adcbufCfg -1 0 1 1 1
+profileCfg 0 77 100 6 60 0 0 29.982 1 64 2000 0 0 30
+chirpCfg 0 {end} 0 0 0 0 0 1
+frameCfg 0 {end} 4 3 40 1 0
+lowPower 0 0
+guiMonitor -1 1 1 0 0 0 1
+sensorStart
+"""
+
+
+@pytest.mark.parametrize("end", ["10000000", "100000000", "1e300"])
+def test_ti_cfg_with_a_huge_chirp_range_fails_at_once(tmp_path: Path, end: str) -> None:
+    import time
+
+    raw, _ = _raw(tmp_path, _setup())
+    cfg = tmp_path / "huge.cfg"
+    cfg.write_text(_HUGE_CHIRP_CFG.format(end=end))
+    out = tmp_path / "o.mcap"
+    t0 = time.perf_counter()
+    code, _, stderr = _run("record", str(raw), "--config", str(cfg), "-o", str(out))
+    assert time.perf_counter() - t0 < 5
+    assert code == 1 and not out.exists()
+    line = _one_line_error(stderr)
+    assert f"{cfg} line 11: frameCfg: chirpEndIdx = " in line and "must be in 0..511" in line
+
+
+@pytest.mark.parametrize(("loops", "ok"), [("255", True), ("256", False), ("100000000", False)])
+def test_ti_cfg_num_loops_is_bounded(tmp_path: Path, loops: str, ok: bool) -> None:
+    from radarcli.capture.tiparams import parse_cfg
+
+    cfg = tmp_path / "loops.cfg"
+    cfg.write_text(
+        _HUGE_CHIRP_CFG.format(end="0").replace("frameCfg 0 0 4", f"frameCfg 0 0 {loops}")
+    )
+    if ok:
+        assert parse_cfg(cfg).num_loops == 255
+    else:
+        with pytest.raises(
+            CaptureError, match=rf"numLoops = {loops} is invalid: must be in 1\.\.255"
+        ):
+            parse_cfg(cfg)
+
+
+def test_studio_json_with_a_huge_chirp_range_fails_at_once(tmp_path: Path) -> None:
+    import json
+
+    from _capture_synth import studio_json
+
+    setup = _setup()
+    raw, _ = _raw(tmp_path, setup)
+    doc = studio_json(setup)
+    doc["mmWaveDevices"][0]["rfConfig"]["rlFrameCfg_t"]["chirpEndIdx"] = 10**8
+    cfg = tmp_path / "setup.mmwave.json"
+    cfg.write_text(json.dumps(doc))
+    code, _, stderr = _run("record", str(raw), "--config", str(cfg), "-o", str(tmp_path / "o.mcap"))
+    assert code == 1
+    assert "chirpEndIdx = 100000000 is invalid: must be in 0..511" in _one_line_error(stderr)
+
+
+@pytest.mark.parametrize("depth", [1_000, 100_000])
+def test_studio_json_nested_too_deeply(tmp_path: Path, depth: int) -> None:
+    raw, _ = _raw(tmp_path, _setup())
+    cfg = tmp_path / "deep.mmwave.json"
+    cfg.write_text('{"mmWaveDevices": ' + "[" * depth + "]" * depth + "}")
+    out = tmp_path / "o.mcap"
+    code, _, stderr = _run("record", str(raw), "--config", str(cfg), "-o", str(out))
+    assert code == 1 and not out.exists()
+    assert f"{cfg}: not valid JSON: nested too deeply" in _one_line_error(stderr)
