@@ -35,6 +35,7 @@ class _Group(click.Group):
 
     - the package's errors (:class:`RadarcliError`): their message, their code;
     - file-system errors (permission, disk full, ...): the path and reason, exit 1;
+    - MemoryError (a size no check caught): "out of memory" and the reason, exit 1;
     - click's own usage errors: one line, exit 2 (not click's four-line form);
     - SIGINT/SIGTERM/SIGHUP: "interrupted", exit 128 + signal (130 for Ctrl-C).
     ``--debug`` re-raises instead, for the traceback.
@@ -53,9 +54,19 @@ class _Group(click.Group):
         except click.ClickException as err:
             click.echo(f"radarcli: error: {err.format_message()}", err=True)
             sys.exit(err.exit_code)
-        except click.Abort:
+        except click.Abort as err:
+            # click turns a KeyboardInterrupt outside a command (while parsing, or
+            # while starting one) into Abort; a signal keeps its own exit code.
+            cause = err.__cause__
+            if isinstance(cause, Interrupted):
+                click.echo(f"radarcli: interrupted ({cause})", err=True)
+                sys.exit(cause.exit_code)
             click.echo("radarcli: interrupted", err=True)
             sys.exit(130)
+        except KeyboardInterrupt as err:  # a second Ctrl-C while reporting the first
+            code = err.exit_code if isinstance(err, Interrupted) else 130
+            click.echo("radarcli: interrupted", err=True)
+            sys.exit(code)
         sys.exit(rv if isinstance(rv, int) else 0)
 
     def invoke(self, ctx: click.Context) -> Any:
@@ -78,6 +89,14 @@ class _Group(click.Group):
             if debug():
                 raise
             click.echo(f"radarcli: error: {describe_os_error(err)}", err=True)
+            ctx.exit(1)
+        except MemoryError as err:
+            # Last resort: a size taken from a damaged or hostile input that no check
+            # caught (the library's own checks name the file and the limit).
+            if debug():
+                raise
+            reason = str(err).splitlines()[0] if str(err) else "cannot allocate memory"
+            click.echo(f"radarcli: error: out of memory: {reason}", err=True)
             ctx.exit(1)
         except Interrupted as err:
             click.echo(f"radarcli: interrupted ({err})", err=True)
