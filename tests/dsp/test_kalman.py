@@ -134,8 +134,8 @@ def test_ekf_is_consistent_nees(use_vr: bool) -> None:
 def test_radial_velocity_speeds_up_vx() -> None:
     """With the range rate measured, vx (the line-of-sight velocity here) is known within
     a few cycles; from range differences alone it takes many more."""
-    t1, e1, c1 = _simulate(11, True)
-    t0, e0, c0 = _simulate(11, False)
+    t1, e1, _ = _simulate(11, True)
+    t0, e0, _ = _simulate(11, False)
     rms_vr = np.sqrt(np.mean((e1[:, :, 2] - t1[:, :, 2]) ** 2, axis=1))
     rms_no = np.sqrt(np.mean((e0[:, :, 2] - t0[:, :, 2]) ** 2, axis=1))
     assert rms_vr[2] < 0.3  # ~ radial_velocity_std after 3 cycles
