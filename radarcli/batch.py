@@ -10,17 +10,23 @@ from __future__ import annotations
 
 import json
 import os
+import select
+import signal
 import sys
+import threading
 import time
 import traceback
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from radarcli import interrupts
 from radarcli.errors import RadarcliError, UsageError, describe_os_error
+from radarcli.io.atomic import pid_alive, remove_stale_temporaries
 from radarcli.pipeline_config import PipelineConfig
 
 Status = Literal["ok", "skipped", "failed"]
@@ -130,7 +136,7 @@ def _failed(item: BatchItem, err: Exception, seconds: float) -> BatchResult:
     if isinstance(err, RadarcliError):
         msg, code = str(err), err.exit_code
     elif isinstance(err, OSError):
-        msg, code = describe_os_error(err), 1
+        msg, code = describe_os_error(err, item.input), 1
     else:  # an unexpected bug in one file must not stop the others
         last = traceback.extract_tb(err.__traceback__)[-1]
         where = f"{last.filename}:{last.lineno}"
@@ -180,6 +186,8 @@ def run_batch(
     """
     results: dict[int, BatchResult] = {}
     todo: list[int] = []
+    for folder in _folders(items):  # temporaries of killed runs (never outputs)
+        remove_stale_temporaries(folder)
     for i, item in enumerate(items):
         if skip_existing and Path(item.output).is_file():
             results[i] = _skipped(item)
@@ -197,6 +205,10 @@ def run_batch(
     else:
         _run_pool(items, todo, options, default_jobs(jobs), results, on_result)
     return [results[i] for i in range(len(items))]
+
+
+def _folders(items: Iterable[BatchItem]) -> set[str]:
+    return {os.path.dirname(it.output) or "." for it in items}
 
 
 def _run_pool(
@@ -228,30 +240,119 @@ def _run_pool(
         )
     else:  # pragma: no cover - Windows
         ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    pool = ProcessPoolExecutor(
+        max_workers=jobs, mp_context=ctx, initializer=_worker_start, initargs=(os.getpid(),)
+    )
     try:
-        pending: dict[Future[BatchResult], int] = {
-            pool.submit(run_one, items[i], options): i for i in todo
-        }
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                i = pending.pop(fut)
-                results[i] = fut.result()
-                if on_result is not None:
-                    on_result(results[i])
+        # A signal only sets a flag while futures are handled; check() acts on it.
+        with interrupts.deferred():
+            pending: dict[Future[BatchResult], int] = {
+                pool.submit(_pool_task, items[i], options): i for i in todo
+            }
+            while pending:
+                done, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                interrupts.check()
+                for fut in done:
+                    i = pending.pop(fut)
+                    results[i] = _pool_result(fut, items[i])
+                    if on_result is not None:
+                        on_result(results[i])
     except BaseException:
-        # Ctrl-C / SIGTERM: drop the queued files and stop the workers now (their
-        # atomic writers remove their temporary files), instead of draining the queue.
-        procs = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(timeout=5)
+        # Ctrl-C / SIGTERM: drop the queued files and stop the workers now, instead
+        # of draining the queue.
+        _stop_pool(pool, _folders(items[i] for i in todo))
         raise
     pool.shutdown(wait=True)
+    if any(r.error and _WORKER_DIED in r.error for r in results.values()):
+        for folder in _folders(items[i] for i in todo):
+            remove_stale_temporaries(folder)
+
+
+_WORKER_DIED = "a worker process ended unexpectedly"
+
+
+def _pool_result(fut: Future[BatchResult], item: BatchItem) -> BatchResult:
+    try:
+        return fut.result()
+    except BrokenProcessPool:  # a worker was killed (OOM killer, kill -9 of one worker)
+        msg = f"{item.input}: not processed: {_WORKER_DIED} (killed?)"
+        return BatchResult(item.input, item.output, "failed", msg, 0, 0, 0.0, exit_code=1)
+
+
+def _stop_pool(pool: ProcessPoolExecutor, folders: Iterable[str]) -> None:
+    """Hand out no more work; SIGTERM the workers (each removes its temporary, see
+    :func:`_pool_task`), give them 5 s, kill the rest and remove what they left."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + 5.0
+    for p in procs:
+        p.join(timeout=max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=1.0)
+    for folder in folders:
+        remove_stale_temporaries(folder)
+
+
+#: what stops a worker: SIGTERM from :func:`_stop_pool`, Ctrl-C (the whole process group)
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+_batch: dict[str, int] = {}
+
+
+def _worker_start(batch_pid: int) -> None:
+    """Pool worker initializer: the worker never outlives the batch process ``batch_pid``.
+
+    Its parent is the forkserver, which lives as long as a worker does, so the worker
+    watches the batch process itself (a pidfd on Linux, else polling) and kills itself
+    when it is gone (``kill -9`` of the batch); ``PR_SET_PDEATHSIG`` ends it with the
+    forkserver. A temporary it leaves is then a dead process's, which the next run
+    removes. Between inputs a stop signal ends it at once: nothing to clean up.
+    """
+    _batch.update(batch=batch_pid, parent=os.getppid())
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            pr_set_pdeathsig = 1
+            ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl
+            pass
+    threading.Thread(target=_watch, args=(batch_pid,), name="radarcli-watch", daemon=True).start()
+    for sig in _STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_DFL)
+
+
+def _watch(pid: int) -> None:
+    """Wait for process ``pid`` to end, then kill this process."""
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        fd = None
+    except (AttributeError, OSError):  # pragma: no cover - not Linux >= 5.3
+        while pid_alive(pid):
+            time.sleep(0.5)
+        fd = None
+    if fd is not None:
+        select.select([fd], [], [])  # readable once the process has ended
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _pool_task(item: BatchItem, options: BatchOptions) -> BatchResult:
+    """:func:`run_one` in a pool worker: a stop signal removes the temporary, then exits."""
+    if os.getppid() != _batch.get("parent") or not pid_alive(_batch.get("batch", 0)):
+        os._exit(1)  # the batch is gone: start no new output (portable check)
+    interrupts.install()
+    try:
+        with interrupts.deferred():  # the signal acts between cycles
+            result = run_one(item, options)
+        for sig in _STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_DFL)
+    except interrupts.Interrupted as err:
+        os._exit(err.exit_code)  # the atomic writer has removed its temporary
+    return result
 
 
 def _run_dask(

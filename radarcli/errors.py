@@ -55,15 +55,16 @@ class CaptureError(RadarcliError):
     """A real capture (TI DCA1000, pcap, array) cannot be converted."""
 
 
-def describe_os_error(err: OSError) -> str:
+def describe_os_error(err: OSError, path: object = None) -> str:
     """One line for a file-system error (permission, disk full, ...): path and reason.
 
-    A temporary output file (``.NAME.XXXX.part``, see :mod:`radarcli.io.atomic`) is
-    named by its directory, which is what the user gave.
+    A temporary output file (``.NAME.PID@HOST.XXXX.part``, see :mod:`radarcli.io.atomic`)
+    is named by its directory, which is what the user gave; an error without a file
+    name is named by ``path`` (the file being worked on) when given.
     """
     import os
 
-    name = err.filename
+    name = err.filename or path
     if isinstance(name, str):
         base = os.path.basename(name)
         if base.startswith(".") and base.endswith(".part"):
