@@ -1,8 +1,10 @@
 """The product types of a processed cycle, shared by the pipeline, the writers and compare.
 
 One record type per product: :class:`TargetList` (the targets of one or more
-cycles as parallel arrays) and :class:`CycleResult` (everything one cycle
-produced). Units of the target fields are in :data:`TARGET_UNITS`.
+cycles as parallel arrays), :class:`TrackList` (the tracks of the tracker,
+:mod:`radarcli.tracker`, likewise) and :class:`CycleResult` (everything one
+cycle produced). Units of the fields are in :data:`TARGET_UNITS` and
+:data:`TRACK_UNITS`.
 """
 
 from __future__ import annotations
@@ -91,3 +93,79 @@ class CycleResult:
     detected_bins: NDArray[np.int64]
     num_sources: NDArray[np.int64]
     reset: bool
+
+
+#: Track status codes of :class:`TrackList` (a small integer in every output).
+TRACK_TENTATIVE = 0
+TRACK_CONFIRMED = 1
+TRACK_COASTING = 2
+
+TRACK_FIELDS = (
+    "cycle",
+    "time",
+    "track_id",
+    "status",
+    "x",
+    "y",
+    "vx",
+    "vy",
+    "range",
+    "azimuth",
+    "radial_velocity",
+    "target_index",
+)
+TRACK_UNITS = {
+    "cycle": "1",
+    "time": "s",
+    "track_id": "1",
+    "status": "1",
+    "x": "m",
+    "y": "m",
+    "vx": "m/s",
+    "vy": "m/s",
+    "range": "m",
+    "azimuth": "deg",
+    "radial_velocity": "m/s",
+    "target_index": "1",
+}
+
+
+@dataclass(frozen=True)
+class TrackList:
+    """Tracks of one or more cycles, as parallel 1-D arrays (units in TRACK_UNITS).
+
+    ``track_id``: increasing integers from 0, never reused; ``status``:
+    :data:`TRACK_TENTATIVE` (0, not yet M hits in N cycles),
+    :data:`TRACK_CONFIRMED` (1, updated this cycle) or :data:`TRACK_COASTING`
+    (2, confirmed, missed this cycle, predicted only). ``x, y, vx, vy``: the
+    filtered state after this cycle in the radar frame (x forward, y left);
+    ``range``, ``azimuth`` (deg, positive left) and ``radial_velocity`` (> 0
+    receding) are of that state. ``target_index``: index of the target of the
+    cycle's :class:`TargetList` assigned to the track, -1 when none (coasting).
+    ``cycle``: the tracker's cycle count (0 at the tracker's first cycle).
+    """
+
+    cycle: NDArray[np.int64]
+    time: NDArray[np.float64]
+    track_id: NDArray[np.int64]
+    status: NDArray[np.int64]
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    vx: NDArray[np.float64]
+    vy: NDArray[np.float64]
+    range: NDArray[np.float64]
+    azimuth: NDArray[np.float64]
+    radial_velocity: NDArray[np.float64]
+    target_index: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return int(self.track_id.size)
+
+    @staticmethod
+    def empty() -> TrackList:
+        f = np.zeros(0, dtype=np.float64)
+        i = np.zeros(0, dtype=np.int64)
+        return TrackList(i, f, i, i, f, f, f, f, f, f, f, i)
+
+    def as_dict(self) -> dict[str, NDArray[np.generic]]:
+        return {name: getattr(self, name) for name in TRACK_FIELDS}

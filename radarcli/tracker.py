@@ -1,0 +1,434 @@
+"""The tracking stage: per-cycle targets become tracks with identities and velocities.
+
+Not yet part of the pipeline: :meth:`Tracker.step_block` takes the target lists
+of consecutive cycles and their times and returns one
+:class:`~radarcli.products.TrackList` per cycle.
+
+Per cycle:
+
+1. **Predict** every track to this cycle's time with a constant-velocity model
+   in Cartesian (x forward, y left, radar frame; state ``[x, y, vx, vy]``,
+   white acceleration ``accel_std_mps2`` held over each step, see
+   :mod:`radarcli.dsp.kalman`). ``dt`` is the difference of the cycle times,
+   so a varying cycle period is exact.
+2. **Gate**: squared Mahalanobis distance ``d2`` of every target (range,
+   azimuth and, when finite, radial velocity) to every track's predicted
+   measurement, through the EKF's innovation covariance ``S``; a pair is
+   allowed when ``d2`` is below the chi-square quantile ``gate_probability``
+   of 3 (2 without radial velocity) degrees of freedom.
+3. **Assign** by global nearest neighbour: ``scipy.optimize.linear_sum_assignment``
+   on ``min(d2 - gate, 0)``, which maximises the summed margin inside the gate,
+   equivalently minimises ``sum d2`` over the pairs plus ``gate`` per missed
+   track (Stone Soup's ``GNNWith2DAssignment`` with a squared-Mahalanobis
+   ``DistanceHypothesiser`` and ``missed_distance = gate``). Confirmed and
+   coasting tracks are assigned first, tentative tracks get the targets left
+   over, so a track just born from clutter with its wide velocity gate cannot
+   take an established track's target.
+
+   Why GNN and not JPDA: after the detection stage's clustering there is one
+   target per object, and target lists hold a few dozen targets per cycle;
+   GNN's hard one-to-one decision is what a per-object identity needs (JPDA's
+   soft, shared updates pull two tracks together exactly when two cars are
+   level, the paper's Fig. 8 case), and it is one small assignment per cycle,
+   which fits the budget of 10 % of ``process`` (about 0.15 ms per cycle on the
+   highway benchmark) where JPDA's hypothesis enumeration does not.
+4. **Update** the assigned tracks (EKF, Joseph form); a target without a
+   radial velocity updates range and azimuth only.
+5. **Manage**: a track is *tentative* (status 0) from its birth until it has
+   ``confirm_hits`` (M) hits in its first ``confirm_window`` (N) cycles
+   (birth included), then *confirmed* (1); a tentative track that can no
+   longer reach M hits within its first N cycles is deleted. A confirmed track
+   that misses is *coasting* (2: predicted only, ``target_index = -1``), back
+   to confirmed on its next hit, and deleted after more than
+   ``max_coast_cycles`` consecutive misses. Every target left unassigned starts
+   a tentative track (:func:`radarcli.dsp.kalman.initial_state`). Track ids are
+   increasing integers from 0, never reused.
+
+Gaps and resets: when a cycle's time is not after the previous one, or more
+than ``max_gap_periods`` cycle periods after it (the period is the previous
+``dt``), or the caller flags a reset (``resets``, e.g. the pipeline's
+discontinuity reset), all tracks are ended and the cycle's targets start new
+tentative tracks (ids keep counting). Coasting through such a gap would
+predict a car for seconds on a constant-velocity guess and then join it to
+whatever is there.
+
+State (:class:`TrackerState`) is explicit: processing a sequence in two pieces
+with the state carried across equals processing it whole, bit for bit, and a
+block equals its cycles one by one (the block is a loop over cycles).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, get_args
+
+import numpy as np
+import scipy.optimize
+import scipy.stats
+from numpy.typing import NDArray
+
+from radarcli.dsp import kalman
+from radarcli.errors import ConfigError
+from radarcli.products import (
+    TRACK_COASTING,
+    TRACK_CONFIRMED,
+    TRACK_TENTATIVE,
+    TargetList,
+    TrackList,
+)
+
+TrackerKind = Literal["gnn", "none"]
+
+#: Longest M-of-N window accepted.
+MAX_CONFIRM_WINDOW = 1000
+
+
+def _check(cond: bool, source: str, name: str, value: Any, limit: str) -> None:
+    if not cond:
+        raise ConfigError(f"{source}: {name} = {value!r} is invalid: {limit}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Multi-target tracking (:mod:`radarcli.tracker`).
+
+    ``tracker``: ``"gnn"`` (global nearest neighbour) or ``"none"`` (no
+    tracks). ``confirm_hits`` M of ``confirm_window`` N: hits needed in a
+    track's first N cycles to confirm it (``1 <= M <= N <= 1000``). 4 of 6
+    because false targets without a radial velocity (noise peaks, whose lag
+    product is below the velocity stage's threshold, are NaN) have only range
+    and azimuth to gate on: with 5 uniform false targets per cycle over
+    1-150 m and +-60 deg, 3 of 5 confirmed 8 false tracks in 10 runs of 200
+    cycles, 4 of 6 none in 50 runs (none in 20 runs at 10 per cycle), while a
+    car detected in 85 % of cycles is confirmed within 6 cycles with
+    probability 0.97;
+    ``max_coast_cycles``: consecutive misses a confirmed track survives;
+    ``gate_probability``: probability that a track's own target falls inside
+    its gate (the chi-square quantile of 3 degrees of freedom, 2 without
+    radial velocity; 0.999 gives 16.3 and 13.8); ``max_gap_periods``: a cycle
+    more than this many cycle periods after the previous one restarts the
+    tracks.
+
+    Noise (standard deviations). The measurement noise defaults are the radar's
+    resolutions and the estimation errors measured on the built-in scenes
+    (README, ``compare`` on two-sources, side-by-side, overtake) for the
+    ``proposed`` pipeline, rounded up:
+
+    - ``range_std_m = 0.3``: the quantisation floor of a 0.75 m range bin,
+      ``0.75 / sqrt(12) = 0.22`` m, combined with the measured range RMSE of
+      0.1-0.3 m (0.08-0.16 m overall, 0.37 m while two cars share a bin):
+      ``sqrt(0.22^2 + 0.2^2) = 0.3`` m;
+    - ``azimuth_std_deg = 0.3``: the measured 0.1-0.3 deg RMSE of the proposed
+      pipeline (conventional MUSIC measures 0.4-1.2 deg: set about 1.0 there);
+    - ``radial_velocity_std_mps = 0.2``: the measured 0.1-0.2 m/s (highway
+      0.21 m/s); an unknown (NaN) radial velocity is simply not used.
+
+    ``accel_std_mps2 = 2``: the process noise, a white acceleration per axis
+    held over each cycle; 2 m/s^2 covers braking and lane changes of cars
+    relative to the host. ``initial_velocity_std_mps = 10``: the prior of a
+    new track's velocity across the line of sight (and along it when the
+    target has no radial velocity), the scale of relative speeds on a road.
+    """
+
+    tracker: TrackerKind = "gnn"
+    confirm_hits: int = 4
+    confirm_window: int = 6
+    max_coast_cycles: int = 5
+    gate_probability: float = 0.999
+    accel_std_mps2: float = 2.0
+    range_std_m: float = 0.3
+    azimuth_std_deg: float = 0.3
+    radial_velocity_std_mps: float = 0.2
+    initial_velocity_std_mps: float = 10.0
+    max_gap_periods: float = 5.0
+
+    def __post_init__(self) -> None:
+        self.validate("pipeline")
+
+    def validate(self, source: str) -> None:
+        """Raise ConfigError naming ``source``, the key and the value of the first bad field."""
+        s = f"{source}: tracking"
+        _check(
+            self.tracker in get_args(TrackerKind),
+            s,
+            "tracker",
+            self.tracker,
+            f"one of {get_args(TrackerKind)}",
+        )
+        _check(
+            _is_int(self.confirm_window) and 1 <= self.confirm_window <= MAX_CONFIRM_WINDOW,
+            s,
+            "confirm_window",
+            self.confirm_window,
+            f"an integer in 1..{MAX_CONFIRM_WINDOW}",
+        )
+        _check(
+            _is_int(self.confirm_hits) and 1 <= self.confirm_hits <= self.confirm_window,
+            s,
+            "confirm_hits",
+            self.confirm_hits,
+            f"an integer in 1..confirm_window ({self.confirm_window})",
+        )
+        _check(
+            _is_int(self.max_coast_cycles) and self.max_coast_cycles >= 0,
+            s,
+            "max_coast_cycles",
+            self.max_coast_cycles,
+            "an integer >= 0",
+        )
+        _check(
+            _is_real(self.gate_probability) and 0 < self.gate_probability < 1,
+            s,
+            "gate_probability",
+            self.gate_probability,
+            "in (0, 1)",
+        )
+        for name in ("accel_std_mps2", "initial_velocity_std_mps"):
+            value = getattr(self, name)
+            ok = _is_real(value) and math.isfinite(value) and value >= 0
+            _check(ok, s, name, value, "finite and >= 0")
+        for name in ("range_std_m", "azimuth_std_deg", "radial_velocity_std_mps"):
+            value = getattr(self, name)
+            ok = _is_real(value) and math.isfinite(value) and value > 0
+            _check(ok, s, name, value, "finite and > 0")
+        _check(
+            _is_real(self.max_gap_periods) and self.max_gap_periods > 1,
+            s,
+            "max_gap_periods",
+            self.max_gap_periods,
+            "a number > 1",
+        )
+
+
+def _frozen(a: NDArray[Any]) -> NDArray[Any]:
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True)
+class TrackerState:
+    """The tracks carried from cycle to cycle, ordered by increasing id.
+
+    For T tracks: ``ids`` (T,) int64; ``status`` (T,) int64 (0 tentative,
+    1 confirmed, 2 coasting); ``x`` (T, 4) float64 ``[x, y, vx, vy]`` (m, m/s);
+    ``P`` (T, 4, 4) its covariance; ``hits`` (T,) int64, hits since birth (a
+    tentative track lives at most N cycles, so this is its M-of-N count);
+    ``age`` (T,) cycles since birth (1 in the birth cycle); ``misses`` (T,)
+    consecutive misses.
+    ``next_id``: the id the next new track gets; ``cycles``: cycles processed;
+    ``time_s``: time of the last cycle (NaN before the first); ``period_s``:
+    its ``dt`` (NaN when unknown). Arrays are read-only.
+    """
+
+    ids: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
+    status: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
+    x: NDArray[np.float64] = field(default_factory=lambda: _frozen(np.zeros((0, 4))))
+    P: NDArray[np.float64] = field(default_factory=lambda: _frozen(np.zeros((0, 4, 4))))
+    hits: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
+    age: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
+    misses: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
+    next_id: int = 0
+    cycles: int = 0
+    time_s: float = math.nan
+    period_s: float = math.nan
+
+    def __len__(self) -> int:
+        return int(self.ids.size)
+
+
+def _assign(cost: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Rows and columns of the pairs with negative cost in the optimal assignment."""
+    if cost.size == 0:
+        e = np.zeros(0, np.intp)
+        return e, e
+    rows, cols = scipy.optimize.linear_sum_assignment(cost)
+    keep = cost[rows, cols] < 0
+    return rows[keep], cols[keep]
+
+
+class Tracker:
+    """Multi-target tracker (see the module docstring).
+
+    Parameters
+    ----------
+    config : TrackingConfig
+    """
+
+    def __init__(self, config: TrackingConfig) -> None:
+        self.config = config
+        self.noise_std = np.array(
+            [
+                config.range_std_m,
+                math.radians(config.azimuth_std_deg),
+                config.radial_velocity_std_mps,
+            ]
+        )
+        p = config.gate_probability
+        self.gate3 = float(scipy.stats.chi2.ppf(p, 3))
+        self.gate2 = float(scipy.stats.chi2.ppf(p, 2))
+
+    def step_block(
+        self,
+        target_lists: Sequence[TargetList],
+        times_s: Sequence[float] | NDArray[np.floating[Any]],
+        state: TrackerState,
+        resets: Sequence[bool] | None = None,
+    ) -> tuple[list[TrackList], list[TrackerState]]:
+        """Track a block of consecutive cycles.
+
+        ``target_lists``: one :class:`TargetList` per cycle (range m, azimuth
+        deg, radial velocity m/s or NaN); ``times_s``: the cycle times (s);
+        ``resets``: cycles at which to restart the tracks (None: none).
+        Returns the per-cycle track lists and the state after each cycle.
+        """
+        times = np.asarray(times_s, dtype=np.float64)
+        if times.shape != (len(target_lists),):
+            raise ConfigError(
+                f"tracker: times_s has shape {times.shape}, expected ({len(target_lists)},)"
+            )
+        results, states = [], []
+        for j, targets in enumerate(target_lists):
+            reset = bool(resets[j]) if resets is not None else False
+            out, state = self._step(targets, float(times[j]), state, reset)
+            results.append(out)
+            states.append(state)
+        return results, states
+
+    def _step(
+        self, targets: TargetList, t: float, state: TrackerState, reset: bool
+    ) -> tuple[TrackList, TrackerState]:
+        cfg = self.config
+        dt = t - state.time_s
+        if cfg.tracker == "none":
+            new = TrackerState(cycles=state.cycles + 1, time_s=t, period_s=dt)
+            return TrackList.empty(), new
+        restart = (
+            reset
+            or not dt > 0
+            or (math.isfinite(state.period_s) and dt > cfg.max_gap_periods * state.period_s)
+        )
+        z = np.stack(
+            [
+                np.asarray(targets.range, np.float64),
+                np.radians(np.asarray(targets.azimuth, np.float64)),
+                np.asarray(targets.radial_velocity, np.float64),
+            ],
+            axis=1,
+        )
+        n_t = 0 if restart else len(state)
+        assigned = np.full(n_t, -1, np.intp)
+        free = np.ones(z.shape[0], bool)
+        if n_t:
+            x, P = kalman.predict(state.x, state.P, dt, cfg.accel_std_mps2)
+            z_pred, H = kalman.measure(x)
+            if z.shape[0]:
+                S = kalman.innovation_covariance(P, H, self.noise_std)
+                d2 = kalman.gate_distances(z, z_pred, S)
+                gate = np.where(np.isfinite(z[:, 2]), self.gate3, self.gate2)
+                cost = np.minimum(d2 - gate[None, :], 0.0)
+                established = np.flatnonzero(state.status != TRACK_TENTATIVE)
+                tentative = np.flatnonzero(state.status == TRACK_TENTATIVE)
+                r, c = _assign(cost[established])
+                assigned[established[r]] = c
+                free[c] = False
+                left = np.flatnonzero(free)
+                r, c = _assign(cost[tentative][:, left])
+                assigned[tentative[r]] = left[c]
+                free[left[c]] = False
+                hit_rows = np.flatnonzero(assigned >= 0)
+                if hit_rows.size:
+                    xu, pu = kalman.update(
+                        x[hit_rows],
+                        P[hit_rows],
+                        z[assigned[hit_rows]],
+                        z_pred[hit_rows],
+                        H[hit_rows],
+                        self.noise_std,
+                    )
+                    x[hit_rows], P[hit_rows] = xu, pu
+            hit = assigned >= 0
+            hits = state.hits + hit
+            age = state.age + 1
+            misses = np.where(hit, 0, state.misses + 1)
+            tent = state.status == TRACK_TENTATIVE
+            confirm = tent & (hits >= cfg.confirm_hits)
+            status = np.where(
+                tent,
+                np.where(confirm, TRACK_CONFIRMED, TRACK_TENTATIVE),
+                np.where(hit, TRACK_CONFIRMED, TRACK_COASTING),
+            )
+            hopeless = (
+                tent
+                & ~confirm
+                & (hits + np.maximum(cfg.confirm_window - age, 0) < cfg.confirm_hits)
+            )
+            lost = ~tent & (misses > cfg.max_coast_cycles)
+            keep = ~(hopeless | lost)
+            ids, status = state.ids[keep], status[keep]
+            x, P, hits, age, misses = x[keep], P[keep], hits[keep], age[keep], misses[keep]
+            assigned = assigned[keep]
+        else:
+            ids = status = hits = age = misses = np.zeros(0, np.int64)
+            x, P = np.zeros((0, 4)), np.zeros((0, 4, 4))
+        born = np.flatnonzero(free)
+        next_id = state.next_id
+        if born.size:
+            xb, pb = kalman.initial_state(z[born], self.noise_std, cfg.initial_velocity_std_mps)
+            nb = born.size
+            ids = np.concatenate([ids, np.arange(next_id, next_id + nb, dtype=np.int64)])
+            next_id += nb
+            status = np.concatenate([status, np.full(nb, TRACK_TENTATIVE, np.int64)])
+            x, P = np.concatenate([x, xb]), np.concatenate([P, pb])
+            hits = np.concatenate([hits, np.ones(nb, np.int64)])
+            age = np.concatenate([age, np.ones(nb, np.int64)])
+            misses = np.concatenate([misses, np.zeros(nb, np.int64)])
+            assigned = np.concatenate([assigned, born])
+            if cfg.confirm_hits == 1:
+                status[-nb:] = TRACK_CONFIRMED
+        new = TrackerState(
+            ids=_frozen(ids.astype(np.int64)),
+            status=_frozen(status.astype(np.int64)),
+            x=_frozen(x),
+            P=_frozen(P),
+            hits=_frozen(hits.astype(np.int64)),
+            age=_frozen(age.astype(np.int64)),
+            misses=_frozen(misses.astype(np.int64)),
+            next_id=next_id,
+            cycles=state.cycles + 1,
+            time_s=t,
+            period_s=dt if math.isfinite(dt) and dt > 0 else math.nan,
+        )
+        return self._track_list(new, assigned, state.cycles, t), new
+
+    @staticmethod
+    def _track_list(
+        state: TrackerState, assigned: NDArray[np.intp], cycle: int, t: float
+    ) -> TrackList:
+        """The cycle's tracks; the arrays are read-only views of the state's."""
+        n = len(state)
+        x = state.x
+        rng, az, vr = kalman.polar(x)
+        return TrackList(
+            cycle=np.full(n, cycle, np.int64),
+            time=np.full(n, t, np.float64),
+            track_id=state.ids,
+            status=state.status,
+            x=x[:, 0],
+            y=x[:, 1],
+            vx=x[:, 2],
+            vy=x[:, 3],
+            range=rng,
+            azimuth=np.degrees(az),
+            radial_velocity=vr,
+            target_index=assigned.astype(np.int64),
+        )
