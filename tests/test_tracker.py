@@ -9,6 +9,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
+from radarcli.dsp import kalman
 from radarcli.errors import ConfigError
 from radarcli.products import (
     TRACK_COASTING,
@@ -283,3 +284,106 @@ def test_config_validate_names_the_source() -> None:
     object.__setattr__(cfg, "confirm_hits", 9)  # as a TOML loader would validate it
     with pytest.raises(ConfigError, match=r"^my\.toml: tracking: confirm_hits = 9 is invalid"):
         cfg.validate("my.toml")
+
+
+def test_gnn_assignments_match_stone_soup() -> None:
+    """The same GNN decisions as Stone Soup's EKF + GNNWith2DAssignment on a fixed case.
+
+    Tracks 0 and 1 are 1 m apart at 40 m; target 0 is nearer to track 1 but
+    the global optimum gives it to track 0 (greedy nearest neighbour would
+    not); track 2 takes target 3, track 3 has nothing in its gate, target 2 is
+    clutter. Stone Soup gets its own prediction (continuous white-noise
+    ConstantVelocity with the same velocity variance per step), Jacobian and
+    assignment; the cost is the same squared Mahalanobis distance with the
+    chi-square gate as missed distance.
+    """
+    pytest.importorskip("stonesoup")
+    from datetime import datetime, timedelta
+
+    from stonesoup.dataassociator.neighbour import GNNWith2DAssignment
+    from stonesoup.hypothesiser.distance import DistanceHypothesiser
+    from stonesoup.measures import SquaredMahalanobis
+    from stonesoup.models.measurement.nonlinear import CartesianToBearingRangeRate2D
+    from stonesoup.models.transition.linear import (
+        CombinedLinearGaussianTransitionModel,
+        ConstantVelocity,
+    )
+    from stonesoup.predictor.kalman import ExtendedKalmanPredictor
+    from stonesoup.types.angle import Bearing
+    from stonesoup.types.array import CovarianceMatrix, StateVector
+    from stonesoup.types.detection import Detection
+    from stonesoup.types.state import GaussianState
+    from stonesoup.types.track import Track
+    from stonesoup.updater.kalman import ExtendedKalmanUpdater
+
+    x0 = np.array(
+        [[40.0, 0.0, -1.0, 0.0], [40.0, 1.0, -1.0, 0.0], [60.0, -5.0, 2.0, 0.0], [20, 8, 0, 0]]
+    )
+    p0 = np.tile(np.diag([0.25, 0.25, 0.5, 0.5]), (4, 1, 1))
+    tr = Tracker(CFG)
+    state = TrackerState(
+        ids=np.arange(4),
+        status=np.full(4, TRACK_CONFIRMED),
+        x=x0,
+        P=p0,
+        hits=np.full(4, 6),
+        age=np.full(4, 10),
+        misses=np.zeros(4, np.int64),
+        next_id=4,
+        cycles=10,
+        time_s=0.0,
+        period_s=DT,
+    )
+    xy = np.array([[39.95, 0.6], [39.95, 1.7], [80.0, 10.0], [60.2, -5.1]])
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    az = np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))
+    vr = np.array([-1.0, -1.0, 3.0, 1.9])
+    (ours,), _ = tr.step_block([targets(r, az, vr)], [DT], state)
+    ours_pairs = dict(zip(ours.track_id[:4].tolist(), ours.target_index[:4].tolist(), strict=True))
+    assert ours_pairs == {0: 0, 1: 1, 2: 3, 3: -1}
+
+    t0 = datetime(2026, 1, 1)
+    t1 = t0 + timedelta(seconds=DT)
+    q = CFG.accel_std_mps2**2 * DT  # velocity variance q dt = accel^2 dt^2, as ours
+    motion = CombinedLinearGaussianTransitionModel([ConstantVelocity(q), ConstantVelocity(q)])
+    sigma = tr.noise_std
+    meas = CartesianToBearingRangeRate2D(
+        ndim_state=4,
+        mapping=(0, 2),
+        velocity_mapping=(1, 3),
+        noise_covar=CovarianceMatrix(np.diag([sigma[1] ** 2, sigma[0] ** 2, sigma[2] ** 2])),
+    )
+    perm = [0, 2, 1, 3]  # ours [x, y, vx, vy] -> Stone Soup [x, vx, y, vy]
+    tracks = [
+        Track([GaussianState(StateVector(x0[i, perm]), CovarianceMatrix(p0[i][perm][:, perm]), t0)])
+        for i in range(4)
+    ]
+    dets = [
+        Detection(
+            StateVector([Bearing(math.radians(az[j])), r[j], vr[j]]),
+            timestamp=t1,
+            measurement_model=meas,
+        )
+        for j in range(4)
+    ]
+    hyp = DistanceHypothesiser(
+        ExtendedKalmanPredictor(motion),
+        ExtendedKalmanUpdater(meas),
+        SquaredMahalanobis(),
+        missed_distance=tr.gate3,
+    )
+    assoc = GNNWith2DAssignment(hyp).associate(set(tracks), set(dets), t1)
+    theirs = {
+        i: (dets.index(assoc[t].measurement) if assoc[t] else -1) for i, t in enumerate(tracks)
+    }
+    assert theirs == ours_pairs
+    # and the same distances: ours from radarcli.dsp.kalman, Stone Soup's of its hypotheses
+    xp, pp = kalman.predict(x0, p0, DT, CFG.accel_std_mps2)
+    zp, h = kalman.measure(xp)
+    z = np.stack([r, np.radians(az), vr], 1)
+    d2 = kalman.gate_distances(z, zp, kalman.innovation_covariance(pp, h, sigma))
+    for i, t in enumerate(tracks):
+        if assoc[t]:
+            assert assoc[t].distance == pytest.approx(d2[i, theirs[i]], rel=0.02)
+    # greedy nearest neighbour would give target 0 to track 1 (0.54 < 1.22)
+    assert d2[1, 0] < d2[0, 0] and d2[0, 1] + d2[1, 0] > d2[0, 0] + d2[1, 1]
