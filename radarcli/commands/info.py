@@ -20,8 +20,8 @@ import click
     "as_json",
     is_flag=True,
     help="Print one JSON object (keys: kind, radar, derived, cycles, channels, duration_s, "
-    "metadata, truncated, ...) instead of text; radar.field_of_view_deg is the azimuth "
-    "half-angle in deg (null: not set) and derived.azimuth_limit_deg the one in effect. "
+    "metadata, truncated, cycles_verified, ...) instead of text; radar.field_of_view_deg is the "
+    "azimuth half-angle in deg (null: not set) and derived.azimuth_limit_deg the one in effect. "
     "kind is 'recording' or 'process-output' (with format 'hdf5' and variables for an HDF5 "
     "output).",
 )
@@ -35,7 +35,9 @@ def command(file: Path, as_json: bool) -> None:
     field names) and derived values: range resolution (m), maximum range (m),
     maximum unambiguous velocity (m/s), velocity resolution over one cycle (m/s)
     and the beamforming azimuth resolution (deg). A truncated recording is
-    summarised from its complete messages, with a warning.
+    summarised from its complete messages, with a warning. The summary section
+    is checked against the data first; when they disagree the file is scanned
+    (a warning says what disagreed), so the counts are those actually readable.
 
     FILE may also be an output of `radarcli process` (.mcap or .h5): then the
     channels (MCAP) or variables with their dimensions and units (HDF5), cycles,
@@ -139,7 +141,12 @@ def format_info(info: dict[str, Any]) -> str:
     lines = [
         f"recording   {info['path']} ({info['size_bytes'] / 1e6:.3g} MB)"
         + ("  [TRUNCATED: no summary section]" if info["truncated"] else ""),
-        f"cycles      {info['cycles']}",
+        f"cycles      {info['cycles']}"
+        + (
+            ""
+            if info.get("cycles_verified", True)
+            else "  (unverified summary: no message indexes)"
+        ),
         f"duration_s  {_fmt(info['duration_s'])}",
         f"shape       (chirps, channels, samples) = ({radar['chirps_per_cycle']}, "
         f"{radar['num_channels']}, {radar['samples_per_chirp']}), {radar['adc_kind']} ADC, "

@@ -57,7 +57,10 @@ def recording_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         For a recording, ``kind = "recording"``, ``path``, ``size_bytes``,
         ``radar`` (configuration fields), ``derived`` (:func:`derived_values`),
         ``cycles`` (complete ``/radar/adc`` messages), ``channels`` (topic ->
-        ``{"schema", "messages"}``), ``duration_s`` (last minus first message
+        ``{"schema", "messages"}``), ``cycles_verified`` (False when the counts
+        come from a summary without message indexes, which could not be checked
+        against the data; a summary that disagrees with the data is not used, the
+        file is scanned, with a warning), ``duration_s`` (last minus first message
         log time), ``start_time_s``, ``metadata``, ``has_truth`` and
         ``truncated``. For a process output, ``kind = "process-output"`` and
         the keys of :func:`process_output_info`.
@@ -86,6 +89,7 @@ def recording_info(path: str | os.PathLike[str]) -> dict[str, Any]:
             "radar": rec.config.to_dict(),
             "derived": derived_values(rec.config),
             "cycles": rec.recovered_cycles,
+            "cycles_verified": view.counts_verified,
             "channels": {
                 topic: {"schema": rec.channels[topic], "messages": count}
                 for topic, count in sorted(rec.message_counts.items())

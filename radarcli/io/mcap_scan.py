@@ -10,12 +10,30 @@ stream-decompressed, and its complete records are yielded too.
 Nothing here hands a half record, a failed decompression or a bad CRC to the
 caller: damaged chunks raise :class:`CorruptChunkError` (a RecordingError naming
 the file, the chunk's number and byte offset, and the reason), other damage
-a RecordingError. Memory is bounded by one chunk.
+a RecordingError.
+
+The summary is not trusted: before it is used, :func:`verify_summary` checks it
+against the data section (every chunk index points at a chunk record inside the
+data section, with the same header fields, chunks do not overlap and every chunk
+record is indexed; the Statistics message counts equal the message indexes').
+When anything disagrees, or the summary cannot be read, the file is read by a
+linear scan instead, with one :class:`SummaryMismatchWarning` naming the file
+and what disagreed.
+
+Limits (the idea of the mcap library's ``record_size_limit``, smaller): a chunk
+may decompress to at most :data:`MAX_CHUNK_BYTES` (128 MiB) and a record
+outside chunks that is parsed may be at most :data:`MAX_RECORD_BYTES` (128
+MiB); larger ones are damage, refused before they are allocated. Chunks are
+stream-decompressed, stopping as soon as the output exceeds the size their
+header declares. Memory is thus bounded by one chunk of at most 128 MiB. A run
+of zero bytes (opcode 0 is not a record) is skipped in 1 MiB reads: at the end of
+the file it is a file cut short, otherwise damage.
 """
 
 from __future__ import annotations
 
 import struct
+import warnings
 import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -49,6 +67,15 @@ _CHUNK_FIXED = struct.Struct("<QQQI")  # start time, end time, uncompressed size
 _FEED_BYTES = 64 * 1024  # compressed bytes per step when stream-decompressing a partial chunk
 _SKIP_BYTES = 1024 * 1024  # bytes per read when skipping a record's body
 
+#: Largest uncompressed chunk accepted (bytes). radarcli closes chunks at 1 MiB
+#: plus at most one message (a cycle within the radar limits is at most ~45 MB of
+#: JSON); other writers use a few MiB.
+MAX_CHUNK_BYTES = 128 * 1024 * 1024
+#: Largest record outside a chunk that is read into memory (schema, channel,
+#: message, metadata, summary records); records that are only skipped (attachments)
+#: may be larger.
+MAX_RECORD_BYTES = 128 * 1024 * 1024
+
 #: What a damaged record can raise inside mcap's record parsers.
 STREAM_ERRORS: tuple[type[BaseException], ...] = (
     McapError,
@@ -57,6 +84,8 @@ STREAM_ERRORS: tuple[type[BaseException], ...] = (
     ValueError,
     KeyError,
     IndexError,
+    OverflowError,
+    MemoryError,
 )
 
 #: Record types of the data section a scan needs; every other record is skipped.
@@ -83,6 +112,11 @@ class CorruptChunkError(RecordingError):
     def __init__(self, path: Path, where: str, reason: str) -> None:
         super().__init__(f"{path}: {where} is corrupt: {reason}")
         self.path, self.where, self.reason = path, where, reason
+
+
+class SummaryMismatchWarning(UserWarning):
+    """An MCAP summary section disagrees with the data (or cannot be read): the file
+    was read by a linear scan instead, which does not depend on it."""
 
 
 class _Readable(Protocol):
@@ -128,27 +162,100 @@ def check_magic(path: Path, stream: IO[bytes]) -> int:
     return size
 
 
-def read_summary(path: Path, stream: IO[bytes], size: int) -> Summary | None:
-    """Return the summary section, or None when the file has no footer or no summary.
+class _BadSummary(Exception):
+    """Internal: why the summary section cannot be used."""
+
+
+def read_summary(path: Path, stream: IO[bytes], size: int) -> tuple[Summary, int] | None:
+    """Return the summary section and its start, or None when the file has no footer or no
+    summary.
 
     A file that does not end with a footer record and the closing magic is a
     truncated one; its summary is None. A complete file with an unreadable
-    summary raises.
+    summary (offsets outside the file, a record longer than the section, records
+    mcap cannot parse) warns with a :class:`SummaryMismatchWarning` and returns
+    None, so the file is scanned.
     """
-    tail_len = _FOOTER_RECORD_SIZE + len(MCAP_MAGIC)
-    if size < len(MCAP_MAGIC) + tail_len:
+    try:
+        found = _summary_start(stream, size)
+        if found is None:
+            return None
+        start = found
+        if start == 0:
+            return None
+        _walk_summary(stream, start, size - _FOOTER_RECORD_SIZE - len(MCAP_MAGIC))
+        stream.seek(0)
+        try:
+            summary = SeekingReader(stream, record_size_limit=MAX_RECORD_BYTES).get_summary()
+        except STREAM_ERRORS as err:
+            raise _BadSummary(f"it is unreadable ({_describe(err)})") from None
+        return None if summary is None else (summary, start)
+    except _BadSummary as err:
+        mismatch_warning(path, str(err))
         return None
+
+
+def _summary_start(stream: IO[bytes], size: int) -> int | None:
+    """The footer's summary_start (0: no summary); None without footer and closing magic.
+
+    Raises _BadSummary when it points outside the file.
+    """
+    if not _has_footer(stream, size):
+        return None
+    tail_len = _FOOTER_RECORD_SIZE + len(MCAP_MAGIC)
     stream.seek(size - tail_len)
     tail = stream.read(tail_len)
-    if tail[-len(MCAP_MAGIC) :] != MCAP_MAGIC or tail[0] != _FOOTER_OPCODE:
-        return None
-    stream.seek(0)
-    try:
-        return SeekingReader(stream).get_summary()
-    except STREAM_ERRORS as err:
-        raise RecordingError(
-            f"{path}: the MCAP summary section is unreadable ({_describe(err)})"
-        ) from None
+    start, offsets = struct.unpack_from("<QQ", tail, _RECORD_HEAD.size)
+    footer_at = size - tail_len
+    if start != 0 and not len(MCAP_MAGIC) <= start <= footer_at:
+        raise _BadSummary(
+            f"the footer's summary_start = {start} is outside the file (footer at byte {footer_at})"
+        )
+    if offsets != 0 and not start <= offsets <= footer_at:
+        raise _BadSummary(
+            f"the footer's summary_offset_start = {offsets} is outside the summary section "
+            f"(bytes {start}..{footer_at})"
+        )
+    return start
+
+
+def _has_footer(stream: IO[bytes], size: int) -> bool:
+    """Whether the file ends with a footer record and the closing magic (it was finished)."""
+    tail_len = _FOOTER_RECORD_SIZE + len(MCAP_MAGIC)
+    if size < len(MCAP_MAGIC) + tail_len:
+        return False
+    stream.seek(size - tail_len)
+    tail = stream.read(tail_len)
+    return tail[-len(MCAP_MAGIC) :] == MCAP_MAGIC and tail[0] == _FOOTER_OPCODE
+
+
+def _walk_summary(stream: IO[bytes], start: int, end: int) -> None:
+    """Check that the summary records from ``start`` fit exactly before the footer at ``end``."""
+    pos = start
+    while pos < end:
+        stream.seek(pos)
+        head = stream.read(_RECORD_HEAD.size)
+        if len(head) < _RECORD_HEAD.size or pos + _RECORD_HEAD.size > end:
+            raise _BadSummary(f"its record at byte {pos} is cut short by the footer")
+        opcode, length = _RECORD_HEAD.unpack(head)
+        if length > end - pos - _RECORD_HEAD.size:
+            raise _BadSummary(
+                f"its record at byte {pos} (opcode {opcode:#04x}) claims {length} bytes, "
+                f"only {end - pos - _RECORD_HEAD.size} follow before the footer"
+            )
+        if opcode == _FOOTER_OPCODE:
+            raise _BadSummary(f"a footer record at byte {pos} is inside it")
+        pos += _RECORD_HEAD.size + length
+
+
+def mismatch_warning(path: Path, reason: str) -> None:
+    """Warn that the summary of ``path`` is not used (``reason``), the file is scanned."""
+    warnings.warn(
+        SummaryMismatchWarning(
+            f"{path}: MCAP summary section not used: {reason}; read by a linear scan instead"
+        ),
+        stacklevel=4,
+    )
 
 
 def _describe(err: BaseException) -> str:
@@ -206,30 +313,28 @@ def _stream_decompress(compression: str, source: _Limited) -> Iterator[bytes]:
         raise _Malformed(f"unsupported compression {compression!r}")
 
 
-def _decompress(compression: str, data: bytes, uncompressed_size: int) -> bytes:
-    """The uncompressed records of a complete chunk (exactly ``uncompressed_size`` bytes)."""
-    if compression == "":
-        out = data
-    else:
-        try:
-            if compression == "zstd":
-                import zstandard
+def _decompress(compression: str, data: bytes, uncompressed_size: int) -> bytes | bytearray:
+    """The uncompressed records of a complete chunk (exactly ``uncompressed_size`` bytes).
 
-                out = zstandard.ZstdDecompressor().decompress(
-                    data, max_output_size=uncompressed_size
-                )
-            elif compression == "lz4":
-                try:
-                    import lz4.frame
-                except ImportError:
-                    raise _Malformed("lz4 compression needs the lz4 package") from None
-                out = lz4.frame.decompress(data)
-            else:
-                raise _Malformed(f"unsupported compression {compression!r}")
+    Stream-decompressed in pieces: output beyond ``uncompressed_size`` (at most
+    :data:`MAX_CHUNK_BYTES`, checked by the header reader) stops it, whatever the
+    compressed frame claims.
+    """
+    out: bytes | bytearray = data
+    if compression != "":
+        buffer = bytearray()
+        try:
+            for piece in _stream_decompress(compression, _Limited(BytesIO(data), len(data))):
+                buffer += piece
+                if len(buffer) > uncompressed_size:
+                    raise _Malformed(
+                        f"decompresses to more than the {uncompressed_size} bytes its header says"
+                    )
         except _Malformed:
             raise
         except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError, ...
             raise _Malformed(f"{compression} decompression failed ({_describe(err)})") from None
+        out = buffer
     if len(out) != uncompressed_size:
         raise _Malformed(
             f"decompressed to {len(out)} bytes, the chunk header says {uncompressed_size}"
@@ -313,10 +418,19 @@ def _read_chunk_header(stream: _Readable, length: int) -> _ChunkHeader | None:
         raise _Malformed(f"compression name {rest[:name_len]!r} is not UTF-8") from None
     (records_length,) = struct.unpack_from("<Q", rest, name_len)
     size = len(fixed) + len(rest)
-    if size + records_length > length:
+    if size + records_length != length:
         raise _Malformed(
             f"its header claims {records_length} bytes of records, "
             f"the chunk record holds {length - size}"
+        )
+    if usize > MAX_CHUNK_BYTES:
+        raise _Malformed(
+            f"its header says it decompresses to {usize} bytes, beyond the limit of "
+            f"{MAX_CHUNK_BYTES} (radarcli.io.mcap_scan.MAX_CHUNK_BYTES)"
+        )
+    if compression == "" and records_length != usize:
+        raise _Malformed(
+            f"it is uncompressed with {records_length} bytes of records, its header says {usize}"
         )
     return _ChunkHeader(start, end, usize, crc, compression, records_length, size)
 
@@ -482,6 +596,8 @@ class ScanResult:
         True when the file ended inside a record or before the closing magic.
     partial_chunk_messages : int
         Messages recovered from a chunk cut short by the end of the file.
+    data_end : bool
+        True when the pass ended at the DataEnd record (``until_data_end``).
     """
 
     channels: dict[int, Channel] = field(default_factory=dict)
@@ -494,6 +610,7 @@ class ScanResult:
     complete: bool = False
     cut_short: bool = False
     partial_chunk_messages: int = 0
+    data_end: bool = False
 
 
 class _Linear:
@@ -519,9 +636,32 @@ class _Linear:
             n -= len(data)
         return True
 
+    def skip_zeros(self) -> bool:
+        """Read past zero bytes in 1 MiB reads; True if a non-zero byte follows (next to read)."""
+        while True:
+            block = self.stream.read(_SKIP_BYTES)
+            if not block:
+                return False
+            rest = block.lstrip(b"\0")
+            zeros = len(block) - len(rest)
+            self.crc = zlib.crc32(memoryview(block)[:zeros], self.crc)
+            self.pos += zeros
+            if rest:
+                self.stream.seek(self.pos)
+                return True
 
-def iter_records(path: Path, stream: IO[bytes], result: ScanResult | None = None) -> Iterator[Any]:
+
+def iter_records(
+    path: Path,
+    stream: IO[bytes],
+    result: ScanResult | None = None,
+    *,
+    until_data_end: bool = False,
+) -> Iterator[Any]:
     """Yield the complete records of ``stream`` from its start, stopping at a cut-off end.
+
+    With ``until_data_end`` the iteration ends after the DataEnd record (the
+    summary section, not trusted, is not read), which counts as complete.
 
     Records inside chunks are yielded one by one (one chunk in memory at a time).
     Only Schema, Channel, Message, Metadata, DataEnd and Footer records are
@@ -554,6 +694,13 @@ def iter_records(path: Path, stream: IO[bytes], result: ScanResult | None = None
         head = lin.read(_RECORD_HEAD.size)
         if len(head) < _RECORD_HEAD.size:
             return cut()
+        if head == bytes(_RECORD_HEAD.size):  # zeros, not a record: a zero-filled tail?
+            if not lin.skip_zeros():
+                return cut()
+            raise RecordingError(
+                f"{path}: corrupt MCAP data: {lin.pos - start} zero bytes at byte {start} "
+                "(not a record)"
+            )
         opcode, length = _RECORD_HEAD.unpack(head)
         available = size - lin.pos
         if opcode == Opcode.CHUNK:
@@ -580,6 +727,12 @@ def iter_records(path: Path, stream: IO[bytes], result: ScanResult | None = None
             lin.skip(available)
             return cut()
         if opcode == Opcode.MESSAGE or opcode in _PARSED_OPCODES:
+            if length > MAX_RECORD_BYTES:
+                raise RecordingError(
+                    f"{path}: corrupt MCAP data at byte {start}: a record of {length} bytes "
+                    f"(opcode {opcode:#04x}), beyond the limit of {MAX_RECORD_BYTES} "
+                    "(radarcli.io.mcap_scan.MAX_RECORD_BYTES)"
+                )
             try:
                 record = _parse_body(opcode, lin.read(length))
             except _Malformed as err:
@@ -594,15 +747,22 @@ def iter_records(path: Path, stream: IO[bytes], result: ScanResult | None = None
                 if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
                     cut()
                 return
+            if isinstance(record, DataEnd) and until_data_end:
+                if result is not None:
+                    result.data_end = True
+                return
         elif not lin.skip(length):
             return cut()
 
 
-def scan(path: Path, stream: IO[bytes]) -> ScanResult:
-    """One linear pass over ``stream``: channels, counts, first messages, metadata."""
+def scan(path: Path, stream: IO[bytes], *, until_data_end: bool = False) -> ScanResult:
+    """One linear pass over ``stream``: channels, counts, first messages, metadata.
+
+    ``until_data_end``: see :func:`iter_records` (for a finished file whose summary is not used).
+    """
     result = ScanResult()
     footer = False
-    for record in iter_records(path, stream, result):
+    for record in iter_records(path, stream, result, until_data_end=until_data_end):
         if isinstance(record, Schema):
             result.schemas[record.id] = record
         elif isinstance(record, Channel):
@@ -625,22 +785,181 @@ def scan(path: Path, stream: IO[bytes]) -> ScanResult:
                 t if result.start_time_ns is None else min(t, result.start_time_ns)
             )
             result.end_time_ns = t if result.end_time_ns is None else max(t, result.end_time_ns)
-    result.complete = footer and not result.cut_short
+    result.complete = (footer or result.data_end) and not result.cut_short
     return result
 
 
 def iter_topic_messages(
     path: Path, stream: IO[bytes], topics: set[str]
 ) -> Iterator[tuple[str, Message]]:
-    """Yield ``(topic, message)`` in file order from a linear pass (no summary needed)."""
+    """Yield ``(topic, message)`` in file order from a linear pass (the summary is not read)."""
     channels: dict[int, Channel] = {}
-    for record in iter_records(path, stream):
+    for record in iter_records(path, stream, until_data_end=True):
         if isinstance(record, Channel):
             channels[record.id] = record
         elif isinstance(record, Message):
             channel = channels.get(record.channel_id)
             if channel is not None and channel.topic in topics:
                 yield channel.topic, record
+
+
+# ---- summary verification ----------------------------------------------------------------
+
+
+@dataclass
+class _DataLayout:
+    """The top-level records of a data section, found by hopping from record to record."""
+
+    #: offset -> (record size, header; None when damaged: left to read_chunk to report)
+    chunks: dict[int, tuple[int, _ChunkHeader | None]] = field(default_factory=dict)
+    message_indexes: dict[int, tuple[int, int]] = field(default_factory=dict)  # -> (id, count)
+    metadata: dict[int, int] = field(default_factory=dict)  # offset -> record size
+
+
+def _walk_data(stream: IO[bytes], end: int) -> _DataLayout:
+    """Hop over the data section's records (9 bytes read per record, chunk headers parsed)."""
+    layout = _DataLayout()
+    pos = len(MCAP_MAGIC)
+    while pos < end:
+        stream.seek(pos)
+        head = stream.read(_RECORD_HEAD.size)
+        if len(head) < _RECORD_HEAD.size or pos + _RECORD_HEAD.size > end:
+            raise _BadSummary(f"the data section's record at byte {pos} is cut short")
+        if head == bytes(_RECORD_HEAD.size):
+            raise _BadSummary(f"the data section has zero bytes at byte {pos} (not a record)")
+        opcode, length = _RECORD_HEAD.unpack(head)
+        if length > end - pos - _RECORD_HEAD.size:
+            raise _BadSummary(
+                f"the record at byte {pos} (opcode {opcode:#04x}) claims {length} bytes, beyond "
+                f"the data section (it ends at byte {end})"
+            )
+        if opcode == Opcode.CHUNK:
+            try:
+                header = _read_chunk_header(stream, length)
+            except _Malformed:
+                header = None  # a damaged chunk, not a summary problem: reading skips it
+            layout.chunks[pos] = (_RECORD_HEAD.size + length, header)
+        elif opcode == Opcode.MESSAGE_INDEX:
+            body = stream.read(6)
+            if length < 6 or len(body) < 6:
+                raise _BadSummary(f"the message index at byte {pos} is cut short")
+            channel_id, records = struct.unpack("<HI", body)
+            if records != length - 6 or records % 16:
+                raise _BadSummary(
+                    f"the message index at byte {pos} holds {records} bytes of entries "
+                    f"in a record of {length}"
+                )
+            layout.message_indexes[pos] = (channel_id, records // 16)
+        elif opcode == Opcode.METADATA:
+            layout.metadata[pos] = _RECORD_HEAD.size + length
+        elif opcode == Opcode.DATA_END:
+            break
+        pos += _RECORD_HEAD.size + length
+    return layout
+
+
+def verify_summary(stream: IO[bytes], summary: Summary, data_end: int) -> tuple[str | None, bool]:
+    """Check ``summary`` against the data section (bytes up to ``data_end``).
+
+    Returns
+    -------
+    problem : str or None
+        What disagrees (None: nothing).
+    counts_verified : bool
+        Whether the Statistics message counts were checked against message
+        indexes (False when a chunk has none).
+    """
+    try:
+        return None, _verify(stream, summary, data_end)
+    except _BadSummary as err:
+        return str(err), False
+
+
+def _verify(stream: IO[bytes], summary: Summary, data_end: int) -> bool:
+    layout = _walk_data(stream, data_end)
+    seen: set[int] = set()
+    counts: dict[int, int] = {}
+    verified = True
+    starts: list[int] = []
+    ends: list[int] = []
+    for number, ci in enumerate(sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)):
+        at = ci.chunk_start_offset
+        name = f"chunk index {number} (byte {at})"
+        if at in seen:
+            raise _BadSummary(f"two chunk indexes point at the chunk at byte {at}")
+        seen.add(at)
+        if at not in layout.chunks:
+            raise _BadSummary(f"{name} points where no chunk record starts")
+        record_size, header = layout.chunks[at]
+        fields: list[tuple[str, object, object]] = [("chunk_length", ci.chunk_length, record_size)]
+        if header is not None:
+            fields += [
+                ("compression", ci.compression, header.compression),
+                ("compressed_size", ci.compressed_size, header.records_length),
+                ("uncompressed_size", ci.uncompressed_size, header.uncompressed_size),
+                ("message_start_time", ci.message_start_time, header.start_time),
+                ("message_end_time", ci.message_end_time, header.end_time),
+            ]
+        for what, indexed, actual in fields:
+            if indexed != actual:
+                raise _BadSummary(f"{name} says {what} = {indexed!r}, the chunk has {actual!r}")
+        if not ci.message_index_offsets:
+            verified = False
+        chunk_messages = 0
+        for cid, offset in ci.message_index_offsets.items():
+            entry = layout.message_indexes.get(offset)
+            if entry is None or entry[0] != cid:
+                raise _BadSummary(
+                    f"{name} points at a message index of channel {cid} at byte {offset}, "
+                    "where there is none"
+                )
+            if cid not in summary.channels:
+                raise _BadSummary(f"{name} has messages on channel {cid}, which it does not list")
+            counts[cid] = counts.get(cid, 0) + entry[1]
+            chunk_messages += entry[1]
+        if chunk_messages:
+            starts.append(ci.message_start_time)
+            ends.append(ci.message_end_time)
+    unindexed = sorted(set(layout.chunks) - seen)
+    if unindexed:
+        raise _BadSummary(f"the chunk at byte {unindexed[0]} is not in its chunk indexes")
+    for mi in summary.metadata_indexes:
+        if layout.metadata.get(mi.offset) != mi.length:
+            raise _BadSummary(
+                f"metadata index {mi.name!r} points at byte {mi.offset}, where no "
+                f"metadata record of {mi.length} bytes starts"
+            )
+    stats = summary.statistics
+    if stats is None:
+        return False
+    if stats.chunk_count != len(summary.chunk_indexes):
+        raise _BadSummary(
+            f"its statistics count {stats.chunk_count} chunks, it indexes "
+            f"{len(summary.chunk_indexes)}"
+        )
+    unknown = sorted(set(stats.channel_message_counts) - set(summary.channels))
+    if unknown:
+        raise _BadSummary(f"its statistics count messages on unknown channel {unknown[0]}")
+    total = sum(stats.channel_message_counts.values())
+    if stats.message_count != total:
+        raise _BadSummary(
+            f"its statistics count {stats.message_count} messages, {total} over the channels"
+        )
+    if not verified:
+        return False
+    for cid in sorted(summary.channels):
+        said, indexed = stats.channel_message_counts.get(cid, 0), counts.get(cid, 0)
+        if said != indexed:
+            topic = summary.channels[cid].topic
+            raise _BadSummary(
+                f"its statistics count {said} messages on {topic}, its message indexes {indexed}"
+            )
+    if total and (stats.message_start_time, stats.message_end_time) != (min(starts), max(ends)):
+        raise _BadSummary(
+            f"its statistics span {stats.message_start_time}..{stats.message_end_time} ns, "
+            f"its chunks {min(starts)}..{max(ends)} ns"
+        )
+    return True
 
 
 # ---- overview ----------------------------------------------------------------------------
@@ -670,6 +989,9 @@ class McapOverview:
         First message per topic (scanned files only; see :func:`first_message`).
     partial_chunk_messages : int
         Messages recovered from a chunk cut short (scanned files only).
+    counts_verified : bool
+        False when ``message_counts`` come from a summary that could not be checked
+        against message indexes (a writer that wrote none); True when scanned.
     """
 
     path: Path
@@ -684,6 +1006,7 @@ class McapOverview:
     truncated: bool
     first_messages: dict[str, Message] = field(default_factory=dict)
     partial_chunk_messages: int = 0
+    counts_verified: bool = True
 
     @property
     def topics(self) -> set[str]:
@@ -710,8 +1033,18 @@ def overview(path: Path) -> McapOverview:
     """
     with open_binary(path) as stream:
         size = check_magic(path, stream)
-        summary = read_summary(path, stream, size)
-        if summary is not None and summary.statistics is not None and summary.chunk_indexes:
+        found = read_summary(path, stream, size)
+        summary, verified, until_data_end = None, True, False
+        if found is not None and found[0].statistics is not None and found[0].chunk_indexes:
+            problem, verified = verify_summary(stream, *found)
+            if problem is None:
+                summary = found[0]
+            else:
+                mismatch_warning(path, problem)
+                until_data_end = True
+        elif found is None and _has_footer(stream, size):
+            until_data_end = True  # the summary was unreadable (warned)
+        if summary is not None and summary.statistics is not None:
             stats = summary.statistics
             counts = {c.topic: 0 for c in summary.channels.values()}
             for cid, n in stats.channel_message_counts.items():
@@ -719,7 +1052,8 @@ def overview(path: Path) -> McapOverview:
                     counts[summary.channels[cid].topic] = n
             try:
                 stream.seek(0)
-                metadata = list(SeekingReader(stream).iter_metadata())
+                reader = SeekingReader(stream, record_size_limit=MAX_RECORD_BYTES)
+                metadata = list(reader.iter_metadata())
             except STREAM_ERRORS as err:
                 raise RecordingError(
                     f"{path}: a metadata record is unreadable ({_describe(err)})"
@@ -736,8 +1070,9 @@ def overview(path: Path) -> McapOverview:
                 end_time_ns=stats.message_end_time if has_msgs else None,
                 metadata=metadata,
                 truncated=False,
+                counts_verified=verified,
             )
-        result = scan(path, stream)
+        result = scan(path, stream, until_data_end=until_data_end)
     counts = {c.topic: 0 for c in result.channels.values()}
     counts.update(result.message_counts)
     return McapOverview(
