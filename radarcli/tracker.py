@@ -32,7 +32,7 @@ Per cycle:
    level, the paper's Fig. 8 case), and it is one small assignment per cycle,
    which fits the budget of 10 % of ``process`` (about 0.15 ms per cycle on the
    highway benchmark) where JPDA's hypothesis enumeration does not.
-4. **Update** the assigned tracks (EKF, Joseph form); a target without a
+4. **Update** the assigned tracks (EKF); a target without a
    radial velocity updates range and azimuth only.
 5. **Manage**: a track is *tentative* (status 0) from its birth until it has
    ``confirm_hits`` (M) hits in its first ``confirm_window`` (N) cycles
@@ -317,14 +317,10 @@ class Tracker:
             or not dt > 0
             or (math.isfinite(state.period_s) and dt > cfg.max_gap_periods * state.period_s)
         )
-        z = np.stack(
-            [
-                np.asarray(targets.range, np.float64),
-                np.radians(np.asarray(targets.azimuth, np.float64)),
-                np.asarray(targets.radial_velocity, np.float64),
-            ],
-            axis=1,
-        )
+        z = np.empty((len(targets.range), 3))
+        z[:, 0] = targets.range
+        z[:, 1] = np.radians(targets.azimuth)
+        z[:, 2] = targets.radial_velocity
         n_t = 0 if restart else len(state)
         assigned = np.full(n_t, -1, np.intp)
         free = np.ones(z.shape[0], bool)
@@ -333,20 +329,28 @@ class Tracker:
             z_pred, H = kalman.measure(x)
             if z.shape[0]:
                 S = kalman.innovation_covariance(P, H, self.noise_std)
-                d2 = kalman.gate_distances(z, z_pred, S)
+                s_inv = np.linalg.inv(S)
+                d2 = kalman.gate_distances(z, z_pred, S, s_inv)
                 gate = np.where(np.isfinite(z[:, 2]), self.gate3, self.gate2)
                 cost = np.minimum(d2 - gate[None, :], 0.0)
-                established = np.flatnonzero(state.status != TRACK_TENTATIVE)
-                tentative = np.flatnonzero(state.status == TRACK_TENTATIVE)
-                r, c = _assign(cost[established])
-                assigned[established[r]] = c
-                free[c] = False
-                left = np.flatnonzero(free)
-                r, c = _assign(cost[tentative][:, left])
-                assigned[tentative[r]] = left[c]
-                free[left[c]] = False
-                hit_rows = np.flatnonzero(assigned >= 0)
-                if hit_rows.size:
+                tent0 = state.status == TRACK_TENTATIVE
+                if tent0.any():
+                    established, tentative = np.nonzero(~tent0)[0], np.nonzero(tent0)[0]
+                    r, c = _assign(cost[established])
+                    assigned[established[r]] = c
+                    free[c] = False
+                    left = np.nonzero(free)[0]
+                    r, c = _assign(cost[tentative][:, left])
+                    assigned[tentative[r]] = left[c]
+                    free[left[c]] = False
+                else:
+                    r, c = _assign(cost)
+                    assigned[r] = c
+                    free[c] = False
+                hit_rows = np.nonzero(assigned >= 0)[0]
+                if hit_rows.size == n_t:
+                    x, P = kalman.update(x, P, z[assigned], z_pred, H, self.noise_std, S, s_inv)
+                elif hit_rows.size:
                     xu, pu = kalman.update(
                         x[hit_rows],
                         P[hit_rows],
@@ -354,6 +358,8 @@ class Tracker:
                         z_pred[hit_rows],
                         H[hit_rows],
                         self.noise_std,
+                        S[hit_rows],
+                        s_inv[hit_rows],
                     )
                     x[hit_rows], P[hit_rows] = xu, pu
             hit = assigned >= 0
@@ -373,14 +379,17 @@ class Tracker:
                 & (hits + np.maximum(cfg.confirm_window - age, 0) < cfg.confirm_hits)
             )
             lost = ~tent & (misses > cfg.max_coast_cycles)
-            keep = ~(hopeless | lost)
-            ids, status = state.ids[keep], status[keep]
-            x, P, hits, age, misses = x[keep], P[keep], hits[keep], age[keep], misses[keep]
-            assigned = assigned[keep]
+            ids = state.ids
+            drop = hopeless | lost
+            if drop.any():
+                keep = ~drop
+                ids, status = ids[keep], status[keep]
+                x, P, hits, age, misses = x[keep], P[keep], hits[keep], age[keep], misses[keep]
+                assigned = assigned[keep]
         else:
             ids = status = hits = age = misses = np.zeros(0, np.int64)
             x, P = np.zeros((0, 4)), np.zeros((0, 4, 4))
-        born = np.flatnonzero(free)
+        born = np.nonzero(free)[0]
         next_id = state.next_id
         if born.size:
             xb, pb = kalman.initial_state(z[born], self.noise_std, cfg.initial_velocity_std_mps)
@@ -396,13 +405,13 @@ class Tracker:
             if cfg.confirm_hits == 1:
                 status[-nb:] = TRACK_CONFIRMED
         new = TrackerState(
-            ids=_frozen(ids.astype(np.int64)),
-            status=_frozen(status.astype(np.int64)),
+            ids=_frozen(ids),
+            status=_frozen(status),
             x=_frozen(x),
             P=_frozen(P),
-            hits=_frozen(hits.astype(np.int64)),
-            age=_frozen(age.astype(np.int64)),
-            misses=_frozen(misses.astype(np.int64)),
+            hits=_frozen(hits),
+            age=_frozen(age),
+            misses=_frozen(misses),
             next_id=next_id,
             cycles=state.cycles + 1,
             time_s=t,

@@ -98,51 +98,66 @@ def innovations(z: F64, z_pred: F64) -> F64:
     """``(T, D, 3)`` innovations ``z_d - h_t``, azimuth wrapped, NaN radial velocity as 0."""
     nu = z[None, :, :] - z_pred[:, None, :]
     nu[..., 1] = wrap_angle(nu[..., 1])
-    nu[..., 2] = np.where(np.isnan(nu[..., 2]), 0.0, nu[..., 2])
+    vr = nu[..., 2]
+    vr[np.isnan(vr)] = 0.0
     return nu
 
 
-def gate_distances(z: F64, z_pred: F64, S: F64) -> F64:
+def gate_distances(z: F64, z_pred: F64, S: F64, S_inv: F64 | None = None) -> F64:
     """``(T, D)`` squared Mahalanobis distances of measurements ``z`` (D, 3) to tracks.
 
     Measurements with a NaN radial velocity use the range-azimuth block of
     ``S`` (2 degrees of freedom), the others all three components.
+    ``S_inv``: ``inv(S)`` when already computed.
     """
     nu = innovations(z, z_pred)
-    d3 = np.einsum("tdi,tij,tdj->td", nu, np.linalg.inv(S), nu)
+    s_inv = np.linalg.inv(S) if S_inv is None else S_inv
+    d3 = np.sum((nu @ s_inv) * nu, axis=-1)  # (T, D, 3) @ (T, 3, 3)
     has_vr = np.isfinite(z[:, 2])
     if has_vr.all():
         return np.asarray(d3, dtype=np.float64)
     n2 = nu[..., :2]
-    d2 = np.einsum("tdi,tij,tdj->td", n2, np.linalg.inv(S[:, :2, :2]), n2)
+    d2 = np.sum((n2 @ np.linalg.inv(S[:, :2, :2])) * n2, axis=-1)
     return np.asarray(np.where(has_vr[None, :], d3, d2), dtype=np.float64)
 
 
-def update(x: F64, P: F64, z: F64, z_pred: F64, H: F64, noise_std: F64) -> tuple[F64, F64]:
-    """EKF update of ``n`` track-measurement pairs, Joseph form.
+def update(
+    x: F64,
+    P: F64,
+    z: F64,
+    z_pred: F64,
+    H: F64,
+    noise_std: F64,
+    S: F64 | None = None,
+    S_inv: F64 | None = None,
+) -> tuple[F64, F64]:
+    """EKF update of ``n`` track-measurement pairs.
 
     ``x`` (n, 4), ``P`` (n, 4, 4), ``z`` (n, 3) (radial velocity may be NaN),
     ``z_pred`` (n, 3) and ``H`` (n, 3, 4) at the predicted state,
-    ``noise_std`` (3,). Returns the updated ``x`` and ``P``.
+    ``noise_std`` (3,); ``S`` (n, 3, 3): :func:`innovation_covariance` of
+    these tracks when already computed (it is recomputed for pairs without
+    radial velocity), ``S_inv`` its inverse, likewise. Returns the updated ``x`` and ``P``
+    (``P - K S K^T``, symmetrised; the gain is the optimal one).
     """
     has_vr = np.isfinite(z[:, 2])
     nu = z - z_pred
     nu[:, 1] = wrap_angle(nu[:, 1])
-    r: F64 = np.diag(np.asarray(noise_std, dtype=np.float64) ** 2)
+    pht = P @ np.swapaxes(H, -1, -2)
     if not has_vr.all():
         miss = ~has_vr
-        r = np.broadcast_to(r, (z.shape[0], 3, 3)).copy()
-        H = H.copy()
-        H[miss, 2, :] = 0.0
+        pht[miss, :, 2] = 0.0
         nu[miss, 2] = 0.0
-        r[miss, 2, 2] = 1.0
-    ht = np.swapaxes(H, -1, -2)
-    pht = P @ ht
-    s = H @ pht + r
-    k = pht @ np.linalg.inv(s)  # (n, 4, 3)
+        S = innovation_covariance(P, H, noise_std) if S is None else S.copy()
+        S[miss, 2, :] = 0.0
+        S[miss, :, 2] = 0.0
+        S[miss, 2, 2] = 1.0
+        S_inv = None
+    elif S is None:
+        S = innovation_covariance(P, H, noise_std)
+    k = pht @ (np.linalg.inv(S) if S_inv is None else S_inv)  # (n, 4, 3)
     xn: F64 = x + (k @ nu[:, :, None])[:, :, 0]
-    a = np.eye(4) - k @ H
-    pn: F64 = a @ P @ np.swapaxes(a, -1, -2) + k @ r @ np.swapaxes(k, -1, -2)
+    pn: F64 = P - k @ np.swapaxes(pht, -1, -2)
     pn = 0.5 * (pn + np.swapaxes(pn, -1, -2))
     return xn, pn
 
