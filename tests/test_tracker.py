@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import fields
 
 import numpy as np
 import pytest
+from numpy.typing import ArrayLike
 
 from radarcli.dsp import kalman
 from radarcli.errors import ConfigError
@@ -25,7 +25,7 @@ DT = 0.05  # s, the built-in scenes' cycle period (about 49 ms)
 CFG = TrackingConfig()
 
 
-def targets(r: Sequence[float], az_deg: Sequence[float], vr: Sequence[float]) -> TargetList:
+def targets(r: ArrayLike, az_deg: ArrayLike, vr: ArrayLike) -> TargetList:
     """A TargetList with the fields the tracker reads (range, azimuth, radial velocity)."""
     ra, aa, va = (np.asarray(v, np.float64) for v in (r, az_deg, vr))
     n = ra.size
