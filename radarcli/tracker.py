@@ -52,6 +52,13 @@ tentative tracks (ids keep counting). Coasting through such a gap would
 predict a car for seconds on a constant-velocity guess and then join it to
 whatever is there.
 
+Why a compact tracker and not Stone Soup as the engine: Stone Soup 1.9.1's
+EKF with ``GNNWith2DAssignment`` takes 14 ms per cycle for 15 tracks and 15
+targets (association and update of Python state objects), this stage 0.155 ms
+(``timeit``, one cycle of :meth:`Tracker.step_block`, same machine), the
+budget being about 0.15 ms. Stone Soup is the independent check in
+``tests/test_tracker.py`` (same assignments and distances on a fixed case).
+
 State (:class:`TrackerState`) is explicit: processing a sequence in two pieces
 with the state carried across equals processing it whole, bit for bit, and a
 block equals its cycles one by one (the block is a loop over cycles).
