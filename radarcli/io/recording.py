@@ -22,7 +22,9 @@ chunk and the reason, except that in an indexed file (with a summary) a chunk
 that fails to decompress, fails its CRC or holds malformed records is skipped
 with a :class:`CorruptChunkWarning` naming how many cycles were lost; a damaged
 ``/radar/config`` is an error. A ``radarcli process`` output (it has a
-``/radar/pipeline`` channel) is refused with a message saying so.
+``/radar/pipeline`` channel) is refused with a message saying so. A summary
+that disagrees with the data is not used: the file is read linearly, with a
+:class:`~radarcli.io.mcap_scan.SummaryMismatchWarning`.
 
 The writer's order rule holds on reading too: a ``/radar/adc`` message whose
 cycle index is not greater than the last one read (duplicate, reversed or
