@@ -8,6 +8,7 @@ are written atomically: a file under the final name is complete, which is what
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import select
@@ -17,7 +18,7 @@ import threading
 import time
 import traceback
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
@@ -246,9 +247,10 @@ def _run_pool(
     try:
         # A signal only sets a flag while futures are handled; check() acts on it.
         with interrupts.deferred():
-            pending: dict[Future[BatchResult], int] = {
-                pool.submit(_pool_task, items[i], options): i for i in todo
-            }
+            with _stop_signals_blocked():  # the forkserver and workers start with them blocked
+                pending: dict[Future[BatchResult], int] = {
+                    pool.submit(_pool_task, items[i], options): i for i in todo
+                }
             while pending:
                 done, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                 interrupts.check()
@@ -309,7 +311,8 @@ def _worker_start(batch_pid: int) -> None:
     watches the batch process itself (a pidfd on Linux, else polling) and kills itself
     when it is gone (``kill -9`` of the batch); ``PR_SET_PDEATHSIG`` ends it with the
     forkserver. A temporary it leaves is then a dead process's, which the next run
-    removes. Between inputs a stop signal ends it at once: nothing to clean up.
+    removes. Between inputs a stop signal ends it at once: nothing to clean up. The
+    stop signals, blocked while it started (:func:`_stop_signals_blocked`), act now.
     """
     _batch.update(batch=batch_pid, parent=os.getppid())
     if sys.platform.startswith("linux"):
@@ -323,6 +326,25 @@ def _worker_start(batch_pid: int) -> None:
     threading.Thread(target=_watch, args=(batch_pid,), name="radarcli-watch", daemon=True).start()
     for sig in _STOP_SIGNALS:
         signal.signal(sig, signal.SIG_DFL)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
+
+
+@contextlib.contextmanager
+def _stop_signals_blocked() -> Iterator[None]:
+    """Block the stop signals while the pool starts; a signal meanwhile arrives after.
+
+    The forkserver and the workers inherit the mask: a Ctrl-C (the whole process
+    group) during their imports would otherwise be a KeyboardInterrupt traceback.
+    """
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - Windows
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _watch(pid: int) -> None:

@@ -163,3 +163,35 @@ def test_bad_dask_address(drive: list[Path], tmp_path: Path) -> None:
         "process", str(drive[0]), "-o", str(tmp_path / "o.h5"), "--dask-scheduler", "localhost:1"
     )
     assert code == 2 and "tcp://HOST:PORT" in err
+
+
+def test_skip_existing_removes_dead_writers_temporaries(drive: list[Path], tmp_path: Path) -> None:
+    """A batch killed with kill -9 leaves a temporary: never an output, gone on the next run."""
+    import subprocess
+    import sys
+
+    from radarcli.io.atomic import _host
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait(timeout=10)
+    stale = tmp_path / f".drive_00.h5.{child.pid}@{_host()}.k2j4_x9q.part"
+    stale.write_bytes(b"half an output")
+    done = tmp_path / "drive_01.h5"
+    done.write_bytes(b"an output")
+    items = [BatchItem(str(p), str(tmp_path / (p.stem + ".h5"))) for p in drive[1:2]]
+    results = run_batch(items, BatchOptions(config=preset("proposed")), skip_existing=True)
+    assert [r.status for r in results] == ["skipped"]  # no output written, still swept
+    assert not stale.exists() and done.read_bytes() == b"an output"
+
+
+def test_a_killed_worker_fails_its_inputs_in_one_line(tmp_path: Path) -> None:
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from radarcli.batch import BatchResult, _pool_result
+
+    fut: Future[BatchResult] = Future()
+    fut.set_exception(BrokenProcessPool("A child process terminated abruptly"))
+    res = _pool_result(fut, BatchItem("in.mcap", "out.h5"))
+    assert (res.status, res.exit_code) == ("failed", 1)
+    assert res.error == "in.mcap: not processed: a worker process ended unexpectedly (killed?)"
