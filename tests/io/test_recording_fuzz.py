@@ -5,7 +5,7 @@ runs, 64-bit fields set to 0 / 2^31 / 2^32-1 / 2^63 / 2^64-1 / random, cuts, rep
 bytes) are read with open_recording + cycles(). Each must give the undamaged cycles, fewer
 cycles with a warning, or a one-line RadarcliError: never another exception (MemoryError,
 OverflowError, OSError, ...), duplicate or reversed cycles, or fewer cycles silently.
-At 70d62aa, 3,000 mutants (seed 7) gave 5 silent losses, 6 duplicated or reversed
+At 4f8e417 (before this work), 3,000 mutants (seed 7) gave 5 silent losses, 6 duplicated or reversed
 readings and 17 crashes (13 MemoryError); now none.
 """
 
