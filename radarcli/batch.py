@@ -214,7 +214,7 @@ def _folders(items: Iterable[BatchItem]) -> set[str]:
 
 def _run_pool(
     items: Sequence[BatchItem],
-    todo: Iterable[int],
+    todo: Sequence[int],
     options: BatchOptions,
     jobs: int,
     results: dict[int, BatchResult],
@@ -364,7 +364,7 @@ def _watch(pid: int) -> None:
 
 def _pool_task(item: BatchItem, options: BatchOptions) -> BatchResult:
     """:func:`run_one` in a pool worker: a stop signal removes the temporary, then exits."""
-    if os.getppid() != _batch.get("parent") or not pid_alive(_batch.get("batch", 0)):
+    if os.getppid() != _batch["parent"] or not pid_alive(_batch["batch"]):
         os._exit(1)  # the batch is gone: start no new output (portable check)
     interrupts.install()
     try:
