@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from radarcli import dsp
 from radarcli.detector import BinDetections, Detector, DetectorState
-from radarcli.dsp.cluster import cluster_labels
+from radarcli.dsp.cluster import cluster_labels, representatives
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.products import CycleResult, TargetList
@@ -144,6 +144,11 @@ class Pipeline:
         self.first_bin = int(np.ceil(config.detection.min_range_m / radar.range_resolution_m))
         self.detector = Detector(radar, config, az_lo, az_hi, self.first_bin)
         self.velocity = VelocityEstimator(radar, config.detection.velocity_alpha)
+        #: Memory of the time averages (s): a moving object's trail in them is merged with it.
+        memory = max(config.alpha, config.detection.alpha)
+        self.trail_s = (
+            config.detection.cluster_trail_time_constants * radar.cycle_period_s / (1 - memory)
+        )
         #: (N, K, S) of one ADC cycle.
         self.adc_shape = (radar.chirps_per_cycle, radar.num_channels, radar.samples_per_chirp)
         #: Cycles per :meth:`step_block` call in :func:`radarcli.process.run_pipeline`:
@@ -530,9 +535,11 @@ class Pipeline:
     def _objects(self, waves: _Waves, j: int, index: int, time_s: float) -> TargetList:
         """Cycle ``j``'s waves as targets, one per object.
 
-        Of each cluster the wave strongest in this cycle's beam map is kept:
+        Of each cluster the wave strongest in this cycle's beam map near the
+        cluster's leading edge is kept (:func:`radarcli.dsp.cluster.representatives`):
         the time-averaged covariance of a bin that a moving object has just
-        left can give a stronger wave than the bin it is in now.
+        left can give a stronger wave than the bin it is in now, and when its
+        echo fades this cycle, its trail must not stand for it.
         """
         det_cfg = self.config.detection
         a, b = np.searchsorted(waves.cycle, [j, j + 1])
@@ -543,11 +550,16 @@ class Pipeline:
             range_gap_m=det_cfg.cluster_range_bins * self.radar.range_resolution_m,
             lateral_gap_m=det_cfg.cluster_lateral_m,
             velocity_gap_mps=det_cfg.cluster_velocity_mps,
+            trail_s=self.trail_s,
         )
-        strongest = np.lexsort((-waves.now_power[a:b], labels))
-        first = np.ones(strongest.size, dtype=bool)
-        first[1:] = labels[strongest[1:]] != labels[strongest[:-1]]
-        keep = a + np.sort(strongest[first])  # in the waves' order: by bin, then azimuth
+        keep = a + representatives(
+            labels,
+            waves.range_m[a:b],
+            waves.velocity_mps[a:b],
+            waves.now_power[a:b],
+            range_gap_m=det_cfg.cluster_range_bins * self.radar.range_resolution_m,
+            moving_mps=det_cfg.cluster_velocity_mps,
+        )  # in the waves' order: by bin, then azimuth
         size = np.bincount(labels)[labels[keep - a]].astype(np.int64)
         rng, azv = waves.range_m[keep], waves.azimuth_deg[keep]
         rad = np.deg2rad(azv)

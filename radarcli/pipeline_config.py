@@ -98,7 +98,12 @@ class DetectionConfig:
     count in ``cluster_size`` (0 in any of the three switches the merging
     off). The defaults are the scale of cars: a truck's scatterers 1 m apart
     merge, cars in adjacent 3.5 m lanes do not; for people or indoor scenes
-    set ``cluster_lateral_m`` smaller. Radial velocity: see
+    set ``cluster_lateral_m`` smaller. An object moving relative to the radar
+    at radial velocity ``v`` leaves a trail along its line of sight in the
+    time averages (the bins it has passed); peaks at its velocity within
+    ``|v| * cluster_trail_time_constants / (1 - alpha)`` cycle periods of range
+    (alpha the larger of the pipeline's and the detection's) are merged with it
+    (7 time constants: the trail has decayed by 30 dB). Radial velocity: see
     :mod:`radarcli.velocity`; with few chirps its lag-one covariance is
     time-averaged with ``velocity_alpha`` (dimensionless).
     """
@@ -120,6 +125,7 @@ class DetectionConfig:
     cluster_range_bins: float = 3.0
     cluster_lateral_m: float = 2.0
     cluster_velocity_mps: float = 1.0
+    cluster_trail_time_constants: float = 7.0
     velocity_alpha: float = 0.8
 
     def __post_init__(self) -> None:
@@ -167,7 +173,12 @@ class DetectionConfig:
             self.beam_oversampling,
             "in 1..16",
         )
-        for name in ("cluster_range_bins", "cluster_lateral_m", "cluster_velocity_mps"):
+        for name in (
+            "cluster_range_bins",
+            "cluster_lateral_m",
+            "cluster_velocity_mps",
+            "cluster_trail_time_constants",
+        ):
             value = getattr(self, name)
             _check(math.isfinite(value) and value >= 0, s, name, value, "finite and >= 0")
         _check(

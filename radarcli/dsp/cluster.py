@@ -16,6 +16,7 @@ def cluster_labels(
     range_gap_m: float,
     lateral_gap_m: float,
     velocity_gap_mps: float,
+    trail_s: float = 0.0,
 ) -> NDArray[np.int64]:
     """Label of each peak's object: connected components of "close" pairs.
 
@@ -26,6 +27,13 @@ def cluster_labels(
     a truck 1 m apart laterally are one object even when the outer two are
     further apart than the gap. Labels are 0..C-1 in order of first peak.
     A gap of 0 anywhere disables merging (every peak its own object).
+
+    ``trail_s`` (s) widens the range gap of a pair moving at radial velocity
+    ``v`` (the mean of the two; not when either is NaN) by ``|v| trail_s``: a
+    time average over the last ``trail_s`` seconds holds an object moving
+    relative to the radar in the bins it has passed, a trail along its line
+    of sight at its own velocity, which this merges with it. An object at
+    rest relative to the radar leaves no trail and keeps the plain gap.
 
     Parameters
     ----------
@@ -42,8 +50,9 @@ def cluster_labels(
     arc_m = 0.5 * (r[:, None] + r[None, :]) * np.deg2rad(np.abs(a[:, None] - a[None, :]))
     with np.errstate(invalid="ignore"):
         dv = np.abs(v[:, None] - v[None, :])
+    pair_v = np.nan_to_num(0.5 * (v[:, None] + v[None, :]))  # a velocity unknown: no trail
     close = (
-        (np.abs(r[:, None] - r[None, :]) <= range_gap_m)
+        (np.abs(r[:, None] - r[None, :]) <= range_gap_m + np.abs(pair_v) * trail_s)
         & (arc_m <= lateral_gap_m)
         & ~(dv > velocity_gap_mps)
     )
@@ -59,3 +68,42 @@ def cluster_labels(
     # Renumber 0..C-1 in order of first appearance (the smallest index of each).
     _, inverse = np.unique(labels, return_inverse=True)
     return inverse.astype(np.int64).reshape(-1)
+
+
+def representatives(
+    labels: NDArray[np.int64],
+    range_m: NDArray[np.floating],
+    velocity_mps: NDArray[np.floating],
+    score: NDArray[np.floating],
+    *,
+    range_gap_m: float,
+    moving_mps: float,
+) -> NDArray[np.int64]:
+    """The peak that stands for each object (``labels`` from :func:`cluster_labels`), sorted.
+
+    The highest ``score`` (e.g. this cycle's power) among the object's peaks
+    near its leading edge: for an object moving faster than ``moving_mps``
+    (mean finite radial velocity of its peaks), the peaks within ``range_gap_m``
+    of its farthest peak in the direction of motion (the rest is its trail in
+    the time averages, behind it); for any other object, all its peaks.
+    Returns indices into the peaks, increasing.
+    """
+    lab = np.asarray(labels, dtype=np.int64)
+    if lab.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    r = np.asarray(range_m, dtype=np.float64)
+    v = np.asarray(velocity_mps, dtype=np.float64)
+    n = int(lab.max()) + 1
+    finite = np.isfinite(v)
+    count = np.bincount(lab[finite], minlength=n)
+    total = np.bincount(lab[finite], weights=v[finite], minlength=n)
+    mean_v = np.divide(total, count, out=np.zeros(n), where=count > 0)
+    direction = np.where(np.abs(mean_v) > moving_mps, np.sign(mean_v), 0.0)
+    ahead = r * direction[lab]  # larger = further along the motion
+    lead = np.full(n, -np.inf)
+    np.maximum.at(lead, lab, ahead)
+    near = (direction[lab] == 0) | (ahead >= lead[lab] - range_gap_m)
+    order = np.lexsort((-np.asarray(score, dtype=np.float64), ~near, lab))
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = lab[order][1:] != lab[order][:-1]
+    return np.sort(order[first]).astype(np.int64)

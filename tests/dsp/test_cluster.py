@@ -82,3 +82,37 @@ def test_empty_and_mismatched_input() -> None:
     assert labels.shape == (0,) and labels.dtype == np.int64
     with pytest.raises(DspError, match="need equal"):
         cluster_labels(np.zeros(2), np.zeros(3), np.zeros(2), **GAPS)
+
+
+def test_trail_of_a_moving_object_merges_with_it() -> None:
+    """A car receding at 3 m/s leaves peaks behind it in the time averages, at its velocity."""
+    r = np.array([50.0, 47.5, 44.0, 41.0, 50.0])
+    a = np.array([0.0, 0.1, 0.2, 0.3, 4.0])  # the last: a car in the next lane
+    v = np.array([3.0, 3.0, 3.1, 2.9, 3.0])
+    kw = {"range_gap_m": 2.25, "lateral_gap_m": 2.0, "velocity_gap_mps": 1.0}
+    np.testing.assert_array_equal(cluster_labels(r, a, v, **kw), [0, 1, 2, 3, 4])
+    # trail_s 3.5 s (7 time constants of alpha 0.9 at 20 Hz): 2.25 + 3 * 3.5 = 12.75 m
+    np.testing.assert_array_equal(cluster_labels(r, a, v, trail_s=3.5, **kw), [0, 0, 0, 0, 1])
+    # at rest relative to the radar: no trail, the plain gap
+    still = np.zeros(5)
+    np.testing.assert_array_equal(cluster_labels(r, a, still, trail_s=3.5, **kw), [0, 1, 2, 3, 4])
+    # a peak of unknown velocity gets the plain gap only (it could be anything at that range)
+    vn = v.copy()
+    vn[2] = np.nan
+    np.testing.assert_array_equal(cluster_labels(r, a, vn, trail_s=3.5, **kw), [0, 0, 1, 0, 2])
+
+
+def test_representative_is_at_the_leading_edge_of_a_moving_object() -> None:
+    from radarcli.dsp.cluster import representatives
+
+    # one receding object (label 0) with its trail behind it, one object at rest (label 1)
+    labels = np.array([0, 0, 0, 1, 1])
+    r = np.array([44.0, 47.5, 50.0, 30.0, 30.5])
+    v = np.array([3.0, 3.0, np.nan, 0.0, 0.0])
+    # this cycle the car faded: its trail peak at 44 m is the strongest now
+    score = np.array([5.0, 1.0, 2.0, 1.0, 3.0])
+    kw = {"range_gap_m": 2.25, "moving_mps": 1.0}
+    np.testing.assert_array_equal(representatives(labels, r, v, score, **kw), [2, 4])
+    # approaching (-3 m/s): the leading edge is the nearest peak
+    np.testing.assert_array_equal(representatives(labels, r, -v, score, **kw), [0, 4])
+    assert representatives(np.zeros(0, np.int64), r[:0], v[:0], score[:0], **kw).size == 0
