@@ -84,9 +84,10 @@ def test_info_not_mcap_is_one_line_error(tmp_path):
     assert "Traceback" not in result.output
 
 
-def test_info_missing_file_is_usage_error(tmp_path):
+def test_info_missing_file_is_a_recording_error(tmp_path):
+    """Exit 1, as `process` and `compare` for a missing input (issue 12)."""
     result = _run("info", str(tmp_path / "nope.mcap"))
-    assert result.exit_code == 2
+    assert result.exit_code == 1
     assert result.stderr.strip() == f"radarcli: error: {tmp_path / 'nope.mcap'}: no such file"
 
 

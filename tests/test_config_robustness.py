@@ -155,12 +155,6 @@ def test_carrier_hz_infinity_in_radar_toml(tmp_path: Path) -> None:
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="info exits 2 (UsageError) for a missing file, process and compare 1: info.py "
-    "should raise RecordingError, with tests/test_cli_info.py::"
-    "test_info_missing_file_is_usage_error changed to exit 1 in the same commit",
-)
 def test_missing_input_same_exit_code_everywhere(tmp_path: Path) -> None:
     missing = tmp_path / "missing.mcap"
     codes = {}
@@ -287,11 +281,6 @@ def _children(pid: int) -> list[str]:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
-@pytest.mark.xfail(
-    strict=False,
-    reason="radarcli/batch.py: the forkserver imports its preload modules before it ignores "
-    "SIGINT, so a Ctrl-C of the terminal's process group then prints its traceback",
-)
 def test_ctrl_c_while_the_forkserver_starts(rec: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()

@@ -44,12 +44,12 @@ def command(file: Path, as_json: bool) -> None:
     duration, source recording and pipeline (name, method, alpha and the other
     resolved settings) are printed.
     """
-    from radarcli.errors import UsageError
+    from radarcli.errors import RecordingError
     from radarcli.io.hdf5_info import hdf5_output_info, is_hdf5
     from radarcli.io.mcap_info import recording_info
 
     if not file.exists():
-        raise UsageError(f"{file}: no such file")
+        raise RecordingError(f"{file}: no such file")  # exit 1, as process and compare
     info = hdf5_output_info(file) if is_hdf5(file) else recording_info(file)
     if as_json:
         click.echo(json.dumps(info, indent=2))
