@@ -144,6 +144,8 @@ class Pipeline:
         self.first_bin = int(np.ceil(config.detection.min_range_m / radar.range_resolution_m))
         self.detector = Detector(radar, config, az_lo, az_hi, self.first_bin)
         self.velocity = VelocityEstimator(radar, config.detection.velocity_alpha)
+        #: Half the null-to-null width of a detection beam, in sin(azimuth).
+        self._half_lobe_u = 1.0 / (radar.num_channels * radar.element_spacing_wavelengths)
         #: Memory of the time averages (s): a moving object's trail in them is merged with it.
         memory = max(config.alpha, config.detection.alpha)
         self.trail_s = (
@@ -468,13 +470,20 @@ class Pipeline:
             wave_snr_db = 10.0 * np.log10(powers / noise[:, None])
             power_db = 10.0 * np.log10(powers)
         ok = np.isfinite(az) & (wave_snr_db >= det_cfg.min_wave_snr_db)
-        # The strongest wave of a detected bin is a target whatever its own SNR: the
-        # detection already found an object there.
+        # The strongest wave of a detected bin is a target whatever its own SNR when it
+        # lies in the main lobe of the beam that detected the bin: the detection already
+        # found an object there. (Elsewhere it is not that object, e.g. the DOA of one
+        # cycle's noise where the detection came from the time average.)
         det_rows = np.flatnonzero(is_det)
         if det_rows.size and az.shape[1]:
             finite = np.isfinite(powers[det_rows])
             best = np.argmax(np.where(finite, powers[det_rows], -np.inf), axis=1)
             has = finite[np.arange(det_rows.size), best]
+            beam_deg = self.detector.beam_azimuth_deg[det_beam[parent[det_rows]]]
+            best_deg = az[det_rows, best]
+            with np.errstate(invalid="ignore"):
+                lobe = np.abs(np.sin(np.deg2rad(best_deg)) - np.sin(np.deg2rad(beam_deg)))
+                has &= lobe <= self._half_lobe_u
             ok[det_rows[has], best[has]] = True
         rows, cols = np.nonzero(ok)
         # Per cycle: waves of the detected bins first, strongest first; then drop
