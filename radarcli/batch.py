@@ -414,6 +414,13 @@ def _run_dask(
                 client = Client(scheduler, timeout=30)
             except (OSError, TimeoutError) as err:
                 raise UsageError(f"--dask-scheduler {scheduler}: cannot connect: {err}") from None
+            except (MemoryError, ValueError, TypeError, EOFError) as err:
+                # Something answered, but not Dask's protocol (an HTTP server's reply read
+                # as a frame length asks for exabytes).
+                raise UsageError(
+                    f"--dask-scheduler {scheduler}: does not answer as a Dask scheduler "
+                    f"({type(err).__name__})"
+                ) from None
         with client:
             futs = {
                 client.submit(

@@ -261,6 +261,9 @@ def test_dask_scheduler_that_answers_http(rec: Path, tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("radarcli: error: "), proc.stderr
+    # the line names the address and says what is wrong (not just "out of memory")
+    assert f"--dask-scheduler tcp://127.0.0.1:{port}: " in lines[0], proc.stderr
+    assert "does not answer as a Dask scheduler" in lines[0] or "cannot connect" in lines[0]
     assert not list(out.iterdir())
 
 
