@@ -273,6 +273,16 @@ def _paths(doc: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
     return out
 
 
+def _get(doc: Any, path: tuple[Any, ...]) -> Any:
+    for k in path:
+        doc = doc[k]
+    return doc
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
 def _nest(depth: int) -> Any:
     v: Any = 1
     for _ in range(depth):
@@ -297,7 +307,9 @@ def mutate_toml(text: str, rng: np.random.Generator) -> tuple[bytes, list[str]]:
     if structural:
         for _ in range(int(rng.integers(1, 4))):
             paths = _paths(doc)
-            op = str(rng.choice(["delete", "type", "type", "type", "nest", "unknown"]))
+            op = str(rng.choice(["delete", "type", "type", "scale", "scale", "nest", "unknown"]))
+            if op == "scale":  # a number of the right type, but extreme
+                paths = [p for p in paths if _is_number(_get(doc, p))]
             path = paths[int(rng.integers(len(paths)))] if paths else ()
             if not path:
                 break
@@ -311,6 +323,12 @@ def mutate_toml(text: str, rng: np.random.Generator) -> tuple[bytes, list[str]]:
             elif op == "type":
                 v = hostile_value(rng)
                 ops.append(f"{path} = {v!r}")
+                parent[last] = v
+            elif op == "scale":
+                f = float(rng.choice([0.0, -1.0, 2.0, 10.0, 1e3, 1e6, 1e-3, 1e-9]))
+                v = parent[last] * f
+                v = int(v) if isinstance(parent[last], int) and f >= 1 else v
+                ops.append(f"{path} = {v!r} (x {f:g})")
                 parent[last] = v
             elif op == "nest":
                 depth = int(rng.choice([2, 10, 100]))
@@ -559,3 +577,43 @@ def test_fuzz(kind: str, base: Base, tmp_path: Path) -> None:
 def test_fuzz_large(kind: str, base: Base, tmp_path: Path) -> None:
     scale = int(os.environ.get("RADARCLI_FUZZ_SCALE", "10"))
     _fuzz_and_check(kind, DEFAULT_COUNTS[kind] * scale, base, tmp_path)
+
+
+# ---------------------------------------------------------------------------------------------
+# bugs the fuzz found (minimal inputs; seeds of the larger run in the reasons). Not fixed here.
+
+
+def _pipeline_case(base: Base, folder: Path, toml: str) -> Outcome:
+    m = Mutant(
+        "pipeline",
+        -1,
+        [toml],
+        {"p.toml": toml.encode()},
+        ["process", str(base.recording), "--pipeline", "p.toml", "-o", "out.h5"],
+        "out.h5",
+    )
+    return run_mutant(m, folder)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="detection.training_cells = 2**63 - 1 (large-run seed 300149) passes validation and "
+    "ends in 'internal error ValueError: Maximum allowed size exceeded' (dsp/detection.py), "
+    "where 100000 gets the clean 'reaches +-200001 bins, beyond a profile of 32' error",
+)
+def test_huge_training_cells_is_a_clean_error(base: Base, tmp_path: Path) -> None:
+    toml = 'preset = "proposed"\n[detection]\ntraining_cells = 9223372036854775807\n'
+    o = _pipeline_case(base, tmp_path, toml)
+    assert o.code == 2 and not o.problems, o.describe()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="detection.guard_cells = 1e30 (a float with an integral value; large-run seed "
+    "300194 had 1.7e308) is taken as an int and ends in 'internal error OverflowError: "
+    "Python int too large to convert to C long' (dsp/detection.py); 2.5 is refused cleanly",
+)
+def test_huge_float_guard_cells_is_a_clean_error(base: Base, tmp_path: Path) -> None:
+    toml = 'preset = "proposed"\n[detection]\nguard_cells = 1e30\n'
+    o = _pipeline_case(base, tmp_path, toml)
+    assert o.code == 2 and not o.problems, o.describe()
