@@ -15,8 +15,12 @@ TOML (``record --from array``) run through the real CLI in a subprocess under a 
 
 Each mutant has its own seed (``np.random.default_rng(seed)``); a failure prints the kind,
 the seed, what was mutated and the command, and :func:`make_mutant` rebuilds it. Run with
-``-s`` to see the outcome counts. ``RADARCLI_FUZZ_SCALE`` (default 10) sets the size of the
-larger run behind ``@pytest.mark.slow``.
+``-s`` to see the outcome counts. The larger run (``@pytest.mark.slow``) runs only when
+``RADARCLI_FUZZ_SCALE`` is set: that many times the default counts, e.g.
+``RADARCLI_FUZZ_SCALE=10 pytest -s -m slow tests/test_fuzz_inputs.py``.
+
+Bugs found (not fixed here) are kept at the end as strict xfails with minimal inputs; the seeds
+of the larger run that hit them are in ``KNOWN_BAD`` and skipped there.
 """
 
 from __future__ import annotations
@@ -63,7 +67,14 @@ SEED_BASE = {
 }
 
 #: (kind, seed) of default-run mutants that hit a known bug (each has its own xfail test below)
-KNOWN_BAD: dict[tuple[str, int], str] = {}
+KNOWN_BAD: dict[tuple[str, int], str] = {
+    ("pipeline", 300149): "test_huge_training_cells_is_a_clean_error",
+    ("pipeline", 300194): "test_huge_float_guard_cells_is_a_clean_error",
+    ("scenario", 400134): "test_simulate_refuses_what_the_reader_refuses",
+    ("scenario", 400219): "test_simulate_refuses_what_the_reader_refuses",
+    ("scenario", 400237): "test_simulate_refuses_what_the_reader_refuses",
+    ("scenario", 400174): "test_huge_snr_ref_db_is_a_clean_error",
+}
 
 SETUP = TiSetup(samples=32, loops=3, frames=3)
 ARRAY_SHAPE = (2, 3, 4, 32)  # frame, chirp, channel, sample
@@ -523,14 +534,14 @@ def fuzz(kind: str, count: int, base: Base, work: Path) -> list[Outcome]:
         return list(pool.map(lambda m: run_mutant(m, work / f"{m.kind}-{m.seed}"), mutants))
 
 
-def summary(kind: str, outcomes: list[Outcome]) -> str:
+def summary(kind: str, outcomes: list[Outcome], known: int = 0) -> str:
     codes = Counter("hang" if o.code is None else f"exit {o.code}" for o in outcomes)
     warned = sum(o.warnings > 0 for o in outcomes)
     failed = [o for o in outcomes if o.problems]
     parts = ", ".join(f"{k}: {codes[k]}" for k in sorted(codes))
     return (
         f"fuzz {kind}: {len(outcomes)} mutants; {parts}; with warnings: {warned}; "
-        f"failures: {len(failed)}"
+        f"failures: {len(failed)}" + (f"; known bugs skipped: {known}" if known else "")
     )
 
 
@@ -541,7 +552,8 @@ def base(tmp_path_factory: pytest.TempPathFactory) -> Base:
 
 def _fuzz_and_check(kind: str, count: int, base: Base, work: Path) -> None:
     outcomes = fuzz(kind, count, base, work)
-    print("\n" + summary(kind, outcomes))
+    known = sum((kind, SEED_BASE[kind] + i) in KNOWN_BAD for i in range(count))
+    print("\n" + summary(kind, outcomes, known))
     failed = [o for o in outcomes if o.problems]
     for o in failed:
         print("FAILED " + o.describe())
@@ -573,9 +585,14 @@ def test_fuzz(kind: str, base: Base, tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(
+    "RADARCLI_FUZZ_SCALE" not in os.environ,
+    reason="the larger fuzz run: set RADARCLI_FUZZ_SCALE (e.g. 10, about 10 min on 2 cores)",
+)
 @pytest.mark.parametrize("kind", list(DEFAULT_COUNTS))
 def test_fuzz_large(kind: str, base: Base, tmp_path: Path) -> None:
-    scale = int(os.environ.get("RADARCLI_FUZZ_SCALE", "10"))
+    """The default run's mutants and RADARCLI_FUZZ_SCALE - 1 times as many more."""
+    scale = int(os.environ["RADARCLI_FUZZ_SCALE"])
     _fuzz_and_check(kind, DEFAULT_COUNTS[kind] * scale, base, tmp_path)
 
 
@@ -617,3 +634,40 @@ def test_huge_float_guard_cells_is_a_clean_error(base: Base, tmp_path: Path) -> 
     toml = 'preset = "proposed"\n[detection]\nguard_cells = 1e30\n'
     o = _pipeline_case(base, tmp_path, toml)
     assert o.code == 2 and not o.problems, o.describe()
+
+
+def _scenario_case(folder: Path, old: str, new: str) -> Outcome:
+    text = SCENARIO_TOML.read_text()
+    assert old in text
+    m = Mutant(
+        "scenario",
+        -1,
+        [f"{old!r} -> {new!r}"],
+        {"s.toml": text.replace(old, new).encode()},
+        ["simulate", "s.toml", "-o", "out.mcap", "--cycles", "2"],
+        "out.mcap",
+    )
+    return run_mutant(m, folder)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a scenario with num_channels = 1025 (large-run seeds 400134, 400219, 400237 had "
+    "8000) is simulated with exit 0, but the recording it writes is refused by every reader "
+    "(\"/radar/config: field 'num_channels' = 1025 exceeds the limit 1024\"): simulate must "
+    "apply the reader's limit and write nothing",
+)
+def test_simulate_refuses_what_the_reader_refuses(tmp_path: Path) -> None:
+    o = _scenario_case(tmp_path, "num_channels = 8\n", "num_channels = 1025\n")
+    assert o.code in (1, 2) and not o.problems, o.describe()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a scenario with snr_ref_db = 3100.0 (large-run seed 400174 had 30000) passes "
+    "validation and simulate dies with a 44-line traceback, 'OverflowError: (34, Numerical "
+    "result out of range)' in sim/synth.py reference_amplitude_v (10 ** (snr_ref_db / 10))",
+)
+def test_huge_snr_ref_db_is_a_clean_error(tmp_path: Path) -> None:
+    o = _scenario_case(tmp_path, "snr_ref_db = 30.0\n", "snr_ref_db = 3100.0\n")
+    assert o.code in (1, 2) and not o.problems, o.describe()
