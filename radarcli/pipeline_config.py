@@ -137,18 +137,18 @@ class DetectionConfig:
             self.cfar in get_args(CfarKind), s, "cfar", self.cfar, f"one of {get_args(CfarKind)}"
         )
         _check(
-            isinstance(self.guard_cells, int) and self.guard_cells >= 0,
+            isinstance(self.guard_cells, int) and 0 <= self.guard_cells <= 1024,
             s,
             "guard_cells",
             self.guard_cells,
-            "an integer >= 0",
+            "an integer in 0..1024",
         )
         _check(
-            isinstance(self.training_cells, int) and self.training_cells >= 1,
+            isinstance(self.training_cells, int) and 1 <= self.training_cells <= 1024,
             s,
             "training_cells",
             self.training_cells,
-            "an integer >= 1",
+            "an integer in 1..1024",
         )
         _check(
             self.profile in get_args(DetectionProfile),
@@ -212,11 +212,11 @@ class DetectionConfig:
             "> 0",
         )
         _check(
-            isinstance(self.max_detections, int) and self.max_detections >= 1,
+            isinstance(self.max_detections, int) and 1 <= self.max_detections <= 1_000_000,
             s,
             "max_detections",
             self.max_detections,
-            "an integer >= 1",
+            "an integer in 1..1000000",
         )
 
 

@@ -185,7 +185,12 @@ class RadarConfig:
             self.adc_full_scale_v > 0, "adc_full_scale_v", self.adc_full_scale_v, "must be > 0"
         )
         _require(self.ref_range_m > 0, "ref_range_m", self.ref_range_m, "must be > 0")
-        _require(math.isfinite(self.snr_ref_db), "snr_ref_db", self.snr_ref_db, "must be finite")
+        _require(
+            math.isfinite(self.snr_ref_db) and -200 <= self.snr_ref_db <= 300,
+            "snr_ref_db",
+            self.snr_ref_db,
+            "must be a finite number of dB in -200..300",
+        )
         fov = self.field_of_view_deg
         _require(
             fov is None

@@ -19,12 +19,13 @@ the seed, what was mutated and the command, and :func:`make_mutant` rebuilds it.
 ``RADARCLI_FUZZ_SCALE`` is set: that many times the default counts, e.g.
 ``RADARCLI_FUZZ_SCALE=10 pytest -s -m slow tests/test_fuzz_inputs.py``.
 
-Bugs found (not fixed here) are kept at the end as strict xfails with minimal inputs; the seeds
-of the larger run that hit them are in ``KNOWN_BAD`` and skipped there.
+Bugs the fuzz found are kept at the end as regression tests with minimal inputs (strict
+xfails while unfixed, their larger-run seeds in ``KNOWN_BAD``).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -49,7 +50,17 @@ from radarcli.io.recording import open_recording
 
 sys.path.insert(0, str(Path(__file__).parent / "capture"))
 from _capture_synth import TiSetup, pack, simulate_frames
-from conftest import write_synthetic_recording
+
+# tests/conftest.py by its path: in a whole-suite run the module name "conftest" is taken by
+# the last conftest pytest imported (e.g. tests/process/conftest.py).
+_spec = importlib.util.spec_from_file_location(
+    "_radarcli_tests_conftest", Path(__file__).parent / "conftest.py"
+)
+assert _spec is not None and _spec.loader is not None
+_conftest = importlib.util.module_from_spec(_spec)
+sys.modules[_spec.name] = _conftest  # its dataclasses look their module up
+_spec.loader.exec_module(_conftest)
+write_synthetic_recording = _conftest.write_synthetic_recording
 
 MEMORY_LIMIT_BYTES = 1536 * 1024 * 1024  # 1.5 GiB of address space per run
 TIMEOUT_S = 40.0
@@ -66,15 +77,10 @@ SEED_BASE = {
     "radar": 500_000,
 }
 
-#: (kind, seed) of default-run mutants that hit a known bug (each has its own xfail test below)
-KNOWN_BAD: dict[tuple[str, int], str] = {
-    ("pipeline", 300149): "test_huge_training_cells_is_a_clean_error",
-    ("pipeline", 300194): "test_huge_float_guard_cells_is_a_clean_error",
-    ("scenario", 400134): "test_simulate_refuses_what_the_reader_refuses",
-    ("scenario", 400219): "test_simulate_refuses_what_the_reader_refuses",
-    ("scenario", 400237): "test_simulate_refuses_what_the_reader_refuses",
-    ("scenario", 400174): "test_huge_snr_ref_db_is_a_clean_error",
-}
+#: (kind, seed) of mutants that hit a known, unfixed bug (each with its own xfail test below).
+#: The four the fuzz found first (larger-run seeds 300149, 300194, 400134/400219/400237,
+#: 400174) are fixed; their minimal inputs are the regression tests at the end.
+KNOWN_BAD: dict[tuple[str, int], str] = {}
 
 SETUP = TiSetup(samples=32, loops=3, frames=3)
 ARRAY_SHAPE = (2, 3, 4, 32)  # frame, chirp, channel, sample
@@ -597,7 +603,7 @@ def test_fuzz_large(kind: str, base: Base, tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# bugs the fuzz found (minimal inputs; seeds of the larger run in the reasons). Not fixed here.
+# bugs the fuzz found, fixed: minimal inputs (larger-run seeds in KNOWN_BAD's comment).
 
 
 def _pipeline_case(base: Base, folder: Path, toml: str) -> Outcome:
@@ -612,27 +618,15 @@ def _pipeline_case(base: Base, folder: Path, toml: str) -> Outcome:
     return run_mutant(m, folder)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="detection.training_cells = 2**63 - 1 (large-run seed 300149) passes validation and "
-    "ends in 'internal error ValueError: Maximum allowed size exceeded' (dsp/detection.py), "
-    "where 100000 gets the clean 'reaches +-200001 bins, beyond a profile of 32' error",
-)
 def test_huge_training_cells_is_a_clean_error(base: Base, tmp_path: Path) -> None:
     toml = 'preset = "proposed"\n[detection]\ntraining_cells = 9223372036854775807\n'
-    o = _pipeline_case(base, tmp_path, toml)
+    o = _pipeline_case(base, tmp_path / "case", toml)
     assert o.code == 2 and not o.problems, o.describe()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="detection.guard_cells = 1e30 (a float with an integral value; large-run seed "
-    "300194 had 1.7e308) is taken as an int and ends in 'internal error OverflowError: "
-    "Python int too large to convert to C long' (dsp/detection.py); 2.5 is refused cleanly",
-)
 def test_huge_float_guard_cells_is_a_clean_error(base: Base, tmp_path: Path) -> None:
     toml = 'preset = "proposed"\n[detection]\nguard_cells = 1e30\n'
-    o = _pipeline_case(base, tmp_path, toml)
+    o = _pipeline_case(base, tmp_path / "case", toml)
     assert o.code == 2 and not o.problems, o.describe()
 
 
@@ -650,24 +644,11 @@ def _scenario_case(folder: Path, old: str, new: str) -> Outcome:
     return run_mutant(m, folder)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a scenario with num_channels = 1025 (large-run seeds 400134, 400219, 400237 had "
-    "8000) is simulated with exit 0, but the recording it writes is refused by every reader "
-    "(\"/radar/config: field 'num_channels' = 1025 exceeds the limit 1024\"): simulate must "
-    "apply the reader's limit and write nothing",
-)
 def test_simulate_refuses_what_the_reader_refuses(tmp_path: Path) -> None:
-    o = _scenario_case(tmp_path, "num_channels = 8\n", "num_channels = 1025\n")
+    o = _scenario_case(tmp_path / "case", "num_channels = 8\n", "num_channels = 1025\n")
     assert o.code in (1, 2) and not o.problems, o.describe()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a scenario with snr_ref_db = 3100.0 (large-run seed 400174 had 30000) passes "
-    "validation and simulate dies with a 44-line traceback, 'OverflowError: (34, Numerical "
-    "result out of range)' in sim/synth.py reference_amplitude_v (10 ** (snr_ref_db / 10))",
-)
 def test_huge_snr_ref_db_is_a_clean_error(tmp_path: Path) -> None:
-    o = _scenario_case(tmp_path, "snr_ref_db = 30.0\n", "snr_ref_db = 3100.0\n")
+    o = _scenario_case(tmp_path / "case", "snr_ref_db = 30.0\n", "snr_ref_db = 3100.0\n")
     assert o.code in (1, 2) and not o.problems, o.describe()

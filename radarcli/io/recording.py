@@ -63,6 +63,7 @@ from radarcli.io.mcap_codec import (
     TRUTH_TOPIC,
     SampleFormat,
     TruthObject,
+    check_config_limits,
     check_sample_format,
     decode_adc,
     decode_config,
@@ -181,6 +182,8 @@ class RecordingWriter:
             raise RecordingError(
                 f"{self.path}: config must be a RadarConfig, got {type(config).__name__}"
             )
+        # The writer refuses what the reader refuses (radarcli.io.mcap_codec's limits).
+        check_config_limits(config, source=f"{self.path}: radar config")
         self.config = config
         meta = dict(metadata or {})
         for key, value in meta.items():
