@@ -203,11 +203,7 @@ class Detector:
         """
         maps = self.beam_maps(cube)
         a = self.config.alpha
-        counts: list[int] = []
-        c = state.cycles_averaged
-        for j, f in enumerate(fresh):
-            c = 1 if (f or (j == 0 and state.average is None)) else c + 1
-            counts.append(c)
+        counts = ddet.averaged_counts(state.cycles_averaged, state.average is not None, fresh)
         avg = ddet.average_maps(state.average, maps, a, fresh) if a > 0 else maps
         states = [DetectorState(avg[j] if a > 0 else None, counts[j]) for j in range(len(fresh))]
         found = [self._detect(maps if t == "cycle" else avg, t, counts) for t in self.tests]

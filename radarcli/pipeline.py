@@ -20,6 +20,8 @@ from numpy.typing import NDArray
 from radarcli import dsp
 from radarcli.detector import BinDetections, Detector, DetectorState
 from radarcli.dsp.cluster import cluster_labels, representatives
+from radarcli.dsp.detection import weight_power_sum
+from radarcli.dsp.steering import wave_steering
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.products import CycleResult, TargetList
@@ -79,9 +81,7 @@ def warmup_snapshots(n_per_cycle: float, alpha: float, cycles: int) -> float:
     """
     if alpha == 0 or cycles < 1:
         return float(n_per_cycle)
-    a2 = alpha ** (2 * (cycles - 1))
-    sumsq = a2 + (1 - alpha) / (1 + alpha) * (1 - a2)
-    return float(n_per_cycle / sumsq)
+    return float(n_per_cycle / weight_power_sum(alpha, cycles, 2))
 
 
 def _parabolic_offset(
@@ -669,20 +669,14 @@ class Pipeline:
             if lcount == 0:
                 continue
             rows = np.flatnonzero(nl == lcount)
-            # Columns of the valid directions of these rows, by increasing azimuth.
-            cols = np.argsort(np.where(valid[rows], az[rows], np.inf), axis=1, kind="stable")
-            cols = cols[:, :lcount]
-            angles = np.take_along_axis(az[rows], cols, 1)
-            n = rows.size
-            a_flat = dsp.steering_matrix(
+            cols, a = wave_steering(
                 m,
-                angles.ravel(),
+                az[rows],
+                int(lcount),
                 self.radar.element_spacing_wavelengths,
                 unitary=self.config.unitary,
-            )  # (M, n * L)
-            a = np.ascontiguousarray(
-                a_flat.reshape(m, n, int(lcount)).transpose(1, 0, 2), dtype=dtype
-            )  # (n, M, L)
+            )
+            a = np.asarray(a, dtype=dtype)  # (n, M, L)
             s2 = ev[rows, : max(1, m - int(lcount))].mean(axis=1)
             pinv = np.linalg.pinv(a)  # (n, L, M)
             s = pinv @ (rr[rows] - s2[:, None, None] * eye) @ np.conj(np.swapaxes(pinv, 1, 2))

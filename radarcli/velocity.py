@@ -34,8 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli.dsp import doppler
-from radarcli.dsp.detection import average_maps, average_weights
-from radarcli.dsp.steering import steering_matrix
+from radarcli.dsp.detection import average_maps, averaged_counts, weight_power_sum
+from radarcli.dsp.steering import wave_steering
 from radarcli.radar import RadarConfig
 
 #: Lag-product magnitude, in standard deviations of its noise, below which a velocity is NaN.
@@ -86,11 +86,8 @@ class VelocityEstimator:
         if not self.pulse_pair:
             return VelocityBlock(None, np.ones(b)), [state] * b
         lag = average_maps(state.lag, doppler.lag_covariance(cube), self.alpha, fresh)
-        counts, c = [], state.cycles_averaged
-        for j, f in enumerate(fresh):
-            c = 1 if (f or (j == 0 and state.lag is None)) else c + 1
-            counts.append(c)
-        sumsq = np.array([float(np.sum(average_weights(self.alpha, c) ** 2)) for c in counts])
+        counts = averaged_counts(state.cycles_averaged, state.lag is not None, fresh)
+        sumsq = np.array([weight_power_sum(self.alpha, c, 2) for c in counts])
         states = [VelocityState(lag[j], counts[j]) for j in range(b)]
         return VelocityBlock(lag, sumsq), states
 
@@ -116,7 +113,7 @@ class VelocityEstimator:
         nl = valid.sum(axis=1)
         for lcount in np.unique(nl):
             sel = np.flatnonzero(nl == lcount)
-            filt = self._filters(az[sel], valid[sel], col[sel], int(lcount))
+            filt = self._filters(az[sel], col[sel], int(lcount))
             if block.lag is not None:
                 c1 = block.lag[rows[sel], bins[sel]]  # (n, K, K)
                 rho = np.einsum("wk,wkl,wl->w", filt, c1, np.conj(filt))
@@ -138,17 +135,14 @@ class VelocityEstimator:
     def _filters(
         self,
         az: NDArray[np.floating[Any]],
-        valid: NDArray[np.bool_],
         col: NDArray[np.int64],
         lcount: int,
     ) -> NDArray[np.complex128]:
         """(n, K) least-squares filter rows passing wave ``col`` of each bin's ``lcount`` waves."""
-        k = self.radar.num_channels
         n = az.shape[0]
-        cols = np.argsort(np.where(valid, az, np.inf), axis=1, kind="stable")[:, :lcount]
-        angles = np.take_along_axis(az, cols, 1)
-        a = steering_matrix(k, angles.ravel(), self.radar.element_spacing_wavelengths)
-        a = np.ascontiguousarray(a.reshape(k, n, lcount).transpose(1, 0, 2))  # (n, K, L)
+        cols, a = wave_steering(
+            self.radar.num_channels, az, lcount, self.radar.element_spacing_wavelengths
+        )  # (n, K, L)
         pinv = np.linalg.pinv(a)  # (n, L, K)
         which = np.argmax(cols == col[:, None], axis=1)
         filt: NDArray[np.complex128] = pinv[np.arange(n), which]

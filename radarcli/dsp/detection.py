@@ -94,6 +94,20 @@ def beam_power(
     return out
 
 
+def averaged_counts(count: int, started: bool, fresh: list[bool]) -> list[int]:
+    """Cycles in an eq. 23 average after each cycle of a block.
+
+    ``count``: cycles in it before the block; ``started``: there is an average
+    to continue (False at the start or after a reset); ``fresh[j]``: the
+    average restarts at cycle ``j``.
+    """
+    out = []
+    for j, f in enumerate(fresh):
+        count = 1 if (f or (j == 0 and not started)) else count + 1
+        out.append(count)
+    return out
+
+
 def average_maps(
     previous: NDArray[Any] | None,
     maps: NDArray[Any],
@@ -134,20 +148,34 @@ def average_weights(alpha: float, cycles: int) -> NDArray[np.float64]:
     return w
 
 
+def weight_power_sum(alpha: float, cycles: int, power: int) -> float:
+    """``sum_c w_c^power`` of :func:`average_weights`, in closed form (any ``cycles``).
+
+    ``alpha^(p (C-1)) + (1 - alpha)^p (1 - alpha^(p (C-1))) / (1 - alpha^p)``: the
+    first cycle's weight plus the geometric series of the others. ``power = 2``
+    gives the Kish factor: ``n / weight_power_sum(alpha, C, 2)`` effective
+    snapshots of an average of ``n`` per cycle.
+    """
+    if cycles < 1:
+        raise DspError(f"cycles = {cycles!r} must be >= 1")
+    first = alpha ** (power * (cycles - 1))
+    if power == 2:  # (1 - a)^2 / (1 - a^2), simplified
+        return float(first + (1.0 - alpha) / (1.0 + alpha) * (1.0 - first))
+    return float(first + (1.0 - alpha) ** power * (1.0 - first) / (1.0 - alpha**power))
+
+
 def cell_cumulants(looks_per_cycle: int, alpha: float, cycles: int) -> tuple[float, float, float]:
     """First three cumulants of one noise cell of the averaged map, in units of the noise power.
 
     Cycle ``c`` of the average contributes ``w_c G_c`` with ``G_c ~ Gamma(N, 1/N)``
     independent across cycles (cumulants ``(r-1)! / N^(r-1)``), so
-    ``kappa_r = (r-1)! sum_c w_c^r / N^(r-1)``. Past ``1 / (1 - alpha)`` cycles
-    only the steady state matters: cycles are capped where ``alpha^c < 1e-9``.
+    ``kappa_r = (r-1)! sum_c w_c^r / N^(r-1)`` (:func:`weight_power_sum`).
     """
     n = int(looks_per_cycle)
     if n < 1:
         raise DspError(f"looks_per_cycle = {n} must be >= 1")
-    cap = cycles if alpha == 0 else min(cycles, math.ceil(math.log(1e-9) / math.log(alpha)))
-    w = average_weights(alpha, max(1, cap))
-    return 1.0, float(np.sum(w**2)) / n, 2.0 * float(np.sum(w**3)) / n**2
+    c = max(1, cycles)
+    return 1.0, weight_power_sum(alpha, c, 2) / n, 2.0 * weight_power_sum(alpha, c, 3) / n**2
 
 
 def effective_looks(cumulants: tuple[float, float, float]) -> float:
@@ -307,24 +335,37 @@ def training_table(
     return table.astype(np.int64)
 
 
+def _noise_estimate(win: NDArray[np.float64], kind: CfarKind, rank: int) -> NDArray[np.float64]:
+    """CFAR noise from training cells ``win`` (..., M): the mean or the ``rank``-th smallest.
+
+    The mean is summed cell by cell in a fixed order: NumPy's own reduction rounds
+    differently with the batch shape, and a cell must not depend on its neighbours.
+    """
+    if kind == "ca":
+        acc = win[..., 0].copy()
+        for c in range(1, win.shape[-1]):
+            acc += win[..., c]
+        out: NDArray[np.float64] = acc / win.shape[-1]
+        return out
+    return np.partition(win, rank - 1, axis=-1)[..., rank - 1]
+
+
+def _check_table(table: NDArray[np.int64], maps: NDArray[np.float64]) -> None:
+    if table.shape[0] != maps.shape[-1]:
+        raise DspError(f"training table for {table.shape[0]} bins, maps of {maps.shape[-1]}")
+
+
 def cfar_noise_map(
     maps: NDArray[np.float64], table: NDArray[np.int64], kind: CfarKind, rank: int
 ) -> NDArray[np.float64]:
     """CFAR noise estimate of every cell of ``maps`` (..., bins) from the cells in ``table``.
 
     ``table``: (bins, M) training cells of each bin (:func:`training_table`).
-    ``"ca"``: the mean of the training cells, summed in the table's order
-    (bit-identical whatever the batch shape); ``"os"``: the ``rank``-th smallest.
+    ``"ca"``: the mean of the training cells, in the table's order (bit-identical
+    whatever the batch shape); ``"os"``: the ``rank``-th smallest.
     """
-    if table.shape[0] != maps.shape[-1]:
-        raise DspError(f"training table for {table.shape[0]} bins, maps of {maps.shape[-1]}")
-    if kind == "ca":
-        acc = maps[..., table[:, 0]].copy()
-        for c in range(1, table.shape[1]):
-            acc += maps[..., table[:, c]]
-        out: NDArray[np.float64] = acc / table.shape[1]
-        return out
-    return np.partition(maps[..., table], rank - 1, axis=-1)[..., rank - 1]
+    _check_table(table, maps)
+    return _noise_estimate(maps[..., table], kind, rank)
 
 
 def cfar_noise_cells(
@@ -339,17 +380,9 @@ def cfar_noise_cells(
     ``maps``: (B, J, bins); ``cells``: index arrays (cycle, beam, bin) of the
     cells to estimate, e.g. the local maxima (a ninth of the cells in noise).
     """
+    _check_table(table, maps)
     b, j, r = cells
-    if table.shape[0] != maps.shape[-1]:
-        raise DspError(f"training table for {table.shape[0]} bins, maps of {maps.shape[-1]}")
-    win = maps[b[:, None], j[:, None], table[r]]  # (cells, M)
-    if kind == "ca":
-        acc = win[:, 0].copy()
-        for c in range(1, win.shape[1]):
-            acc += win[:, c]
-        out: NDArray[np.float64] = acc / table.shape[1]
-        return out
-    return np.partition(win, rank - 1, axis=-1)[:, rank - 1]
+    return _noise_estimate(maps[b[:, None], j[:, None], table[r]], kind, rank)
 
 
 def local_maxima(maps: NDArray[np.float64]) -> NDArray[np.bool_]:

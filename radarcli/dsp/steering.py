@@ -48,3 +48,28 @@ def steering_matrix(
         return np.exp(-1j * np.outer(np.arange(k), mu))
     centred = np.exp(-1j * np.outer(np.arange(k) - (k - 1) / 2.0, mu))
     return np.ascontiguousarray((unitary_matrix(k).conj().T @ centred).real)
+
+
+def wave_steering(
+    K: int, azimuth_deg: Any, count: int, spacing_wavelengths: float, *, unitary: bool = False
+) -> tuple[NDArray[np.intp], NDArray[Any]]:
+    """Steering matrices of several bins' waves at once, one matrix per row.
+
+    Parameters
+    ----------
+    azimuth_deg : (n, Lmax) each row's wave azimuths (deg), NaN-padded; every row
+        has exactly ``count`` finite values.
+    count : the waves per row, L.
+
+    Returns
+    -------
+    cols : (n, L) the columns of ``azimuth_deg`` of each row's waves, by increasing azimuth.
+    a : (n, K, L) contiguous, ``a[i, :, l]`` the steering vector of wave ``cols[i, l]``
+        (:func:`steering_matrix`, complex128 or, unitary, float64).
+    """
+    az = np.asarray(azimuth_deg, dtype=np.float64)
+    n = az.shape[0]
+    cols = np.argsort(np.where(np.isfinite(az), az, np.inf), axis=1, kind="stable")[:, :count]
+    angles = np.take_along_axis(az, cols, 1)
+    flat = steering_matrix(K, angles.ravel(), spacing_wavelengths, unitary=unitary)  # (K, n * L)
+    return cols, np.ascontiguousarray(flat.reshape(K, n, count).transpose(1, 0, 2))
