@@ -70,6 +70,27 @@ class _Waves:
     now_power: NDArray[np.float64]
 
 
+@dataclass(frozen=True)
+class _Candidates:
+    """A block's detections (D,) and the candidate bins (C,) that get a DOA.
+
+    ``cand``: row keys ``cycle * bins + bin`` into the block's covariances;
+    ``parent``: each candidate's nearest detection of its cycle; ``det_pos``:
+    each detection's candidate row; ``is_det``: the candidate is a detected bin.
+    """
+
+    det_row: NDArray[np.int64]
+    det_bin: NDArray[np.int64]
+    det_noise: NDArray[np.float64]
+    det_beam: NDArray[np.int64]
+    cand: NDArray[np.int64]
+    cand_row: NDArray[np.int64]
+    cand_bin: NDArray[np.int64]
+    parent: NDArray[np.int64]
+    det_pos: NDArray[np.int64]
+    is_det: NDArray[np.bool_]
+
+
 def warmup_snapshots(n_per_cycle: float, alpha: float, cycles: int) -> float:
     """Effective snapshots of the eq. 23 average after ``cycles`` cycles since a reset.
 
@@ -310,21 +331,7 @@ class Pipeline:
 
         # Time averaging (eq. 23): resets first (a gap or a jump in the cycle
         # index restarts the average), then the recursion over the block.
-        resets: list[bool] = []
-        fresh: list[bool] = []  # the average starts again at this cycle
-        det_fresh: list[bool] = []  # the detection average starts again at this cycle
-        averaged: list[int] = []
-        averaging, count = state.covariance is not None, state.cycles_averaged
-        last_index, last_time_s = state.last_index, state.last_time_s
-        for j in range(B):
-            gap = self._needs_reset(True, last_index, last_time_s, idx[j], tim[j])
-            reset = gap and averaging
-            fresh.append(reset or not averaging)
-            det_fresh.append(gap or (j == 0 and state.detection.average is None))
-            count = 1 if fresh[-1] else count + 1
-            averaged.append(count)
-            resets.append(reset)
-            averaging, last_index, last_time_s = alpha > 0, idx[j], tim[j]
+        fresh, det_fresh, averaged, resets = self._restarts(state, idx, tim)
         r: NDArray[Any] = r_new
         if alpha > 0:
             r = dsp.time_average_block(state.covariance, r_new, alpha, fresh)
@@ -347,18 +354,8 @@ class Pipeline:
             )
         snaps = self.snapshots_for(np.array([s.cycles_averaged for s in states]))
 
-        nb = self.num_bins
-        r_rows = r.reshape(B * nb, *r.shape[2:])
-        analysed = None
-        image_db: NDArray[np.float32] | None = None
-        if self.image:
-            rows_snaps = None if snaps is None else np.repeat(snaps, nb)
-            analysed = self.plan.analyse(r_rows, snapshots_effective=rows_snaps)
-            p32 = np.maximum(analysed[0], 1e-30).astype(np.float32, copy=False)  # fresh array
-            image_db = np.log10(p32, out=p32)
-            image_db *= np.float32(10.0)
-            image_db = image_db.reshape(B, nb, -1)
-
+        r_rows = r.reshape(B * self.num_bins, *r.shape[2:])
+        analysed, image_db = self._image(r_rows, snaps, B) if self.image else (None, None)
         targets, num_sources = self._targets(
             idx, tim, r_rows, cube, lag, beam_maps, dets, snaps, analysed
         )
@@ -375,6 +372,42 @@ class Pipeline:
             for j in range(B)
         ]
         return results, states
+
+    def _restarts(
+        self, state: PipelineState, idx: list[int], tim: list[float]
+    ) -> tuple[list[bool], list[bool], list[int], list[bool]]:
+        """Per cycle of a block: the pipeline's average restarts (``fresh``), the detection
+        stage's does (``det_fresh``), cycles in the pipeline's average, and resets (gaps
+        that restarted a running pipeline average)."""
+        alpha = self.config.alpha
+        resets: list[bool] = []
+        fresh: list[bool] = []
+        det_fresh: list[bool] = []
+        averaged: list[int] = []
+        averaging, count = state.covariance is not None, state.cycles_averaged
+        last_index, last_time_s = state.last_index, state.last_time_s
+        for j in range(len(idx)):
+            gap = self._needs_reset(True, last_index, last_time_s, idx[j], tim[j])
+            reset = gap and averaging
+            fresh.append(reset or not averaging)
+            det_fresh.append(gap or (j == 0 and state.detection.average is None))
+            count = 1 if fresh[-1] else count + 1
+            averaged.append(count)
+            resets.append(reset)
+            averaging, last_index, last_time_s = alpha > 0, idx[j], tim[j]
+        return fresh, det_fresh, averaged, resets
+
+    def _image(
+        self, r_rows: NDArray[Any], snaps: NDArray[np.float64] | None, cycles: int
+    ) -> tuple[tuple[Any, ...], NDArray[np.float32]]:
+        """The plan's analysis of every bin and the radar image (cycles, bins, A) in dB."""
+        nb = self.num_bins
+        rows_snaps = None if snaps is None else np.repeat(snaps, nb)
+        analysed = self.plan.analyse(r_rows, snapshots_effective=rows_snaps)
+        p32 = np.maximum(analysed[0], 1e-30).astype(np.float32, copy=False)  # fresh array
+        image_db = np.log10(p32, out=p32)
+        image_db *= np.float32(10.0)
+        return analysed, image_db.reshape(cycles, nb, -1)
 
     def _targets(
         self,
@@ -401,22 +434,53 @@ class Pipeline:
         its ``neighbour_bins`` neighbours, and a wave seen in adjacent bins at
         (almost) the same azimuth counts once, the strongest copy kept.
         """
-        det_cfg = self.config.detection
         B = len(dets)
-        nbins = self.num_bins
-        res = self.radar.range_resolution_m
         counts = [len(d) for d in dets]
-        D = sum(counts)
-        if D == 0:
+        if sum(counts) == 0:
             return [TargetList.empty() for _ in range(B)], [
                 np.zeros(0, dtype=np.int64) for _ in range(B)
             ]
-        det_row = np.repeat(np.arange(B), counts)
+        cd = self._candidates(dets)
+        rc = r[cd.cand]
+        az, num_src = self._candidate_doa(rc, cd, snaps, analysed)
+        cand_range = self._sub_bin_ranges(cd, beam_maps)
+        # Noise level from float64 eigenvalues of the covariances (they are float32
+        # for a recording's complex64 samples; the DOA's own eigenvalues keep that).
+        powers = self._source_powers(rc, az)
+        noise = cd.det_noise[cd.parent]
+        rows, cols = self._select_waves(rc, cd, az, powers, noise)
+        vel = self.velocity.velocities(
+            cube, lag, cd.cand_row[rows], cd.cand_bin[rows], az[rows], cols, noise[rows]
+        )
+        pw = powers[rows, cols]
+        with np.errstate(divide="ignore"):
+            p_db = 10.0 * np.log10(np.maximum(pw, 1e-30))
+            snr_db = 10.0 * np.log10(np.maximum(pw, 1e-30) / noise[rows])
+        azv = az[rows, cols].astype(np.float64)
+        waves = _Waves(
+            cycle=cd.cand_row[rows],
+            range_m=cand_range[rows],
+            azimuth_deg=azv,
+            power_db=p_db,
+            snr_db=snr_db,
+            velocity_mps=vel,
+            now_power=self._map_power(beam_maps, cd.cand_row[rows], cd.cand_bin[rows], azv),
+        )
+        det_bounds = np.concatenate(([0], np.cumsum(counts)))
+        src_det = num_src[cd.det_pos]
+        targets = [self._objects(waves, j, index[j], time_s[j]) for j in range(B)]
+        sources = [src_det[det_bounds[j] : det_bounds[j + 1]] for j in range(B)]
+        return targets, sources
+
+    def _candidates(self, dets: list[BinDetections]) -> _Candidates:
+        """The bins that get a DOA: each detected bin and its ``neighbour_bins`` neighbours."""
+        nbins = self.num_bins
+        counts = [len(d) for d in dets]
+        n_det = sum(counts)
+        det_row = np.repeat(np.arange(len(dets)), counts)
         det_bin = np.concatenate([d.bins for d in dets]).astype(np.int64)
-        det_noise = np.concatenate([d.noise for d in dets])
-        det_beam = np.concatenate([d.beams for d in dets]).astype(np.int64)
         det_key = det_row * nbins + det_bin  # increasing: cycles in order, bins sorted
-        nb = det_cfg.neighbour_bins
+        nb = self.config.detection.neighbour_bins
         offsets = np.arange(-nb, nb + 1)
         near = np.clip(det_bin[:, None] + offsets[None, :], 0, nbins - 1)
         cand = np.unique(det_row[:, None] * nbins + near)  # row keys into r
@@ -424,87 +488,127 @@ class Pipeline:
         # Each candidate bin belongs to its nearest detection of the same cycle
         # (the lower one on a tie).
         pos = np.searchsorted(det_key, cand)
-        left, right = np.clip(pos - 1, 0, D - 1), np.clip(pos, 0, D - 1)
+        left, right = np.clip(pos - 1, 0, n_det - 1), np.clip(pos, 0, n_det - 1)
         far = 2 * nbins
         d_left = np.where((pos > 0) & (det_row[left] == cand_row), cand_bin - det_bin[left], far)
-        d_right = np.where((pos < D) & (det_row[right] == cand_row), det_bin[right] - cand_bin, far)
-        parent = np.where(d_left <= d_right, left, right)  # index into the detections
+        d_right = np.where(
+            (pos < n_det) & (det_row[right] == cand_row), det_bin[right] - cand_bin, far
+        )
         det_pos = np.searchsorted(cand, det_key)  # each detection's row in cand
         is_det = np.zeros(cand.size, dtype=bool)
         is_det[det_pos] = True
+        return _Candidates(
+            det_row=det_row,
+            det_bin=det_bin,
+            det_noise=np.concatenate([d.noise for d in dets]),
+            det_beam=np.concatenate([d.beams for d in dets]).astype(np.int64),
+            cand=cand,
+            cand_row=cand_row,
+            cand_bin=cand_bin,
+            parent=np.where(d_left <= d_right, left, right),
+            det_pos=det_pos,
+            is_det=is_det,
+        )
 
+    def _candidate_doa(
+        self,
+        rc: NDArray[np.generic],
+        cd: _Candidates,
+        snaps: NDArray[np.float64] | None,
+        analysed: tuple[Any, ...] | None,
+    ) -> tuple[NDArray[np.floating[Any]], NDArray[np.int64]]:
+        """Wave azimuths (C, Lmax), NaN-padded, and waves per candidate bin (C,).
+
+        A detected bin holds at least one wave even when the order rule says 0.
+        """
         plan = self.plan
-        rc = r[cand]
-        n_cand = None if snaps is None else snaps[cand_row]
         lmax = max(plan.max_sources, 1)
         if analysed is not None:
             P, L, c, _ = analysed
-            az, _ = plan.peaks(P[cand], c[cand], L[cand], lmax)
-            num_src = L[cand]
+            az, _ = plan.peaks(P[cd.cand], c[cd.cand], L[cd.cand], lmax)
+            num_src = L[cd.cand]
         else:
+            n_cand = None if snaps is None else snaps[cd.cand_row]
             P, num_src, c, _ = plan.analyse(rc, snapshots_effective=n_cand)
             az, _ = plan.peaks(P, c, num_src, lmax)
         num_src = np.asarray(num_src, dtype=np.int64)
-        # A detected bin holds at least one wave even when the order rule says 0.
-        need = is_det & (np.isnan(az[:, 0]) if az.shape[1] else True)
+        need = cd.is_det & (np.isnan(az[:, 0]) if az.shape[1] else True)
         if np.any(need):
             az1, _, _ = plan.estimate(rc[need], max_peaks=1, num_sources=1)
             if az.shape[1] == 0:
-                az = np.full((cand.size, 1), np.nan)
+                az = np.full((cd.cand.size, 1), np.nan)
             az[need, 0] = az1[:, 0]
             num_src = np.where(need, 1, num_src)
+        return az, num_src
 
-        # Sub-bin range of each detection from a parabola through the log power of
-        # this cycle's beam map in the detection's beam.
-        around = np.clip(det_bin[:, None] + np.array([-1, 0, 1]), 0, nbins - 1)
-        lp = np.log(np.maximum(beam_maps[det_row[:, None], det_beam[:, None], around], 1e-300))
+    def _sub_bin_ranges(
+        self, cd: _Candidates, beam_maps: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Range (m) of each candidate bin; a detected bin's refined by a parabola through
+        the log power of this cycle's beam map in the detection's beam."""
+        res = self.radar.range_resolution_m
+        around = np.clip(cd.det_bin[:, None] + np.array([-1, 0, 1]), 0, self.num_bins - 1)
+        lp = np.log(
+            np.maximum(beam_maps[cd.det_row[:, None], cd.det_beam[:, None], around], 1e-300)
+        )
         frac = _parabolic_offset(lp[:, 0], lp[:, 1], lp[:, 2])
-        cand_range = cand_bin.astype(np.float64) * res
-        cand_range[det_pos] = (det_bin + frac) * res
+        cand_range = cd.cand_bin.astype(np.float64) * res
+        cand_range[cd.det_pos] = (cd.det_bin + frac) * res
+        return cand_range
 
-        # Noise level from float64 eigenvalues of the covariances (they are float32
-        # for a recording's complex64 samples; the DOA's own eigenvalues keep that).
-        powers = self._source_powers(rc, az)
-        noise = det_noise[parent]
+    def _select_waves(
+        self,
+        rc: NDArray[np.generic],
+        cd: _Candidates,
+        az: NDArray[np.floating[Any]],
+        powers: NDArray[np.float64],
+        noise: NDArray[np.float64],
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(row, column) of the waves that become targets, by cycle, bin and azimuth.
+
+        A wave needs ``min_wave_snr_db``, except the strongest of a detected bin
+        inside the main lobe of the beam that detected it (the detection already
+        found an object there; elsewhere it is not that object, e.g. the DOA of one
+        cycle's noise where the detection came from the time average). Per cycle
+        the waves of detected bins go first, strongest first; a wave more than
+        ``wave_dynamic_range_db`` below its detection's strongest, or a copy of a
+        kept wave in an adjacent bin (the time-averaged covariance of the bin a
+        moving object just left can hold more of its power than the bin it is in),
+        is dropped.
+        """
+        det_cfg = self.config.detection
         with np.errstate(divide="ignore", invalid="ignore"):
             wave_snr_db = 10.0 * np.log10(powers / noise[:, None])
             power_db = 10.0 * np.log10(powers)
         ok = np.isfinite(az) & (wave_snr_db >= det_cfg.min_wave_snr_db)
-        # The strongest wave of a detected bin is a target whatever its own SNR when it
-        # lies in the main lobe of the beam that detected the bin: the detection already
-        # found an object there. (Elsewhere it is not that object, e.g. the DOA of one
-        # cycle's noise where the detection came from the time average.)
-        det_rows = np.flatnonzero(is_det)
+        det_rows = np.flatnonzero(cd.is_det)
         if det_rows.size and az.shape[1]:
             finite = np.isfinite(powers[det_rows])
             best = np.argmax(np.where(finite, powers[det_rows], -np.inf), axis=1)
             has = finite[np.arange(det_rows.size), best]
-            beam_deg = self.detector.beam_azimuth_deg[det_beam[parent[det_rows]]]
+            beam_deg = self.detector.beam_azimuth_deg[cd.det_beam[cd.parent[det_rows]]]
             best_deg = az[det_rows, best]
             with np.errstate(invalid="ignore"):
                 lobe = np.abs(np.sin(np.deg2rad(best_deg)) - np.sin(np.deg2rad(beam_deg)))
                 has &= lobe <= self._half_lobe_u
             ok[det_rows[has], best[has]] = True
         rows, cols = np.nonzero(ok)
-        # Per cycle: waves of the detected bins first, strongest first; then drop
-        # copies of a kept wave in an adjacent bin. (The time-averaged covariance of
-        # the bin a moving object just left can hold more of its power than the bin
-        # it is in.)
-        order = np.lexsort((-powers[rows, cols], ~is_det[rows], cand_row[rows]))
+        order = np.lexsort((-powers[rows, cols], ~cd.is_det[rows], cd.cand_row[rows]))
         rows, cols = rows[order], cols[order]
-        own = self._peaks_here_all(rc, cand_bin, az, rows, cols, is_det, det_pos[parent])
+        own = self._peaks_here_all(
+            rc, cd.cand_bin, az, rows, cols, cd.is_det, cd.det_pos[cd.parent]
+        )
         keep: list[int] = []
         kept_by_cycle: dict[int, list[int]] = {}
         strongest: dict[int, float] = {}
-        w_rows = rows.tolist()
-        w_bin = cand_bin[rows].tolist()
+        w_bin = cd.cand_bin[rows].tolist()
         w_az = az[rows, cols].tolist()
         w_db = power_db[rows, cols].tolist()
-        w_parent = parent[rows].tolist()
-        w_cycle = cand_row[rows].tolist()
-        w_det = is_det[rows].tolist()
+        w_parent = cd.parent[rows].tolist()
+        w_cycle = cd.cand_row[rows].tolist()
+        w_det = cd.is_det[rows].tolist()
         merge_deg = det_cfg.merge_azimuth_deg
-        for i in range(len(w_rows)):
+        for i in range(rows.size):
             pi = w_parent[i]
             if pi in strongest and w_db[i] < strongest[pi] - det_cfg.wave_dynamic_range_db:
                 continue
@@ -520,26 +624,7 @@ class Pipeline:
                 strongest.setdefault(pi, w_db[i])
         keep.sort(key=lambda k: (w_cycle[k], w_bin[k], w_az[k]))
         sel = np.array(keep, dtype=np.int64)
-        rr, cc = rows[sel], cols[sel]
-        vel = self.velocity.velocities(cube, lag, cand_row[rr], cand_bin[rr], az[rr], cc, noise[rr])
-        pw = powers[rr, cc]
-        with np.errstate(divide="ignore"):
-            p_db = 10.0 * np.log10(np.maximum(pw, 1e-30))
-            snr_db = 10.0 * np.log10(np.maximum(pw, 1e-30) / noise[rr])
-        waves = _Waves(
-            cycle=cand_row[rr],
-            range_m=cand_range[rr],
-            azimuth_deg=az[rr, cc].astype(np.float64),
-            power_db=p_db,
-            snr_db=snr_db,
-            velocity_mps=vel,
-            now_power=self._map_power(beam_maps, cand_row[rr], cand_bin[rr], az[rr, cc]),
-        )
-        det_bounds = np.concatenate(([0], np.cumsum(counts)))
-        src_det = num_src[det_pos]
-        targets = [self._objects(waves, j, index[j], time_s[j]) for j in range(B)]
-        sources = [src_det[det_bounds[j] : det_bounds[j + 1]] for j in range(B)]
-        return targets, sources
+        return rows[sel], cols[sel]
 
     def _objects(self, waves: _Waves, j: int, index: int, time_s: float) -> TargetList:
         """Cycle ``j``'s waves as targets, one per object.
