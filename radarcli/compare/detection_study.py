@@ -423,9 +423,9 @@ def false_alarms(
     per_cycle_cells = det.beam_azimuth_deg.size * (bins - det.first_bin)
     steady = max(min_cycles, math.ceil(cells / per_cycle_cells))
     total = warmup + steady
-    reach = det.config.guard_cells + 1 + det.stride * (det.config.training_cells - 1)
-    inner = np.zeros(bins, dtype=bool)
-    inner[max(det.first_bin, reach) : bins - reach] = True
+    # interior bins: training cells on both sides (training_table), and tested
+    left = np.sum(det.table < np.arange(bins)[:, None], axis=1)
+    inner = (left == det.config.training_cells) & (np.arange(bins) >= det.first_bin)
     scat = Scene(fov_deg=radar.azimuth_limit_deg).scatterers(0.0)
     state = DetectorState()
     counts_per_cycle: list[int] = []
