@@ -359,6 +359,7 @@ class Pipeline:
         targets, num_sources = self._targets(
             idx, tim, r_rows, cube, lag, beam_maps, dets, snaps, analysed
         )
+        waves = None if analysed is None else np.asarray(analysed[1]).reshape(B, self.num_bins)
         results = [
             CycleResult(
                 index=idx[j],
@@ -368,6 +369,8 @@ class Pipeline:
                 detected_bins=dets[j].bins,
                 num_sources=num_sources[j],
                 reset=resets[j],
+                image_waves=None if waves is None else waves[j],
+                cycles_averaged=states[j].cycles_averaged,
             )
             for j in range(B)
         ]

@@ -163,8 +163,7 @@ def process_recording(
             force=force,
         ) as out:
             with interrupts.deferred():
-                # HDF5 outputs do not carry the ground truth: leave it unread.
-                cycles = rec.cycles(truth=kind == "mcap")
+                cycles = rec.cycles(truth=True)  # both outputs carry the ground truth
                 for result, truth, st in run_pipeline(pipeline, cycles):
                     interrupts.check()  # Ctrl-C / SIGTERM stop here, between cycles
                     state = st

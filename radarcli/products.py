@@ -82,6 +82,11 @@ class CycleResult:
     ``image_db``: (bins, A) float32 spectrum in dB over the azimuth grid
     (None with ``image=False``); ``targets``: the cycle's targets;
     ``num_sources``: (D,) waves per detected bin; ``detected_bins``: (D,).
+    ``image_waves``: (bins,) waves L of every bin's image row (None without
+    image): a MUSIC row with L = 0 is flat at exactly 0 dB, no wave.
+    ``cycles_averaged``: cycles in the time average after this one (1 on the
+    first cycle after a (re)start: the warm-up, whose few snapshots give MUSIC
+    spikes in noise-only bins).
     Arrays from :meth:`Pipeline.step_block` are views into that block's arrays:
     copy ``image_db`` to keep a result without keeping its whole block alive.
     """
@@ -93,6 +98,8 @@ class CycleResult:
     detected_bins: NDArray[np.int64]
     num_sources: NDArray[np.int64]
     reset: bool
+    image_waves: NDArray[np.int64] | None = None
+    cycles_averaged: int = 1
 
 
 #: Track status codes of :class:`TrackList` (a small integer in every output).

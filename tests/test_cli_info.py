@@ -201,9 +201,10 @@ def test_info_hdf5_process_output(synthetic_recording, tmp_path, image):
         "dims": ["target"],
         "shape": [n_targets],
         "dtype": "float64",
-        "units": "deg",
+        "units": "degree",
     }
-    assert var["time"]["dims"] == ["time"] and var["time"]["units"] == "s"
+    assert var["time"]["dims"] == ["time"]
+    assert var["time"]["units"] == "seconds since 1970-01-01T00:00:00Z"
     assert var["targets/radial_velocity"] == {
         "dims": ["target"],
         "shape": [n_targets],
@@ -214,7 +215,7 @@ def test_info_hdf5_process_output(synthetic_recording, tmp_path, image):
     assert var["targets/cluster_size"]["units"] == "1"
     if image:
         assert var["image"]["dims"] == ["time", "range", "azimuth"]
-        assert var["image"]["shape"] == [12, n_bins, n_az] and var["image"]["units"] == "dB"
+        assert var["image"]["shape"] == [12, n_bins, n_az] and var["image"]["units"] == "0.1 lg(re 1)"
         assert info["image"]["range_bins"] == n_bins and info["image"]["azimuth_bins"] == n_az
     else:
         assert "image" not in var and info["image"] is None

@@ -1,27 +1,45 @@
-"""HDF5 output of ``radarcli process``: radar images and target lists.
+"""HDF5 output of ``radarcli process``: radar images, target lists and ground truth.
 
-Layout (netCDF-4 compatible, so ``xarray.open_dataset(path, engine="h5netcdf")``
-gives named dimensions, coordinates and units; MATLAB's ``h5read`` reads it too):
+Layout (netCDF-4 and CF-1.8 compatible, so ``xarray.open_dataset(path,
+engine="h5netcdf")`` or ``engine="netcdf4"`` gives named dimensions,
+coordinates, decoded datetimes and units; MATLAB's ``h5read`` reads it too).
+Every ``units`` string parses in UDUNITS-2 (cf-units, cfunits): ``m``, ``s``,
+``m/s``, ``degree``, ``1``; UDUNITS has no ``dB``, so decibels are written in
+its logarithmic form, ``0.1 lg(re 1)`` (dB re 1) and ``0.1 lg(re 1 V2)`` (dB re
+1 V^2), with the reference spelt out in a ``reference`` attribute.
 
 ``/``
-    ``image`` float32 (time, range, azimuth), dB, chunked one cycle per chunk,
-    with the standard filters shuffle + deflate, so any HDF5 reader decodes it
-    (the writer encodes the chunks itself, see :func:`encode_shuffle_deflate`);
+    ``image`` float32 (time, range, azimuth), dB (MUSIC: re 1, the
+    pseudo-spectrum; BF, Capon: re 1 V^2), chunked one cycle per chunk, with
+    the standard filters shuffle + deflate, so any HDF5 reader decodes it (the
+    writer encodes the chunks itself, see :func:`encode_shuffle_deflate`);
     grown as cycles arrive (written every ``FLUSH_CYCLES`` cycles); values keep
     12 mantissa bits (attribute ``mantissa_bits``; error below 0.008 dB, see
-    :mod:`radarcli.io.precision`);
-    ``time`` (s), ``range`` (m), ``azimuth`` (deg) are HDF5 dimension scales
-    with ``units``; ``cycle`` (time) is the recording's cycle index. Root
-    attributes: ``radar_config`` and ``pipeline_config`` (JSON), ``source``,
-    ``radarcli_version``, ``Conventions``.
+    :mod:`radarcli.io.precision`). A MUSIC range bin with no wave (MDL/AIC found
+    L = 0, so the spectrum is exactly 1, 0 dB, everywhere) is NaN, the
+    ``_FillValue``: 93-96 % of the bins of a typical cycle.
+    ``time`` (CF time coordinate: ``seconds since`` the first cycle's log time,
+    ISO 8601 UTC; ``axis = "T"``, ``standard_name = "time"``), ``range`` (m),
+    ``azimuth`` (degree, positive left) are HDF5 dimension scales with
+    ``units`` (CF has no standard name for a sensor's range or azimuth);
+    ``cycle`` (time) is the recording's cycle index; ``cycles_averaged`` (time)
+    the cycles in the time average: the warm-up after a (re)start has fewer,
+    and MUSIC there can show spikes in noise-only bins (the image's
+    ``warmup`` attribute says so). Root attributes: ``radar_config`` and
+    ``pipeline_config`` (JSON), ``source``, ``radarcli_version``, ``Conventions``.
 ``/targets``
-    1-D variables ``cycle``, ``time``, ``range``, ``azimuth``, ``x``, ``y``,
-    ``power``, ``snr``, ``radial_velocity`` (m/s, positive receding, NaN when
-    not estimated), ``cluster_size`` (int64, >= 1) over dimension ``target``,
-    each with ``units`` (:data:`radarcli.products.TARGET_UNITS`).
+    1-D variables ``cycle``, ``time`` (the same CF units), ``range``,
+    ``azimuth``, ``x``, ``y``, ``power`` (dB re 1 V^2), ``snr`` (dB),
+    ``radial_velocity`` (m/s, positive receding, NaN when not estimated),
+    ``cluster_size`` (int64, >= 1) over dimension ``target``, each with
+    ``units`` and ``long_name``.
+``/truth``
+    When the input has ground truth (simulations): one row per cycle and
+    object over dimension ``truth_point``: ``cycle``, ``time``, ``object_id``
+    (string), ``range``, ``azimuth``, ``x``, ``y``, ``radial_velocity``.
 
-With ``image=False`` the root holds only the ``time`` and ``cycle``
-variables and the axes, and the ``targets`` group.
+With ``image=False`` the root holds only the ``time``, ``cycle`` and
+``cycles_averaged`` variables and the axes, and the groups.
 """
 
 from __future__ import annotations
@@ -64,6 +82,62 @@ PLANE_STRATEGIES: tuple[int, ...] = (zlib.Z_RLE, zlib.Z_RLE, zlib.Z_RLE, zlib.Z_
 _ZLIB_HEADER = b"\x78\x01"
 
 _TARGET_DTYPES = {"cycle": np.int64, "cluster_size": np.int64}
+
+#: Units of the target variables, as UDUNITS-2 parses them (cf-units, cfunits): UDUNITS
+#: knows no "dB" or "deg"; "0.1 lg(re X)" is its spelling of "dB re X".
+DB_RE_1 = "0.1 lg(re 1)"
+DB_RE_1_V2 = "0.1 lg(re 1 V2)"
+_UDUNITS = {"deg": "degree"}
+_TARGET_HDF5_UNITS = {
+    **{name: _UDUNITS.get(u, u) for name, u in TARGET_UNITS.items()},
+    "power": DB_RE_1_V2,
+    "snr": DB_RE_1,
+}
+_REFERENCES = {"power": "1 V^2", "snr": "1 (the CFAR noise estimate of the bin)"}
+
+#: Ground-truth variables of the ``truth`` group: name -> (TruthObject field, units, long name).
+TRUTH_VARIABLES = {
+    "range": ("range_m", "m", "true range of the object"),
+    "azimuth": ("azimuth_deg", "degree", "true azimuth, positive to the left (ROS REP 103)"),
+    "x": ("x_m", "m", "true x, forward (ROS REP 103)"),
+    "y": ("y_m", "m", "true y, left (ROS REP 103)"),
+    "radial_velocity": ("radial_velocity_mps", "m/s", "true range rate, positive receding"),
+}
+
+
+def time_units(first_time_s: float | None) -> tuple[str, float]:
+    """CF time units ``seconds since <ISO 8601 UTC>`` of the first cycle, and that origin (s).
+
+    The origin is the first cycle's log time rounded down to the microsecond
+    (ISO 8601 with microseconds), so stored times are exact offsets from it.
+    """
+    import datetime as dt
+
+    if first_time_s is None:
+        return "seconds since 1970-01-01T00:00:00Z", 0.0
+    us = int(np.floor(first_time_s * 1e6))
+    origin = dt.datetime(1970, 1, 1, tzinfo=dt.UTC) + dt.timedelta(microseconds=us)
+    text = origin.strftime("%Y-%m-%dT%H:%M:%S") + (f".{origin.microsecond:06d}" if us % 1_000_000 else "")
+    return f"seconds since {text}Z", us / 1e6
+
+
+def image_reference(method: str) -> tuple[str, str]:
+    """UDUNITS units and the reference of 0 dB of a pipeline's image (method music, bf, capon)."""
+    if method == "music":
+        return DB_RE_1, (
+            "1: MUSIC pseudo-spectrum a^H a / (a^H E_N E_N^H a), 1 (0 dB) in a bin with no "
+            "wave, which is stored as NaN (_FillValue)"
+        )
+    return DB_RE_1_V2, "1 V^2 per source at the ADC input"
+_CYCLES_AVERAGED = (
+    "cycles in the time average of the covariance after this cycle (1: first after a (re)start)"
+)
+_WARMUP = (
+    "cycles whose cycles_averaged is below 1 / (1 - alpha) are the warm-up of the time "
+    "average: MUSIC there has few effective snapshots and can show spikes (50-70 dB) in "
+    "noise-only bins; they are kept as computed (radarcli plot scales its colour bar from "
+    "the cycle it shows)"
+)
 _LONG_NAMES = {
     "cycle": "radar cycle index",
     "time": "cycle time",
@@ -261,6 +335,12 @@ class Hdf5ProductWriter(ProductWriter):
         self._buf_chunks: list[bytes] = []  # encoded image chunks, one per cycle
         self._image_shape = (self.range_m.size, self.azimuth_deg.size)
         self._buf_targets: list[dict[str, NDArray[Any]]] = []
+        self._buf_averaged: list[int] = []
+        self._buf_truth: list[dict[str, Any]] = []
+        self._has_truth = False
+        self._n_truth = 0
+        self._origin_s: float | None = None  # the first cycle's time, "seconds since" it
+        self._method = str(self.pipeline_config.get("method", ""))
 
     def _open(self, tmp: Path) -> None:
         self._file = _GuardedFile(tmp)
@@ -268,87 +348,142 @@ class Hdf5ProductWriter(ProductWriter):
         self._f = f
         for k, v in self._attrs.items():
             f.attrs[k] = v
-        t = _scale(f, "time", None, np.float64, "s", "cycle time (log time of the ADC cycle)")
+        t = _scale(f, "time", None, np.float64, time_units(None)[0], "cycle time (log time)")
+        t.attrs.update({"standard_name": "time", "axis": "T", "calendar": "standard"})
         _scale(f, "range", self.range_m, np.float64, "m", "range of the range-bin centre")
         _scale(
             f,
             "azimuth",
             self.azimuth_deg,
             np.float64,
-            "deg",
+            "degree",
             "azimuth, positive to the left (ROS REP 103)",
         )
-        cyc = f.create_dataset(
-            "cycle",
-            shape=(0,),
-            maxshape=(None,),
-            dtype=np.int64,
-            chunks=(1024,),
-            fill_time=FILL_TIME,
-        )
-        cyc.attrs["units"] = "1"
-        cyc.attrs["long_name"] = "radar cycle index"
-        cyc.dims[0].attach_scale(t)
-        if self.image:
-            nb, na = self.range_m.size, self.azimuth_deg.size
-            img = f.create_dataset(
-                "image",
-                fill_time=FILL_TIME,
-                shape=(0, nb, na),
-                maxshape=(None, nb, na),
-                dtype=np.float32,
-                chunks=(1, nb, na),
-                compression="gzip",
-                compression_opts=self.compression_level,
-                shuffle=True,
+        for name, dtype, long_name in (
+            ("cycle", np.int64, "radar cycle index"),
+            ("cycles_averaged", np.int64, _CYCLES_AVERAGED),
+        ):
+            ds = f.create_dataset(
+                name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(1024,), fill_time=FILL_TIME
             )
-            img.attrs["units"] = "dB"
-            img.attrs["long_name"] = "spatial spectrum (radar image) per range bin"
-            img.attrs["mantissa_bits"] = IMAGE_MANTISSA_BITS
-            for i, name in enumerate(("time", "range", "azimuth")):
-                img.dims[i].attach_scale(f[name])
+            ds.attrs["units"] = "1"
+            ds.attrs["long_name"] = long_name
+            ds.dims[0].attach_scale(t)
+        if self.image:
+            self._open_image(f)
         g = f.create_group("targets", track_order=True)
         tgt = _scale(g, "target", None, np.int64, "1", "target index")
         for name in TARGET_FIELDS:
-            ds = g.create_dataset(
-                name,
-                fill_time=FILL_TIME,
-                shape=(0,),
-                maxshape=(None,),
-                dtype=_TARGET_DTYPES.get(name, np.float64),
-                chunks=(4096,),
-                compression="gzip",
-                compression_opts=self.compression_level,
-            )
-            ds.attrs["units"] = TARGET_UNITS[name]
+            ds = self._column(g, name, _TARGET_DTYPES.get(name, np.float64))
+            ds.attrs["units"] = _TARGET_HDF5_UNITS[name]
             ds.attrs["long_name"] = _LONG_NAMES[name]
+            if name in _REFERENCES:
+                ds.attrs["reference"] = _REFERENCES[name]
             ds.dims[0].attach_scale(tgt)
+
+    def _column(self, group: h5py.Group, name: str, dtype: Any) -> h5py.Dataset:
+        return group.create_dataset(
+            name,
+            fill_time=FILL_TIME,
+            shape=(0,),
+            maxshape=(None,),
+            dtype=dtype,
+            chunks=(4096,),
+            compression="gzip",
+            compression_opts=self.compression_level,
+        )
+
+    def _open_image(self, f: h5py.File) -> None:
+        nb, na = self.range_m.size, self.azimuth_deg.size
+        img = f.create_dataset(
+            "image",
+            fill_time=FILL_TIME,
+            fillvalue=np.float32(np.nan),
+            shape=(0, nb, na),
+            maxshape=(None, nb, na),
+            dtype=np.float32,
+            chunks=(1, nb, na),
+            compression="gzip",
+            compression_opts=self.compression_level,
+            shuffle=True,
+        )
+        units, reference = image_reference(self._method)
+        img.attrs["_FillValue"] = np.float32(np.nan)
+        img.attrs["units"] = units
+        img.attrs["reference"] = reference
+        img.attrs["long_name"] = "spatial spectrum (radar image) per range bin, dB (see reference)"
+        img.attrs["mantissa_bits"] = IMAGE_MANTISSA_BITS
+        img.attrs["warmup"] = _WARMUP
+        for i, name in enumerate(("time", "range", "azimuth")):
+            img.dims[i].attach_scale(f[name])
+
+    def _open_truth(self) -> None:
+        f = self._f
+        assert f is not None
+        g = f.create_group("truth", track_order=True)
+        pt = _scale(g, "truth_point", None, np.int64, "1", "ground-truth row index")
+        cols: dict[str, tuple[Any, str, str]] = {
+            "cycle": (np.int64, "1", "radar cycle index"),
+            "time": (np.float64, f["time"].attrs["units"], "cycle time (log time)"),
+            "object_id": (h5py.string_dtype(), "", "simulated object identifier"),
+            **{k: (np.float64, u, n) for k, (_, u, n) in TRUTH_VARIABLES.items()},
+        }
+        for name, (dtype, units, long_name) in cols.items():
+            ds = self._column(g, name, dtype)
+            if units:
+                ds.attrs["units"] = units
+            ds.attrs["long_name"] = long_name
+            ds.dims[0].attach_scale(pt)
+        self._ds.update({f"truth/{n}": g[n] for n in ("truth_point", *cols)})
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle's products (buffered; flushed every ``FLUSH_CYCLES`` cycles).
 
-        ``truth`` is accepted for the common writer interface; HDF5 outputs do not
-        carry the ground truth (it stays in the input recording).
+        ``truth``: the input's ground truth of this cycle (TruthObjects) or None;
+        the ``truth`` group is created at the first cycle that has some.
         """
         if self._f is None:
             raise RuntimeError("use Hdf5ProductWriter as a context manager")
+        if self._origin_s is None:
+            units, self._origin_s = time_units(result.time_s)
+            self._f["time"].attrs["units"] = units
+            self._f["targets/time"].attrs["units"] = units
         if self.image:
-            if result.image_db is None:
-                raise ValueError("image output requested but the result has no image")
-            if result.image_db.shape != self._image_shape:
-                raise ValueError(
-                    f"cycle {result.index}: image shape {result.image_db.shape} is not "
-                    f"(range bins, azimuths) = {self._image_shape}"
-                )
-            rounded = round_mantissa(result.image_db)
-            self._buf_chunks.append(encode_shuffle_deflate(rounded, level=self.compression_level))
-        self._buf_time.append(result.time_s)
+            self._buf_chunks.append(self._image_chunk(result))
+        t = result.time_s - self._origin_s
+        self._buf_time.append(t)
         self._buf_cycle.append(result.index)
+        self._buf_averaged.append(result.cycles_averaged)
         if len(result.targets):
-            self._buf_targets.append(result.targets.as_dict())
+            cols = result.targets.as_dict()
+            self._buf_targets.append({**cols, "time": cols["time"] - self._origin_s})
+        if truth is not None:
+            self._has_truth = True
+            for o in truth:
+                row = {k: getattr(o, field) for k, (field, _, _) in TRUTH_VARIABLES.items()}
+                self._buf_truth.append(
+                    {"cycle": result.index, "time": t, "object_id": o.object_id, **row}
+                )
         if len(self._buf_time) >= FLUSH_CYCLES:
             self._flush()
             self._file.check()
+
+    def _image_chunk(self, result: CycleResult) -> bytes:
+        """The encoded chunk of one cycle's image; MUSIC rows with no wave become NaN."""
+        if result.image_db is None:
+            raise ValueError("image output requested but the result has no image")
+        if result.image_db.shape != self._image_shape:
+            raise ValueError(
+                f"cycle {result.index}: image shape {result.image_db.shape} is not "
+                f"(range bins, azimuths) = {self._image_shape}"
+            )
+        rounded = round_mantissa(result.image_db)
+        if self._method == "music" and result.image_waves is not None:
+            empty = np.asarray(result.image_waves) == 0
+            if empty.any():
+                rounded = np.array(rounded, dtype=np.float32)
+                rounded[empty] = np.nan
+        return encode_shuffle_deflate(rounded, level=self.compression_level)
 
     def _flush(self) -> None:
         f = self._f
@@ -357,15 +492,21 @@ class Hdf5ProductWriter(ProductWriter):
         # a dataset's cached chunks when its last handle closes, and handles looked up
         # per flush close whenever Python collects them, which made the allocation
         # order, and so the file's bytes, differ from run to run.
-        if not self._ds:
-            names = ["time", "cycle", *(["image"] if self.image else [])]
-            self._ds = {name: f[name] for name in names}
+        if "time" not in self._ds:
+            names = ["time", "cycle", "cycles_averaged", *(["image"] if self.image else [])]
+            self._ds.update({name: f[name] for name in names})
             self._ds.update({f"targets/{n}": f["targets"][n] for n in ("target", *TARGET_FIELDS)})
+        if self._has_truth and "truth/cycle" not in self._ds:
+            self._open_truth()
         ds = self._ds
         n = len(self._buf_time)
         if n:
             i = self._n_cycles
-            for name, buf in (("time", self._buf_time), ("cycle", self._buf_cycle)):
+            for name, buf in (
+                ("time", self._buf_time),
+                ("cycle", self._buf_cycle),
+                ("cycles_averaged", self._buf_averaged),
+            ):
                 ds[name].resize((i + n,))
                 ds[name][i : i + n] = buf
             if self.image:
@@ -387,8 +528,24 @@ class Hdf5ProductWriter(ProductWriter):
             for name, values in cols.items():
                 ds[f"targets/{name}"][j : j + m] = values
             self._n_targets += m
+        if self._buf_truth:
+            self._flush_truth()
         self._buf_time, self._buf_cycle, self._buf_chunks, self._buf_targets = [], [], [], []
+        self._buf_averaged, self._buf_truth = [], []
         f.flush()  # write the cached chunks now, at the same point in every run
+
+    def _flush_truth(self) -> None:
+        ds, rows = self._ds, self._buf_truth
+        j, m = self._n_truth, len(rows)
+        for name in ("truth_point", "cycle", "time", "object_id", *TRUTH_VARIABLES):
+            ds[f"truth/{name}"].resize((j + m,))
+        ds["truth/truth_point"][j : j + m] = np.arange(j, j + m)
+        for name in ("cycle", "time", "object_id", *TRUTH_VARIABLES):
+            values = [r[name] for r in rows]
+            ds[f"truth/{name}"][j : j + m] = (
+                np.array(values, dtype=object) if name == "object_id" else values
+            )
+        self._n_truth += m
 
     def _close(self, ok: bool) -> None:
         f, self._f = self._f, None

@@ -34,6 +34,8 @@ class _Result:
     time_s: float
     image_db: NDArray[np.float32]
     targets: TargetList
+    image_waves: None = None
+    cycles_averaged: int = 1
 
 
 def _image(rng: np.random.Generator, bins: int = BINS, angles: int = ANGLES) -> NDArray[np.float32]:

@@ -33,11 +33,13 @@ def test_hdf5_in_xarray(outputs: dict[str, Path]) -> None:
         assert ds["image"].dtype == np.float32
         # The grid follows the scene's field of view, +-60 deg by 0.1 deg.
         assert ds.sizes == {"time": 60, "range": 256, "azimuth": 1201}
-        assert ds["time"].attrs["units"] == "s"
+        # CF time: decoded to datetimes, seconds since the first cycle (t = 0 in a simulation)
+        assert ds["time"].encoding["units"] == "seconds since 1970-01-01T00:00:00Z"
         assert ds["range"].attrs["units"] == "m"
-        assert ds["azimuth"].attrs["units"] == "deg"
-        assert ds["image"].attrs["units"] == "dB"
-        np.testing.assert_allclose(np.diff(ds["time"].values), 0.05, atol=1e-9)
+        assert ds["azimuth"].attrs["units"] == "degree"
+        assert ds["image"].attrs["units"] == "0.1 lg(re 1)"  # UDUNITS for dB re 1 (MUSIC)
+        steps_s = np.diff(ds["time"].values) / np.timedelta64(1, "s")
+        np.testing.assert_allclose(steps_s, 0.05, atol=1e-9)
         assert json.loads(ds.attrs["pipeline_config"])["alpha"] == 0.9
         assert json.loads(ds.attrs["radar_config"])["num_channels"] == 8
         assert ds.attrs["source"] == "side-by-side.mcap"
@@ -48,10 +50,12 @@ def test_hdf5_in_xarray(outputs: dict[str, Path]) -> None:
         assert abs(float(peak["range"].values[0]) - 50.0) < 1.0
     with xr.open_dataset(outputs["h5"], group="targets", engine="h5netcdf") as tg:
         names = ["cycle", "time", "range", "azimuth", "x", "y", "power", "snr"]
-        units = ["1", "s", "m", "deg", "m", "m", "dB", "dB"]
+        units = ["1", None, "m", "degree", "m", "m", "0.1 lg(re 1 V2)", "0.1 lg(re 1)"]
         for name, unit in zip(names, units, strict=True):
             assert tg[name].dims == ("target",)
-            assert tg[name].attrs["units"] == unit
+            if unit is not None:
+                assert tg[name].attrs["units"] == unit
+        assert tg["time"].encoding["units"] == "seconds since 1970-01-01T00:00:00Z"
         near = np.abs(tg["range"].values - 50.0) < 1.0
         assert near.sum() >= 100  # two vehicles x ~50 cycles
         np.testing.assert_allclose(
