@@ -215,7 +215,8 @@ def test_info_hdf5_process_output(synthetic_recording, tmp_path, image):
     assert var["targets/cluster_size"]["units"] == "1"
     if image:
         assert var["image"]["dims"] == ["time", "range", "azimuth"]
-        assert var["image"]["shape"] == [12, n_bins, n_az] and var["image"]["units"] == "0.1 lg(re 1)"
+        assert var["image"]["shape"] == [12, n_bins, n_az]
+        assert var["image"]["units"] == "0.1 lg(re 1)"  # dB re 1: MUSIC's pseudo-spectrum
         assert info["image"]["range_bins"] == n_bins and info["image"]["azimuth_bins"] == n_az
     else:
         assert "image" not in var and info["image"] is None

@@ -101,9 +101,7 @@ def _json_value(value: Any) -> Any:
     return value
 
 
-def print_rows(
-    path: Path, select: Any, fmt: str, tracks: bool, stream: Any = None
-) -> int:
+def print_rows(path: Path, select: Any, fmt: str, tracks: bool, stream: Any = None) -> int:
     """Print the targets (or tracks) of the process output ``path``; return the row count.
 
     ``select``: a :class:`~radarcli.io.process_outputs.CycleSelection`; ``fmt``:

@@ -117,7 +117,9 @@ def time_units(first_time_s: float | None) -> tuple[str, float]:
         return "seconds since 1970-01-01T00:00:00Z", 0.0
     us = int(np.floor(first_time_s * 1e6))
     origin = dt.datetime(1970, 1, 1, tzinfo=dt.UTC) + dt.timedelta(microseconds=us)
-    text = origin.strftime("%Y-%m-%dT%H:%M:%S") + (f".{origin.microsecond:06d}" if us % 1_000_000 else "")
+    text = origin.strftime("%Y-%m-%dT%H:%M:%S")
+    if us % 1_000_000:
+        text += f".{origin.microsecond:06d}"
     return f"seconds since {text}Z", us / 1e6
 
 
@@ -129,6 +131,8 @@ def image_reference(method: str) -> tuple[str, str]:
             "wave, which is stored as NaN (_FillValue)"
         )
     return DB_RE_1_V2, "1 V^2 per source at the ADC input"
+
+
 _CYCLES_AVERAGED = (
     "cycles in the time average of the covariance after this cycle (1: first after a (re)start)"
 )
@@ -455,7 +459,7 @@ class Hdf5ProductWriter(ProductWriter):
         self._buf_cycle.append(result.index)
         self._buf_averaged.append(result.cycles_averaged)
         if len(result.targets):
-            cols = result.targets.as_dict()
+            cols: dict[str, Any] = result.targets.as_dict()
             self._buf_targets.append({**cols, "time": cols["time"] - self._origin_s})
         if truth is not None:
             self._has_truth = True

@@ -123,7 +123,7 @@ class CycleSelection:
 
     @staticmethod
     def parse(cycle: int | None, time_range: str | None) -> CycleSelection:
-        """From the command line: ``--cycle N`` and ``--time-range A:B`` (either end may be empty)."""
+        """From ``--cycle N`` and ``--time-range A:B`` (either end may be left out)."""
         if time_range is None:
             return CycleSelection(cycle=cycle)
         parts = time_range.split(":")
@@ -258,7 +258,9 @@ def _mcap_messages(path: Path, topics: set[str]) -> Iterator[tuple[str, Any, int
             try:
                 obj = json.loads(message.data)
             except (UnicodeDecodeError, json.JSONDecodeError) as err:
-                raise RecordingError(f"{path}: {topic}: message is not valid JSON ({err})") from None
+                raise RecordingError(
+                    f"{path}: {topic}: message is not valid JSON ({err})"
+                ) from None
             if not isinstance(obj, dict):
                 raise RecordingError(f"{path}: {topic}: message is not a JSON object")
             yield topic, obj, message.log_time
