@@ -137,3 +137,11 @@ def make_recording(tmp_path: Path) -> Callable[..., SyntheticRecording]:
 def synthetic_recording(make_recording: Callable[..., SyntheticRecording]) -> SyntheticRecording:
     """A 12-cycle recording with ground truth (small radar, 12-bit complex ADC)."""
     return make_recording("synthetic.mcap")
+
+
+@pytest.fixture(scope="session")
+def sbs_outputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """A 20-cycle side-by-side recording and its process outputs (tests/_process_outputs.py)."""
+    from tests._process_outputs import make_sbs_outputs
+
+    return make_sbs_outputs(tmp_path_factory.mktemp("sbs-outputs"))

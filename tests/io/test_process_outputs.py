@@ -1,0 +1,125 @@
+"""The lazy readers of process outputs: HDF5 and MCAP give the same targets, truth and image."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from radarcli.errors import RecordingError, UsageError
+from radarcli.io import process_outputs as po
+from radarcli.io.recording import open_recording
+from tests._process_outputs import OUTPUT_CYCLES, TRACKS, write_h5_tracks, write_mcap_tracks
+
+ALL = po.CycleSelection()
+
+
+def test_targets_are_the_same_in_both_formats_and_at_the_cars(sbs_outputs):
+    a = po.concat(po.read_targets(sbs_outputs["h5"], ALL))
+    b = po.concat(po.read_targets(sbs_outputs["mcap"], ALL))
+    assert set(a) == set(po.TARGET_COLUMNS) == set(b)
+    for name in po.TARGET_COLUMNS:
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
+    last = a["cycle"] == OUTPUT_CYCLES - 1
+    assert last.sum() == 2  # the two cars side by side, 50 m ahead at 0 and -4 deg
+    np.testing.assert_allclose(a["range"][last], 50.0, atol=0.4)
+    np.testing.assert_allclose(np.sort(a["azimuth"][last]), [-4.0, 0.0], atol=0.3)
+    np.testing.assert_allclose(a["time"][last], 0.05 * (OUTPUT_CYCLES - 1), atol=1e-9)
+
+
+def test_selection_by_cycle_and_time(sbs_outputs):
+    for fmt in ("h5", "mcap"):
+        one = po.concat(po.read_targets(sbs_outputs[fmt], po.CycleSelection(cycle=7)))
+        assert set(one["cycle"].tolist()) == {7}
+        sel = po.CycleSelection.parse(None, "0.5:0.6")  # cycles 10, 11, 12 at 0.05 s
+        span = po.concat(po.read_targets(sbs_outputs[fmt], sel))
+        assert set(span["cycle"].tolist()) == {10, 11, 12}
+        open_end = po.concat(po.read_targets(sbs_outputs[fmt], po.CycleSelection.parse(None, ":0")))
+        assert set(open_end["cycle"].tolist()) == {0}
+
+
+@pytest.mark.parametrize(
+    ("cycle", "text", "message"),
+    [
+        (None, "1", "expected A:B"),
+        (None, "a:2", "expected A:B"),
+        (None, "3:1", "needs finite A <= B"),
+        (2, "0:1", "exclude each other"),
+        (-1, None, "must be >= 0"),
+    ],
+)
+def test_bad_selection_is_a_usage_error(cycle, text, message):
+    with pytest.raises(UsageError, match=message):
+        po.CycleSelection.parse(cycle, text)
+
+
+def test_truth_of_both_formats_is_the_recordings(sbs_outputs):
+    with open_recording(sbs_outputs["recording"]) as rec:
+        objs = [(c.index, o) for c in rec.cycles() for o in c.truth or ()]
+    for fmt in ("h5", "mcap"):
+        assert po.has_truth(sbs_outputs[fmt])
+        t = po.concat(po.read_truth(sbs_outputs[fmt], ALL))
+        assert t["cycle"].tolist() == [i for i, _ in objs]
+        assert t["object_id"].tolist() == [o.object_id for _, o in objs]
+        np.testing.assert_array_equal(t["range"], [o.range_m for _, o in objs])
+        np.testing.assert_array_equal(t["azimuth"], [o.azimuth_deg for _, o in objs])
+        np.testing.assert_array_equal(t["y"], [o.y_m for _, o in objs])
+
+
+def test_image_is_the_same_in_both_formats(sbs_outputs):
+    a = po.read_image(sbs_outputs["h5"], 12)
+    b = po.read_image(sbs_outputs["mcap"], 12)
+    assert a.cycle == b.cycle == 12 and a.time_s == pytest.approx(b.time_s) == 0.6
+    np.testing.assert_array_equal(a.range_m, b.range_m)
+    np.testing.assert_array_equal(a.azimuth_deg, b.azimuth_deg)
+    assert np.all(np.diff(a.azimuth_deg) > 0) and np.all(np.diff(a.range_m) > 0)
+    # HDF5 has NaN in the bins without a wave, MCAP the 0 dB the pipeline computed there
+    # (P = a^H a / a^H a = 1 up to rounding: within 1e-6 dB)
+    empty = np.isnan(a.image_db)
+    assert 0.5 < empty.mean() < 1.0
+    np.testing.assert_allclose(b.image_db[empty], 0.0, atol=1e-6)
+    np.testing.assert_array_equal(a.image_db[~empty], b.image_db[~empty])
+    r, az = np.unravel_index(np.nanargmax(a.image_db), a.image_db.shape)
+    assert abs(a.range_m[r] - 50.0) < 1.0
+    assert min(abs(a.azimuth_deg[az]), abs(a.azimuth_deg[az] + 4.0)) < 1.0
+    last = po.read_image(sbs_outputs["mcap"], None)
+    assert last.cycle == OUTPUT_CYCLES - 1
+
+
+def test_image_of_a_missing_cycle_names_the_span(sbs_outputs):
+    with pytest.raises(UsageError, match=r"--cycle 99: no such cycle \(cycles 0\.\.19\)"):
+        po.read_image(sbs_outputs["h5"], 99)
+    with pytest.raises(UsageError, match="--cycle 99: no such cycle"):
+        po.read_image(sbs_outputs["mcap"], 99)
+
+
+def test_a_recording_is_not_a_process_output(sbs_outputs, tmp_path):
+    with pytest.raises(RecordingError, match="not a radarcli process output"):
+        list(po.read_targets(sbs_outputs["recording"], ALL))
+    text = tmp_path / "notes.txt"
+    text.write_text("hello")
+    with pytest.raises(RecordingError, match="not an HDF5 or MCAP file"):
+        po.read_targets(text, ALL)
+
+
+def test_tracks_of_both_formats(sbs_outputs, tmp_path):
+    h5 = tmp_path / "tracked.h5"
+    h5.write_bytes(sbs_outputs["h5"].read_bytes())
+    write_h5_tracks(h5)
+    mc = tmp_path / "tracked.mcap"
+    write_mcap_tracks(mc)
+    for path in (h5, mc):
+        assert po.has_tracks(path)
+        t = po.concat(po.read_tracks(path, ALL))
+        assert t["track_id"].tolist() == TRACKS["track_id"]
+        assert t["status"].tolist() == TRACKS["status"]
+        np.testing.assert_allclose(t["range"], TRACKS["range"])
+        five = po.concat(po.read_tracks(path, po.CycleSelection(cycle=5)))
+        assert five["track_id"].tolist() == [0] and five["status"].tolist() == [2]
+    np.testing.assert_allclose(po.concat(po.read_tracks(mc, ALL))["time"], [0, 0, 0.05])
+
+
+def test_no_tracks_is_a_usage_error(sbs_outputs):
+    for fmt in ("h5", "mcap"):
+        assert not po.has_tracks(sbs_outputs[fmt])
+        with pytest.raises(UsageError, match="has no tracks"):
+            po.read_tracks(sbs_outputs[fmt], ALL)
