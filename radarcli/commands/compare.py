@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -57,7 +59,8 @@ def run_detection_study(
         snr_db=_floats("snr", opts["snr"]),
         noise_cells=opts["noise_cells"],
     )
-    s = detection_study(cfg)
+    with _progress("detection study") as on_step:
+        s = detection_study(cfg, on_step=on_step)
     return report.format_detection_study(s), report.detection_study_json(s), s
 
 
@@ -95,6 +98,37 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
     return report.format_snr_study(t), report.snr_study_json(t), t
 
 
+def _wrote(paths: list[Path]) -> None:
+    """List the figures written, one line each on stderr (stdout keeps the table or JSON)."""
+    for path in paths:
+        click.echo(f"wrote {path}", err=True)
+
+
+@contextlib.contextmanager
+def _progress(label: str) -> Iterator[Callable[[int, int | None], None]]:
+    """An ``on_cycle(done, total)`` that draws a progress bar on stderr when it is a terminal.
+
+    For runs that take over a second: a recording's cycles, the detection study's points.
+    """
+    import sys
+
+    bar: Any = None
+
+    def on_cycle(done: int, total: int | None) -> None:
+        nonlocal bar
+        if not sys.stderr.isatty():
+            return
+        if bar is None:
+            bar = click.progressbar(length=total or 0, label=label, file=sys.stderr).__enter__()
+        bar.update(done - bar.pos)
+
+    try:
+        yield on_cycle
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+
+
 @click.command("compare")
 @click.argument("recording", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
@@ -111,12 +145,20 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
     "--plot",
     "plot_dir",
     type=click.Path(file_okay=False, path_type=Path),
-    help="Write PNG figures into this directory (needs the plot extra: matplotlib).",
+    help="Write the figures into this directory (created if missing; needs the plot extra: "
+    "matplotlib) and list them on stderr.",
+)
+@click.option(
+    "--plot-format",
+    type=click.Choice(["png", "svg", "pdf"]),
+    default="png",
+    show_default=True,
+    help="Figure format: PNG at 150 dpi, or SVG / PDF (vector, for papers).",
 )
 @click.option(
     "--plot-cycle", type=int, default=None, help="Cycle index of the pictures (default: last)."
 )
-@click.option("--force", is_flag=True, help="Overwrite existing PNG files.")
+@click.option("--force", is_flag=True, help="Overwrite existing figure files.")
 @click.option(
     "--gate-range-m", type=float, default=2.0, show_default=True, help="Matching gate in range (m)."
 )
@@ -211,6 +253,7 @@ def command(
     pipelines: tuple[str, ...],
     as_json: bool,
     plot_dir: Path | None,
+    plot_format: str,
     plot_cycle: int | None,
     force: bool,
     gate_range_m: float,
@@ -254,11 +297,12 @@ def command(
             from radarcli.compare import plots
 
             if study == "snapshots":
-                plots.plot_snapshot_study(result, plot_dir, force=force)
+                path = plots.plot_snapshot_study(result, plot_dir, force=force, fmt=plot_format)
             elif study == "snr":
-                plots.plot_snr_study(result, plot_dir, force=force)
+                path = plots.plot_snr_study(result, plot_dir, force=force, fmt=plot_format)
             else:
-                plots.plot_detection_study(result, plot_dir, force=force)
+                path = plots.plot_detection_study(result, plot_dir, force=force, fmt=plot_format)
+            _wrote([path])
         click.echo(json.dumps(obj, indent=2, allow_nan=False) if as_json else text)
         return
 
@@ -278,13 +322,20 @@ def command(
         from radarcli.compare.plots import require_matplotlib
 
         require_matplotlib()  # fail before the recording is processed
-    result = compare_recording(
-        recording, configs, gate, images=plot_dir is not None, plot_cycle=plot_cycle, strict=strict
-    )
+    with _progress(recording.name) as on_cycle:
+        result = compare_recording(
+            recording,
+            configs,
+            gate,
+            images=plot_dir is not None,
+            plot_cycle=plot_cycle,
+            strict=strict,
+            on_cycle=on_cycle,
+        )
     if plot_dir is not None:
         from radarcli.compare.plots import plot_comparison
 
-        plot_comparison(result, plot_dir, force=force)
+        _wrote(plot_comparison(result, plot_dir, force=force, fmt=plot_format))
     if as_json:
         click.echo(json.dumps(report.comparison_json(result), indent=2, allow_nan=False))
     else:

@@ -49,6 +49,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -518,8 +519,14 @@ def default_snr_grid(ideal_snr_at_pd90_db: float) -> tuple[float, ...]:
     return tuple(base + 0.5 * i for i in range(-4, 6))
 
 
-def detection_study(cfg: DetectionStudyConfig) -> DetectionStudy:
-    """Run the study (module docstring); seeded, so the same config gives the same numbers."""
+def detection_study(
+    cfg: DetectionStudyConfig, on_step: Callable[[int, int], None] | None = None
+) -> DetectionStudy:
+    """Run the study (module docstring); seeded, so the same config gives the same numbers.
+
+    ``on_step(done, total)`` is called after each SNR point and after the
+    false-alarm run (progress: the study takes tens of seconds).
+    """
     t0 = time.perf_counter()
     pcfg = cfg.resolved_pipeline()
     radar = study_radar(cfg.num_range_bins)
@@ -544,15 +551,22 @@ def detection_study(cfg: DetectionStudyConfig) -> DetectionStudy:
         model[t] = theory.cfar_exceedance_probability(det.factor(t, steady), nodes_t, n, w_t)
     range_m = cfg.target_bin * radar.range_resolution_m
     curves = []
+    grids: dict[int, tuple[float, ...]] = {}
+    ideal90s: dict[int, float] = {}
     for m in cfg.swerling:
         sw: theory.Swerling = 0 if m == 0 else 1
         ideal90 = theory.snr_for_pd(PD_REFERENCE, pfa, n, weights, k, sw, threshold=threshold)
         if cfg.snr_db is not None:
-            grid = tuple(cfg.snr_db)
+            grids[m] = tuple(cfg.snr_db)
         elif cfg.snr_offsets_db is not None:
-            grid = tuple(ideal90 + o for o in cfg.snr_offsets_db)
+            grids[m] = tuple(ideal90 + o for o in cfg.snr_offsets_db)
         else:
-            grid = default_snr_grid(ideal90)
+            grids[m] = default_snr_grid(ideal90)
+        ideal90s[m] = ideal90
+    total, done = sum(len(g) for g in grids.values()) + 1, 0
+    for m in cfg.swerling:
+        sw = 0 if m == 0 else 1
+        grid, ideal90 = grids[m], ideal90s[m]
         pd, err, ideal = [], [], []
         for j, snr in enumerate(grid):
             rcs = rcs_for_snr_dbsm(radar, pcfg.window, range_m, snr)
@@ -564,6 +578,9 @@ def detection_study(cfg: DetectionStudyConfig) -> DetectionStudy:
             ideal.append(
                 theory.detection_probability(snr, pfa, n, weights, k, sw, threshold=threshold)
             )
+            done += 1
+            if on_step is not None:
+                on_step(done, total)
         curves.append(
             DetectionCurve(
                 label=_LABELS[m],
@@ -586,6 +603,8 @@ def detection_study(cfg: DetectionStudyConfig) -> DetectionStudy:
     fa = false_alarms(
         pipe, np.random.default_rng([cfg.seed, 2]), warmup, cells, min_cycles=20 * warmup
     )
+    if on_step is not None:
+        on_step(total, total)
     alpha = det.config.alpha if test == "averaged" else 0.0
     return DetectionStudy(
         config=cfg,

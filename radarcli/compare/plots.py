@@ -1,47 +1,26 @@
-"""PNG figures of a comparison and of the studies (matplotlib, the ``plot`` extra).
+"""Figures of a comparison and of the studies (matplotlib, the ``plot`` extra).
 
-matplotlib is imported lazily and used through its object-oriented API
-(``Figure`` rendered by Agg), so no GUI backend and no global pyplot state is
-involved. Each PNG is written atomically. Every figure names the recording and
-the cycle in its title, and has axes with units and a legend.
+PNG, SVG or PDF (:mod:`radarcli.figures`), each written atomically. Every
+figure names the recording, the cycle and its time in its title, and has axes
+with units and a legend.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from radarcli.compare.detection_study import PD_REFERENCE, DetectionStudy
 from radarcli.compare.run import Comparison, PlotSnapshot
 from radarcli.compare.studies import SnapshotStudy, SnrStudy, StudyConfig
-from radarcli.errors import RadarcliError, UsageError
-from radarcli.io.atomic import atomic_path
+from radarcli.errors import UsageError
+from radarcli.figures import check_format
+from radarcli.figures import figure as _figure
+from radarcli.figures import require_matplotlib as require_matplotlib
+from radarcli.figures import save as _save
 
-_DPI = 100
 _FLOOR_DB = -40.0
-
-
-def _figure(width_in: float, height_in: float) -> Any:
-    try:
-        from matplotlib.figure import Figure
-    except ImportError:
-        raise RadarcliError(
-            "--plot needs matplotlib, which is not installed: pip install 'radarcli[plot]'"
-        ) from None
-    return Figure(figsize=(width_in, height_in), dpi=_DPI, layout="constrained")
-
-
-def require_matplotlib() -> None:
-    """Raise the ``pip install 'radarcli[plot]'`` error now when matplotlib is missing."""
-    _figure(1, 1)
-
-
-def _save(fig: Any, path: Path, force: bool) -> Path:
-    with atomic_path(path, force=force) as tmp:
-        fig.savefig(tmp, format="png", dpi=_DPI)
-    return path
 
 
 def _out_dir(out_dir: str | Path) -> Path:
@@ -82,23 +61,22 @@ def plot_spectra(c: Comparison, path: Path, *, force: bool = False) -> Path:
     if s is None or not s.image_db:
         raise UsageError("spectra plot: the comparison kept no radar image (images=True)")
     b = spectrum_bin(s, c.range_resolution_m)
-    fig = _figure(7.0, 4.2)
+    fig = _figure(9.0, 4.2)
     ax = fig.add_subplot()
     for name, img in s.image_db.items():
         row = img[b].astype(np.float64)
         ax.plot(s.azimuth_deg[name], row - row.max(), label=name, linewidth=1.4)
     if s.truth:
         near = [t for t in s.truth if abs(t[1] - s.range_m[b]) <= 1.5 * c.range_resolution_m]
+        # One legend entry per object (its own line style): labels on the plot overlapped
+        # for objects a few degrees apart.
         for k, (oid, _, az) in enumerate(near):
             ax.axvline(
                 az,
                 color="k",
-                linestyle="--",
+                linestyle=("--", ":", "-.", (0, (5, 1, 1, 1)))[k % 4],
                 linewidth=1.0,
-                label="true direction" if k == 0 else None,
-            )
-            ax.annotate(
-                oid, (az, 1.0), textcoords="offset points", xytext=(3, -12 - 11 * k), fontsize=8
+                label=f"true direction {oid} ({az:+.1f} deg)",
             )
     ax.set_xlabel("azimuth (deg, positive left)")
     ax.invert_xaxis()  # left of the vehicle on the left, as in the radar image
@@ -106,7 +84,7 @@ def plot_spectra(c: Comparison, path: Path, *, force: bool = False) -> Path:
     ax.set_ylim(_FLOOR_DB, 3.0)
     ax.set_title(f"Spectra at range {s.range_m[b]:.1f} m: {_where(c)}", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)  # beside the curves
     return _save(fig, path, force)
 
 
@@ -152,18 +130,29 @@ def plot_images(c: Comparison, path: Path, *, force: bool = False) -> Path:
 
 def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
     """Target positions over the recording, distance against lateral position (Fig. 8)."""
-    fig = _figure(3.4 * len(c.runs) + 0.6, 4.8)
+    fig = _figure(3.4 * len(c.runs) + 1.4, 4.8)
     axes = fig.subplots(1, len(c.runs), squeeze=False, sharey=True, sharex=True)[0]
+    t0, t1 = c.time_span_s
+    points = None
     for ax, run in zip(axes, c.runs, strict=True):
-        # Targets grey, each true object its own colour drawn on top: an object
-        # at a fixed position (a single point) stays visible among its targets.
-        ax.scatter(run.target_y_m, run.target_x_m, s=6, alpha=0.6, color="0.45", label="targets")
+        # Targets coloured by time since the first cycle; each true object a line
+        # drawn on top (black shades: the colour map is for time).
+        points = ax.scatter(
+            run.target_y_m,
+            run.target_x_m,
+            s=6,
+            c=run.target_time_s - t0,
+            cmap="viridis",
+            vmin=0.0,
+            vmax=max(t1 - t0, 1e-9),
+            label="targets",
+        )
         for k, (oid, (tx, ty)) in enumerate(c.truth_tracks.items()):
             ax.plot(
                 ty,
                 tx,
                 "-o",
-                color=f"C{k}",
+                color=("k", "0.45", "tab:red", "tab:orange")[k % 4],
                 linewidth=1.4,
                 markersize=4,
                 markevery=10,
@@ -181,19 +170,26 @@ def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
         xs = np.concatenate([v[0] for v in c.truth_tracks.values()])
         axes[0].set_xlim(float(ys.max()) + 6.0, float(ys.min()) - 6.0)
         axes[0].set_ylim(max(0.0, float(xs.min()) - 15.0), float(xs.max()) + 15.0)
-    fig.suptitle(f"Targets over {Path(c.recording).name}, cycles 0..{c.cycles - 1}", fontsize=10)
+    fig.colorbar(points, ax=list(axes), label="time since the first cycle (s)")
+    fig.suptitle(
+        f"Targets over {Path(c.recording).name}: {c.cycles} cycles, t = {t0:.2f}..{t1:.2f} s",
+        fontsize=10,
+    )
     return _save(fig, path, force)
 
 
-def plot_comparison(c: Comparison, out_dir: str | Path, *, force: bool = False) -> list[Path]:
-    """Write ``<stem>_spectra.png``, ``<stem>_image.png`` and ``<stem>_tracks.png``; return them."""
+def plot_comparison(
+    c: Comparison, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
+) -> list[Path]:
+    """Write ``<stem>_spectra.FMT``, ``<stem>_image.FMT`` and ``<stem>_tracks.FMT``; return them."""
+    check_format(fmt)
     d = _out_dir(out_dir)
     stem = Path(c.recording).stem
     require_matplotlib()  # fail before any file is written
     return [
-        plot_spectra(c, d / f"{stem}_spectra.png", force=force),
-        plot_images(c, d / f"{stem}_image.png", force=force),
-        plot_tracks(c, d / f"{stem}_tracks.png", force=force),
+        plot_spectra(c, d / f"{stem}_spectra.{fmt}", force=force),
+        plot_images(c, d / f"{stem}_image.{fmt}", force=force),
+        plot_tracks(c, d / f"{stem}_tracks.{fmt}", force=force),
     ]
 
 
@@ -201,7 +197,9 @@ def _angles(cfg: StudyConfig) -> str:
     return ", ".join(f"{a:g}" for a in cfg.azimuth_deg)
 
 
-def plot_snapshot_study(s: SnapshotStudy, out_dir: str | Path, *, force: bool = False) -> Path:
+def plot_snapshot_study(
+    s: SnapshotStudy, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
+) -> Path:
     """Resolution probability against N (conventional) with the proposed method at N = 3."""
     d = _out_dir(out_dir)
     cfg = s.config
@@ -230,10 +228,12 @@ def plot_snapshot_study(s: SnapshotStudy, out_dir: str | Path, *, force: bool = 
         f"{cfg.snr_db:g} dB, {cfg.trials} trials",
         fontsize=9,
     )
-    return _save(fig, d / "study_snapshots.png", force)
+    return _save(fig, d / f"study_snapshots.{check_format(fmt)}", force)
 
 
-def plot_snr_study(s: SnrStudy, out_dir: str | Path, *, force: bool = False) -> Path:
+def plot_snr_study(
+    s: SnrStudy, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
+) -> Path:
     """Azimuth RMSE against SNR of each method, with its Cramér-Rao bound dashed."""
     d = _out_dir(out_dir)
     cfg = s.config
@@ -253,10 +253,12 @@ def plot_snr_study(s: SnrStudy, out_dir: str | Path, *, force: bool = False) -> 
         f"SNR study: K={cfg.num_channels}, waves at {_angles(cfg)} deg, {cfg.trials} trials",
         fontsize=9,
     )
-    return _save(fig, d / "study_snr.png", force)
+    return _save(fig, d / f"study_snr.{check_format(fmt)}", force)
 
 
-def plot_detection_study(s: DetectionStudy, out_dir: str | Path, *, force: bool = False) -> Path:
+def plot_detection_study(
+    s: DetectionStudy, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
+) -> Path:
     """Pd against per-element SNR: the pipeline (points, +-1 standard error), the ideal (dashed)."""
     d = _out_dir(out_dir)
     fig = _figure(6.5, 4.2)
@@ -287,4 +289,4 @@ def plot_detection_study(s: DetectionStudy, out_dir: str | Path, *, force: bool 
         f"{s.cycles} cycles/point",
         fontsize=9,
     )
-    return _save(fig, d / "study_detection.png", force)
+    return _save(fig, d / f"study_detection.{check_format(fmt)}", force)

@@ -13,7 +13,7 @@ one radar image per pipeline when pictures are wanted.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -75,6 +75,8 @@ class PipelineRun:
         None for a recording without ground truth.
     target_x_m, target_y_m : ndarray, shape (targets,), float64
         Every target of every cycle: forward and left position (m).
+    target_time_s : ndarray, shape (targets,), float64
+        Each target's cycle time (s, as recorded).
     """
 
     config: PipelineConfig
@@ -84,6 +86,7 @@ class PipelineRun:
     truth: TruthMetrics | None
     target_x_m: NDArray[np.float64]
     target_y_m: NDArray[np.float64]
+    target_time_s: NDArray[np.float64]
 
     @property
     def name(self) -> str:
@@ -129,6 +132,7 @@ class Comparison:
     agreements: tuple[Agreement, ...]
     truth_tracks: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
     snapshot: PlotSnapshot | None
+    time_span_s: tuple[float, float] = (0.0, 0.0)  # first and last cycle time (s)
 
 
 def compare_recording(
@@ -139,6 +143,7 @@ def compare_recording(
     images: bool = False,
     plot_cycle: int | None = None,
     strict: bool = False,
+    on_cycle: Callable[[int, int | None], None] | None = None,
 ) -> Comparison:
     """Run every pipeline on the cycles of one recording, decoded once.
 
@@ -151,6 +156,8 @@ def compare_recording(
         pipelines then compute the image every cycle, which the timing includes).
     plot_cycle : cycle index of the pictures (default: the last cycle).
     strict : a truncated recording is an error instead of a warning.
+    on_cycle : called as ``on_cycle(done, total)`` after each cycle (progress;
+        ``total`` is None for a truncated recording).
     """
     from radarcli.io.recording import open_recording
     from radarcli.pipeline import Pipeline
@@ -171,6 +178,9 @@ def compare_recording(
         evals: list[list[CycleEvaluation]] = [[] for _ in pipes]
         xs: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
         ys: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
+        ts: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
+        first_time_s: float | None = None
+        last_time_s = 0.0
         pairs = [(i, j) for i in range(len(pipes)) for j in range(i + 1, len(pipes))]
         agree: dict[tuple[int, int], list[AgreementCycle]] = {p: [] for p in pairs}
         tracks: dict[str, tuple[list[float], list[float]]] = {}
@@ -193,6 +203,9 @@ def compare_recording(
                 n_targets[k] += len(res.targets)
                 xs[k].append(res.targets.x)
                 ys[k].append(res.targets.y)
+                ts[k].append(np.full(len(res.targets), cyc.time_s))
+            first_time_s = cyc.time_s if first_time_s is None else first_time_s
+            last_time_s = cyc.time_s
             truth = cyc.truth
             if truth is not None:
                 has_truth = True
@@ -241,6 +254,8 @@ def compare_recording(
                     if truth is None
                     else tuple((o.object_id, o.range_m, o.azimuth_deg) for o in truth),
                 )
+            if on_cycle is not None:
+                on_cycle(n_cycles, rec.num_cycles)
     if n_cycles == 0:
         raise RecordingError(f"{path}: the recording has no ADC cycles to compare")
     if images and snapshot is None:
@@ -254,6 +269,7 @@ def compare_recording(
             truth=truth_metrics(evals[k], radar.range_resolution_m) if has_truth else None,
             target_x_m=np.concatenate(xs[k]).astype(np.float64),
             target_y_m=np.concatenate(ys[k]).astype(np.float64),
+            target_time_s=np.concatenate(ts[k]).astype(np.float64),
         )
         for k, p in enumerate(pipes)
     )
@@ -267,4 +283,5 @@ def compare_recording(
         agreements=tuple(agreement(names[i], names[j], agree[(i, j)]) for i, j in pairs),
         truth_tracks={k: (np.asarray(v[0]), np.asarray(v[1])) for k, v in tracks.items()},
         snapshot=snapshot,
+        time_span_s=(last_time_s if first_time_s is None else first_time_s, last_time_s),
     )

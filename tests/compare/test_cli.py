@@ -123,15 +123,29 @@ def test_plot_writes_readable_pngs(side_by_side: Path, tmp_path: Path) -> None:
         "side-by-side_spectra.png",
         "side-by-side_tracks.png",
     ]
-    assert _png_size(out / "side-by-side_spectra.png") == (700, 420)
+    assert sorted(r.stderr.splitlines()[-3:]) == [f"wrote {out / n}" for n in names]
+    assert _png_size(out / "side-by-side_spectra.png") == (1350, 630)  # 9 x 4.2 in at 150 dpi
     w, h = _png_size(out / "side-by-side_image.png")
-    assert (w, h) == (2 * 360 + 80, 460)
+    assert (w, h) == (2 * 540 + 120, 690)
     for p in out.iterdir():
-        assert 10_000 < p.stat().st_size < 150_000
+        assert 10_000 < p.stat().st_size < 400_000
     again = _run("compare", str(side_by_side), "--plot", str(out))
     assert again.exit_code == 2 and "--force" in again.output
     r = _run("compare", "--study", "snr", "--trials", "10", "--cycles", "3", "--plot", str(out))
-    assert r.exit_code == 0 and _png_size(out / "study_snr.png") == (650, 420)
+    assert r.exit_code == 0 and _png_size(out / "study_snr.png") == (975, 630)
+    assert f"wrote {out / 'study_snr.png'}" in r.stderr
+
+
+@pytest.mark.parametrize("fmt", ["svg", "pdf"])
+def test_plot_vector_formats(side_by_side: Path, tmp_path: Path, fmt: str) -> None:
+    out = tmp_path / "figs"
+    r = _run("compare", str(side_by_side), "--plot", str(out), "--plot-format", fmt)
+    assert r.exit_code == 0, r.output
+    files = sorted(out.iterdir())
+    assert [p.suffix for p in files] == [f".{fmt}"] * 3
+    head = {"svg": b"<?xml", "pdf": b"%PDF-"}[fmt]
+    assert all(p.read_bytes().startswith(head) for p in files)
+    assert sorted(r.stderr.splitlines()[-3:]) == [f"wrote {p}" for p in files]
 
 
 @pytest.mark.parametrize(
