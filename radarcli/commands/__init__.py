@@ -6,7 +6,7 @@ import importlib
 
 import click
 
-_NAMES = ["simulate", "info", "process", "compare", "record", "targets"]
+_NAMES = ["simulate", "info", "process", "compare", "record", "targets", "plot"]
 
 
 def _load() -> list[click.Command]:

@@ -104,7 +104,12 @@ def plot_images(c: Comparison, path: Path, *, force: bool = False) -> Path:
         img = s.image_db[name][keep].astype(np.float64)
         img = np.maximum(img - img.max(), _FLOOR_DB)
         mesh = ax.pcolormesh(
-            s.azimuth_deg[name], s.range_m[keep], img, shading="nearest", cmap="viridis"
+            s.azimuth_deg[name],
+            s.range_m[keep],
+            img,
+            shading="nearest",
+            cmap="viridis",
+            rasterized=True,  # an image in SVG/PDF too: 300k cells as vector paths take ~10 s
         )
         if s.truth:
             ax.scatter(

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from radarcli.errors import RecordingError, UsageError
 from radarcli.io.hdf5_info import is_hdf5
+from radarcli.io.hdf5_products import image_reference
 
 #: Target columns and their units (UDUNITS; "1" = dimensionless count or index).
 TARGET_COLUMNS: dict[str, str] = {
@@ -99,6 +100,10 @@ _INT_COLUMNS = {"cycle", "cluster_size", "track_id", "status"}
 _HDF5_BLOCK_ROWS = 65536
 
 Columns = dict[str, NDArray[Any]]
+
+
+class NoImageError(RecordingError):
+    """The process output has no radar image (``process --no-image``)."""
 
 
 @dataclass(frozen=True)
@@ -498,7 +503,7 @@ def read_image(path: str | os.PathLike[str], cycle: int | None) -> CycleImage:
 def _h5_image(p: Path, cycle: int | None) -> CycleImage:
     with _open_h5(p) as f:
         if "image" not in f:
-            raise RecordingError(f"{p}: has no radar image (processed with --no-image)")
+            raise NoImageError(f"{p}: has no radar image (processed with --no-image)")
         cycles = f["cycle"][:]
         if cycles.size == 0:
             raise RecordingError(f"{p}: has no cycles")
@@ -543,7 +548,7 @@ def _mcap_image(p: Path, cycle: int | None) -> CycleImage:
     if pipe is None:
         raise RecordingError(f"{p}: channel {PIPELINE_TOPIC} is missing; not a process output")
     if not pipe.get("image_topic") or found is None:
-        raise RecordingError(f"{p}: has no radar image (processed with --no-image)")
+        raise NoImageError(f"{p}: has no radar image (processed with --no-image)")
     if cycle is not None and found[0] != cycle:
         raise UsageError(f"{p}: --cycle {cycle}: no such cycle (last cycle {found[0]})")
     return _decode_mcap_image(p, pipe, found, start if start is not None else found[1])
@@ -578,12 +583,5 @@ def _decode_mcap_image(
         range_m=rows[order_r],
         azimuth_deg=cols[order_a],
         image_db=np.ascontiguousarray(img[order_r][:, order_a]).astype(np.float32),
-        reference=image_reference(str(method)),
+        reference=image_reference(str(method))[1],
     )
-
-
-def image_reference(method: str) -> str:
-    """What 0 dB of the image of a pipeline with ``method`` is (music, bf, capon)."""
-    if method == "music":
-        return "dB re 1: MUSIC pseudo-spectrum a^H a / (a^H E_N E_N^H a), 0 dB = no wave"
-    return "dB re 1 V^2: power per source at the ADC input"
