@@ -6,6 +6,7 @@ into one HDF5 or MCAP output; memory stays constant whatever the length.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -48,9 +49,48 @@ def output_kind(path: str | Path) -> OutputKind:
     return _SUFFIXES[suffix]
 
 
-def output_for(input_path: str | Path, out_dir: str | Path, kind: OutputKind) -> Path:
-    """Output path for one of several inputs: ``drive_01.mcap`` -> ``OUT/drive_01.h5``."""
-    return Path(out_dir) / (Path(input_path).stem + ("." + kind))
+def output_for(
+    input_path: str | Path, out_dir: str | Path, kind: OutputKind, root: str | Path | None = None
+) -> Path:
+    """Output path for one of several inputs: ``drive_01.mcap`` -> ``OUT/drive_01.h5``.
+
+    With ``root`` (``--keep-tree``) the input's folder below ``root`` is kept:
+    ``ROOT/day1/drive_01.mcap`` -> ``OUT/day1/drive_01.h5``.
+    """
+    name = Path(input_path).stem + "." + kind
+    if root is None:
+        return Path(out_dir) / name
+    below = Path(os.path.abspath(input_path)).parent.relative_to(os.path.abspath(root))
+    return Path(out_dir) / below / name
+
+
+def common_root(paths: list[str]) -> Path:
+    """The deepest folder holding every one of ``paths`` (their common parent)."""
+    return Path(os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in paths]))
+
+
+def output_directory(output: Path) -> Path:
+    """``-o DIR`` for several inputs: an existing directory, or one created (``mkdir DIR``).
+
+    Only the last component is created, as ``mkdir`` does: a missing parent is
+    more likely a typo than a wish for a new tree.
+    """
+    if output.is_dir():
+        return output
+    if output.exists():
+        raise UsageError(f"-o {output}: exists and is not a directory (several inputs)")
+    if output.suffix.lower() in _SUFFIXES:
+        raise UsageError(
+            f"-o {output}: with several inputs, -o is a directory, not a {output.suffix} file"
+        )
+    parent = output.parent if str(output.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"-o {output}: its parent folder {parent} does not exist")
+    try:
+        output.mkdir(exist_ok=True)
+    except OSError as err:
+        raise UsageError(f"-o {output}: cannot create the directory: {err.strerror}") from None
+    return output
 
 
 def run_pipeline(

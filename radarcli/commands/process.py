@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -57,13 +58,55 @@ def resolve_config(spec: str, alpha: float | None, sources: str | None) -> Any:
     return apply_overrides(cfg, over, "command line (--alpha/--sources)") if over else cfg
 
 
+def batch_summary(results: list[Any], seconds: float) -> str:
+    """One line at the end of a batch: inputs ok / skipped / failed, cycles, targets, time."""
+    count = {k: sum(r.status == k for r in results) for k in ("ok", "skipped", "failed")}
+    cycles = sum(r.cycles for r in results if r.status == "ok")
+    targets = sum(r.targets for r in results if r.status == "ok")
+    rate = f", {cycles / seconds:.1f} cycles/s" if seconds > 0 and cycles else ""
+    return (
+        f"batch: {len(results)} inputs: {count['ok']} ok, {count['skipped']} skipped, "
+        f"{count['failed']} failed; {cycles} cycles, {targets} targets, {seconds:.2f} s{rate}"
+    )
+
+
+def _directory_items(paths: list[str], output: Path, fmt: str, keep_tree: bool) -> list[Any]:
+    """One item per input into the directory ``output``; two inputs of one name need --keep-tree."""
+    from radarcli.batch import BatchItem
+    from radarcli.errors import UsageError
+    from radarcli.process import common_root, output_for
+
+    root = common_root(paths) if keep_tree else None
+    items = [BatchItem(p, str(output_for(p, output, fmt, root))) for p in paths]  # type: ignore[arg-type]
+    seen: dict[str, str] = {}
+    for it in items:
+        if it.output in seen:
+            apart = Path(seen[it.output]).parent != Path(it.input).parent
+            hint = "; --keep-tree keeps their folders apart" if apart and not keep_tree else ""
+            raise UsageError(
+                f"process: two inputs would both write {it.output} ({seen[it.output]}, "
+                f"{it.input}){hint}"
+            )
+        seen[it.output] = it.input
+    return items
+
+
 @click.command("process")
 @click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False, readable=False, path_type=Path))
 @click.option(
     "-o",
     "--output",
-    type=click.Path(path_type=Path),
-    help="Output file (.h5/.hdf5 or .mcap) for one input; an existing directory for several.",
+    "output_arg",
+    type=click.Path(),  # a str: Path("out/") would drop the trailing slash
+    help="Output file (.h5/.hdf5 or .mcap) for one input; a directory for several inputs or "
+    "when it ends with '/' (created if missing, its parent must exist).",
+)
+@click.option(
+    "--keep-tree",
+    is_flag=True,
+    help="With a directory -o: keep each input's folder below the inputs' common folder "
+    "(a/drive.mcap, b/drive.mcap -> OUT/a/drive.h5, OUT/b/drive.h5) instead of refusing "
+    "two inputs of the same name.",
 )
 @click.option(
     "--pipeline",
@@ -140,7 +183,8 @@ def resolve_config(spec: str, alpha: float | None, sources: str | None) -> Any:
 def command(
     ctx: click.Context,
     inputs: tuple[Path, ...],
-    output: Path | None,
+    output_arg: str | None,
+    keep_tree: bool,
     pipeline_spec: str,
     alpha: float | None,
     sources: str | None,
@@ -177,7 +221,7 @@ def command(
 
     from radarcli.batch import BatchItem, BatchOptions, default_jobs, read_list, run_batch
     from radarcli.errors import UsageError
-    from radarcli.process import output_for, output_kind
+    from radarcli.process import output_directory, output_kind
 
     cfg = resolve_config(pipeline_spec, alpha, sources)
     default_jobs(jobs)  # validate before any work
@@ -190,20 +234,20 @@ def command(
         if show_config:
             return
         raise UsageError("process: no INPUT recording given")
-    if output is None:
+    if output_arg is None:
         raise UsageError("process: -o/--output is required")
-    if len(paths) == 1 and not output.is_dir():
+    output = Path(output_arg)
+    to_dir = len(paths) > 1 or output.is_dir() or output_arg.endswith(("/", os.sep))
+    if not to_dir:
         output_kind(output)
         items = [BatchItem(paths[0], str(output))]
     else:
-        if not output.is_dir():
-            raise UsageError(f"{output}: with several inputs, -o must be an existing directory")
-        items = [BatchItem(p, str(output_for(p, output, fmt))) for p in paths]  # type: ignore[arg-type]
-        outs = [it.output for it in items]
-        if len(set(outs)) != len(outs):
-            dup = next(o for o in outs if outs.count(o) > 1)
-            raise UsageError(f"process: two inputs would both write {dup}")
+        items = _directory_items(paths, output, fmt, keep_tree)
     check_not_inputs(items)
+    if to_dir:
+        output_directory(output)
+        for it in items:  # --keep-tree: the folders below -o
+            Path(it.output).parent.mkdir(parents=True, exist_ok=True)
     if report is not None and report != "-":
         read = [p for p in (pipeline_spec, from_list) if p is not None and Path(p).is_file()]
         check_report(report, items, read)
@@ -285,6 +329,8 @@ def command(
         if report_file is not None and report_file is not sys.stdout:
             report_file.close()
     failed = [r for r in results if r.status == "failed"]
+    if not single:
+        click.echo(batch_summary(results, time.perf_counter() - t0), err=True)
     if failed:
         if not single:
             click.echo(f"radarcli: {len(failed)} of {len(items)} inputs failed", err=True)
