@@ -109,7 +109,9 @@ class _Group(click.Group):
 def _showwarning(
     message: Any, category: Any, filename: str, lineno: int, *a: Any, **k: Any
 ) -> None:
-    click.echo(f"radarcli: warning: {message}", err=True)
+    from radarcli.commands._feedback import warning_line
+
+    warning_line(str(message))  # on its own line, also while a progress bar is drawn
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})

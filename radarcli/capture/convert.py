@@ -12,7 +12,7 @@ on any error nothing appears.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, get_args
@@ -234,6 +234,7 @@ def record_capture(
     port: int = DCA_DATA_PORT,
     mirror: bool = False,
     strict: bool = False,
+    on_cycle: Callable[[int, int | None], None] | None = None,
 ) -> RecordResult:
     """Convert a capture into an MCAP recording at ``output``.
 
@@ -260,6 +261,8 @@ def record_capture(
     strict : bool
         ADC clipping (array samples in volts beyond ``adc_full_scale_v``) is an
         error instead of a warning.
+    on_cycle : callable, optional
+        Called as ``on_cycle(done, total)`` after each cycle written (progress).
 
     Raises
     ------
@@ -310,7 +313,14 @@ def record_capture(
         raise UsageError(f"--config {cfg_path}: configuration file not found")
     if fmt == "array":
         return _record_array(
-            paths, output, cfg_path, array_options or ArrayOptions(), force, mirror, strict
+            paths,
+            output,
+            cfg_path,
+            array_options or ArrayOptions(),
+            force,
+            mirror,
+            strict,
+            on_cycle,
         )
 
     if device is not None:
@@ -360,6 +370,8 @@ def record_capture(
         for index, (time_s, frame) in enumerate(frames):
             cycle = frame_to_cycle(frame, array, profile.chirps_per_loop)
             writer.write_cycle(index, time_s, _codes_to_int16(cycle))
+            if on_cycle is not None:
+                on_cycle(index + 1, num_frames)
     return RecordResult(
         output=Path(output),
         source_format=fmt,
@@ -404,6 +416,7 @@ def _record_array(
     force: bool,
     mirror: bool,
     strict: bool,
+    on_cycle: Callable[[int, int | None], None] | None = None,
 ) -> RecordResult:
     from radarcli.io.mcap_codec import is_integer_format, volts_per_code
     from radarcli.io.recording import RecordingWriter
@@ -447,6 +460,8 @@ def _record_array(
             writer.add_attachment(cfg_path.name, cfg_path.read_bytes(), "application/toml")
             limit = 2 ** (config.adc_bits - 1)
             for index, stored in enumerate(src.frames()):
+                if on_cycle is not None and index:
+                    on_cycle(index, frames)
                 frame = stored[:, ::-1, :] if mirror else stored
                 time_s = index * config.cycle_period_s
                 if not codes:
@@ -472,6 +487,8 @@ def _record_array(
                     writer.write_cycle(index, time_s, parts.astype(np.int16))
                 else:
                     writer.write_cycle(index, time_s, frame * volts_per_code(config))
+            if on_cycle is not None and frames:
+                on_cycle(frames, frames)
             if runs:
                 per_cycle, fs_v = sample_components(config), config.adc_full_scale_v
                 clipping = (

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -59,7 +57,9 @@ def run_detection_study(
         snr_db=_floats("snr", opts["snr"]),
         noise_cells=opts["noise_cells"],
     )
-    with _progress("detection study") as on_step:
+    from radarcli.commands._feedback import progress
+
+    with progress("detection study") as on_step:
         s = detection_study(cfg, on_step=on_step)
     return report.format_detection_study(s), report.detection_study_json(s), s
 
@@ -102,31 +102,6 @@ def _wrote(paths: list[Path]) -> None:
     """List the figures written, one line each on stderr (stdout keeps the table or JSON)."""
     for path in paths:
         click.echo(f"wrote {path}", err=True)
-
-
-@contextlib.contextmanager
-def _progress(label: str) -> Iterator[Callable[[int, int | None], None]]:
-    """An ``on_cycle(done, total)`` that draws a progress bar on stderr when it is a terminal.
-
-    For runs that take over a second: a recording's cycles, the detection study's points.
-    """
-    import sys
-
-    bar: Any = None
-
-    def on_cycle(done: int, total: int | None) -> None:
-        nonlocal bar
-        if not sys.stderr.isatty():
-            return
-        if bar is None:
-            bar = click.progressbar(length=total or 0, label=label, file=sys.stderr).__enter__()
-        bar.update(done - bar.pos)
-
-    try:
-        yield on_cycle
-    finally:
-        if bar is not None:
-            bar.__exit__(None, None, None)
 
 
 @click.command("compare")
@@ -322,7 +297,9 @@ def command(
         from radarcli.compare.plots import require_matplotlib
 
         require_matplotlib()  # fail before the recording is processed
-    with _progress(recording.name) as on_cycle:
+    from radarcli.commands._feedback import progress
+
+    with progress(recording.name) as on_cycle:
         result = compare_recording(
             recording,
             configs,

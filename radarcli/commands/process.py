@@ -220,6 +220,7 @@ def command(
     import json
 
     from radarcli.batch import BatchItem, BatchOptions, default_jobs, read_list, run_batch
+    from radarcli.commands._feedback import warning_line
     from radarcli.errors import UsageError
     from radarcli.process import output_directory, output_kind
 
@@ -287,7 +288,7 @@ def command(
             report_file.write(res.to_json() + "\n")
             report_file.flush()
         for text in res.warnings:
-            click.echo(f"radarcli: warning: {text}", err=True)
+            warning_line(text)
         if res.status == "failed":
             click.echo(f"radarcli: error: {res.error}", err=True)
         elif res.status == "skipped":

@@ -108,18 +108,22 @@ def command(
         units=units,  # type: ignore[arg-type]
         uint16_wrapped=uint16_wrapped,
     )
-    result = record_capture(
-        sources,
-        output,
-        config_path=config_path,
-        device=device,
-        source_format=source_format,  # type: ignore[arg-type]
-        force=force,
-        array_options=options,
-        port=port,
-        mirror=mirror,
-        strict=strict,
-    )
+    from radarcli.commands._feedback import progress
+
+    with progress(f"recording {output.name}") as bar:
+        result = record_capture(
+            sources,
+            output,
+            config_path=config_path,
+            device=device,
+            source_format=source_format,  # type: ignore[arg-type]
+            force=force,
+            array_options=options,
+            port=port,
+            mirror=mirror,
+            strict=strict,
+            on_cycle=bar,
+        )
     cfg = result.config
     parts = [
         f"{result.output}: {result.num_cycles} cycles of (N, K, S) = "
