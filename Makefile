@@ -10,12 +10,13 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
+# The demo's install has the extras the README's snippets use: xarray (+ h5netcdf) and plot.
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e .
+	$(BIN)/python -m pip install -q -e '.[xarray,plot]'
 	touch $@
 
 $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e '.[dev,plot]'
+	$(BIN)/python -m pip install -q -e '.[dev,plot,xarray]'
 	touch $@ $(VENV)/.installed
 
 install: $(VENV)/.installed
@@ -23,15 +24,18 @@ install-dev: $(VENV)/.installed-dev
 
 demo: $(VENV)/.installed
 	@mkdir -p $(DEMO_DIR)
-	@echo "== 1/4 simulate the paper's Fig. 7 scene (two cars side by side at 50 m)"
+	@echo "== 1/5 simulate the paper's Fig. 7 scene (two cars side by side at 50 m)"
 	$(BIN)/radarcli simulate side-by-side -o $(DEMO_DIR)/side-by-side.mcap --cycles 60 --seed 1 --force
 	$(BIN)/radarcli info $(DEMO_DIR)/side-by-side.mcap
-	@echo "== 2/4 process it with the proposed pipeline (unitary transform + time averaging)"
+	@echo "== 2/5 process it with the proposed pipeline (unitary transform + time averaging)"
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.proposed.h5 --force
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.proposed.mcap --force
-	@echo "== 3/4 and with conventional MUSIC"
+	@echo "== 3/5 and with conventional MUSIC"
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.conventional.h5 --pipeline conventional --force
-	@echo "== 4/4 compare the two against the ground truth"
+	@echo "== 4/5 look at the result: the last cycle's targets, a quick-look figure"
+	$(BIN)/radarcli targets $(DEMO_DIR)/side-by-side.proposed.h5 --cycle 59
+	$(BIN)/radarcli plot $(DEMO_DIR)/side-by-side.proposed.h5 -o $(DEMO_DIR)/side-by-side.proposed.png --force
+	@echo "== 5/5 compare the two against the ground truth"
 	$(BIN)/radarcli compare $(DEMO_DIR)/side-by-side.mcap --pipeline conventional --pipeline proposed
 	@echo
 	@echo "demo: files in $(DEMO_DIR)/:"
@@ -39,6 +43,7 @@ demo: $(VENV)/.installed
 	@echo "  side-by-side.proposed.h5        radar images + targets (xarray: engine='h5netcdf')"
 	@echo "  side-by-side.proposed.mcap      the same for Foxglove (Image panel: /radar/image)"
 	@echo "  side-by-side.conventional.h5    conventional MUSIC, for comparison"
+	@echo "  side-by-side.proposed.png       radar image, targets over time, ground truth"
 
 # One BLAS thread, as the CLI sets it (see radarcli/cli.py), whatever loads numpy first.
 test: $(VENV)/.installed-dev
