@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.signal
@@ -207,18 +208,15 @@ class Detector:
         avg = ddet.average_maps(state.average, maps, a, fresh) if a > 0 else maps
         states = [DetectorState(avg[j] if a > 0 else None, counts[j]) for j in range(len(fresh))]
         found = [self._detect(maps if t == "cycle" else avg, t, counts) for t in self.tests]
-        dets = [
-            parts[0] if len(parts) == 1 else _union(*parts) for parts in zip(*found, strict=True)
-        ]
-        return dets, states, maps
+        return _union(*found).split(len(fresh)), states, maps
 
     def _detect(
         self,
         maps: NDArray[np.float64],
         test: str,
         counts: list[int],
-    ) -> list[BinDetections]:
-        """One test's detections per cycle: local maxima above the threshold.
+    ) -> _Cells:
+        """One test's detections in a block: local maxima above the threshold.
 
         The CFAR noise is estimated at the local maxima only (the same values as
         :meth:`exceedances` there, about a ninth of the work).
@@ -235,26 +233,11 @@ class Detector:
         hit = power > factor[cyc] * noise
         cyc, beams, bins, power, noise = cyc[hit], beams[hit], bins[hit], power[hit], noise[hit]
         keep = self._one_per_bin(cyc, bins, power / noise)
-        cyc, beams, bins, power, noise = (
-            cyc[keep],
-            beams[keep],
-            bins[keep],
-            power[keep],
-            noise[keep],
-        )
         with np.errstate(divide="ignore"):
-            snr_db = 10.0 * np.log10(np.maximum(power - noise, 0.0) / (self.num_channels * noise))
-        bounds = np.searchsorted(cyc, np.arange(maps.shape[0] + 1))
-        return [
-            BinDetections(
-                bins=bins[lo:hi].astype(np.int64),
-                beams=beams[lo:hi].astype(np.int64),
-                power=power[lo:hi],
-                noise=noise[lo:hi],
-                snr_db=snr_db[lo:hi],
+            snr_db = 10.0 * np.log10(
+                np.maximum(power[keep] - noise[keep], 0.0) / (self.num_channels * noise[keep])
             )
-            for lo, hi in itertools.pairwise(bounds)
-        ]
+        return _Cells(cyc[keep], bins[keep], beams[keep], power[keep], noise[keep], snr_db)
 
     def _one_per_bin(
         self, cyc: NDArray[np.intp], bins: NDArray[np.intp], snr: NDArray[np.float64]
@@ -278,32 +261,62 @@ class Detector:
         return keep
 
 
-def _union(
-    first: BinDetections, *later: BinDetections, min_separation_bins: int = 2
-) -> BinDetections:
+@dataclass(frozen=True)
+class _Cells:
+    """Detections of a block of cycles, flat: by cycle, then range bin (as BinDetections)."""
+
+    cycle: NDArray[np.intp]
+    bins: NDArray[np.intp]
+    beams: NDArray[np.intp]
+    power: NDArray[np.float64]
+    noise: NDArray[np.float64]
+    snr_db: NDArray[np.float64]
+
+    def take(self, sel: NDArray[Any]) -> _Cells:
+        return _Cells(*(getattr(self, f)[sel] for f in _CELL_FIELDS))
+
+    def split(self, cycles: int) -> list[BinDetections]:
+        """One :class:`BinDetections` per cycle of the block."""
+        bounds = np.searchsorted(self.cycle, np.arange(cycles + 1))
+        bins, beams = self.bins.astype(np.int64), self.beams.astype(np.int64)
+        return [
+            BinDetections(
+                bins[lo:hi], beams[lo:hi], self.power[lo:hi], self.noise[lo:hi], self.snr_db[lo:hi]
+            )
+            for lo, hi in itertools.pairwise(bounds)
+        ]
+
+
+_CELL_FIELDS = ("cycle", "bins", "beams", "power", "noise", "snr_db")
+
+
+def _union(first: _Cells, *later: _Cells, min_separation_bins: int = 2) -> _Cells:
     """Detections of several tests, one per object along range, earlier tests first.
 
     Every bin of ``first`` is kept; a bin of a later test only when it is at
-    least ``min_separation_bins`` from every bin kept so far (an object seen by
-    both tests in adjacent bins counts once).
+    least ``min_separation_bins`` from every bin kept so far in its cycle (an
+    object seen by both tests in adjacent bins counts once).
     """
-    parts = [first]
-    kept = first.bins
+    kept = first
     for d in later:
-        if kept.size:
-            gap = np.min(np.abs(d.bins[:, None] - kept[None, :]), axis=1)
-            sel = gap >= min_separation_bins
-        else:
-            sel = np.ones(d.bins.size, dtype=bool)
-        part = BinDetections(d.bins[sel], d.beams[sel], d.power[sel], d.noise[sel], d.snr_db[sel])
-        parts.append(part)
-        kept = np.concatenate((kept, part.bins))
-    bins = np.concatenate([p.bins for p in parts])
-    order = np.argsort(bins, kind="stable")
-    return BinDetections(
-        bins=bins[order],
-        beams=np.concatenate([p.beams for p in parts])[order],
-        power=np.concatenate([p.power for p in parts])[order],
-        noise=np.concatenate([p.noise for p in parts])[order],
-        snr_db=np.concatenate([p.snr_db for p in parts])[order],
-    )
+        add = d.take(_gap_to(kept, d) >= min_separation_bins)
+        both = _Cells(*(np.concatenate((getattr(kept, f), getattr(add, f))) for f in _CELL_FIELDS))
+        kept = both.take(np.lexsort((both.bins, both.cycle)))
+    return kept
+
+
+def _gap_to(kept: _Cells, d: _Cells) -> NDArray[np.int64]:
+    """Bins from each detection of ``d`` to the nearest of ``kept`` in its cycle (huge: none)."""
+    far = np.iinfo(np.int64).max
+    if kept.bins.size == 0:
+        return np.full(d.bins.size, far)
+    # Sortable keys cycle * stride + bin, a stride wider than any gap inside a cycle.
+    stride = 4 * (int(max(kept.bins.max(), d.bins.max(initial=0))) + 1)
+    have = np.sort(kept.cycle.astype(np.int64) * stride + kept.bins)
+    key = d.cycle.astype(np.int64) * stride + d.bins
+    pos = np.searchsorted(have, key)
+    lo = have[np.maximum(pos - 1, 0)]
+    hi = have[np.minimum(pos, have.size - 1)]
+    gap = np.minimum(np.abs(key - lo), np.abs(hi - key))
+    out: NDArray[np.int64] = np.where(gap < stride // 2, gap, far)
+    return out

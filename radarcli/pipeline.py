@@ -11,6 +11,7 @@ two pieces with the state carried across equals processing it whole.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +22,7 @@ from radarcli import dsp
 from radarcli.detector import BinDetections, Detector, DetectorState
 from radarcli.dsp.cluster import cluster_labels, representatives
 from radarcli.dsp.detection import weight_power_sum
-from radarcli.dsp.steering import wave_steering
+from radarcli.dsp.steering import steering_pinv, wave_steering
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.products import CycleResult, TargetList
@@ -468,7 +469,7 @@ class Pipeline:
         )
         det_bounds = np.concatenate(([0], np.cumsum(counts)))
         src_det = num_src[cd.det_pos]
-        targets = [self._objects(waves, j, index[j], time_s[j]) for j in range(B)]
+        targets = self._objects(waves, index, time_s)
         sources = [src_det[det_bounds[j] : det_bounds[j + 1]] for j in range(B)]
         return targets, sources
 
@@ -626,8 +627,8 @@ class Pipeline:
         sel = np.array(keep, dtype=np.int64)
         return rows[sel], cols[sel]
 
-    def _objects(self, waves: _Waves, j: int, index: int, time_s: float) -> TargetList:
-        """Cycle ``j``'s waves as targets, one per object.
+    def _objects(self, waves: _Waves, index: list[int], time_s: list[float]) -> list[TargetList]:
+        """Each cycle's waves as targets, one per object (all cycles of a block in one pass).
 
         Of each cluster the wave strongest in this cycle's beam map near the
         cluster's leading edge is kept (:func:`radarcli.dsp.cluster.representatives`):
@@ -636,40 +637,48 @@ class Pipeline:
         echo fades this cycle, its trail must not stand for it.
         """
         det_cfg = self.config.detection
-        a, b = np.searchsorted(waves.cycle, [j, j + 1])
+        gap_m = det_cfg.cluster_range_bins * self.radar.range_resolution_m
         labels = cluster_labels(
-            waves.range_m[a:b],
-            waves.azimuth_deg[a:b],
-            waves.velocity_mps[a:b],
-            range_gap_m=det_cfg.cluster_range_bins * self.radar.range_resolution_m,
+            waves.range_m,
+            waves.azimuth_deg,
+            waves.velocity_mps,
+            range_gap_m=gap_m,
             lateral_gap_m=det_cfg.cluster_lateral_m,
             velocity_gap_mps=det_cfg.cluster_velocity_mps,
             trail_s=self.trail_s,
+            group=waves.cycle,
         )
-        keep = a + representatives(
+        keep = representatives(
             labels,
-            waves.range_m[a:b],
-            waves.velocity_mps[a:b],
-            waves.now_power[a:b],
-            range_gap_m=det_cfg.cluster_range_bins * self.radar.range_resolution_m,
+            waves.range_m,
+            waves.velocity_mps,
+            waves.now_power,
+            range_gap_m=gap_m,
             moving_mps=det_cfg.cluster_velocity_mps,
-        )  # in the waves' order: by bin, then azimuth
-        size = np.bincount(labels)[labels[keep - a]].astype(np.int64)
+        )  # in the waves' order: by cycle, bin, then azimuth
+        size = np.bincount(labels)[labels[keep]].astype(np.int64)
         rng, azv = waves.range_m[keep], waves.azimuth_deg[keep]
         rad = np.deg2rad(azv)
-        n = keep.size
-        return TargetList(
-            cycle=np.full(n, index, dtype=np.int64),
-            time=np.full(n, time_s, dtype=np.float64),
-            range=rng,
-            azimuth=azv,
-            x=rng * np.cos(rad),
-            y=rng * np.sin(rad),
-            power=waves.power_db[keep],
-            snr=waves.snr_db[keep],
-            radial_velocity=waves.velocity_mps[keep],
-            cluster_size=size,
-        )
+        x, y = rng * np.cos(rad), rng * np.sin(rad)
+        bounds = np.searchsorted(waves.cycle[keep], np.arange(len(index) + 1))
+        out = []
+        for j, (lo, hi) in enumerate(itertools.pairwise(bounds)):
+            k = keep[lo:hi]
+            out.append(
+                TargetList(
+                    cycle=np.full(hi - lo, index[j], dtype=np.int64),
+                    time=np.full(hi - lo, time_s[j], dtype=np.float64),
+                    range=rng[lo:hi],
+                    azimuth=azv[lo:hi],
+                    x=x[lo:hi],
+                    y=y[lo:hi],
+                    power=waves.power_db[k],
+                    snr=waves.snr_db[k],
+                    radial_velocity=waves.velocity_mps[k],
+                    cluster_size=size[lo:hi],
+                )
+            )
+        return out
 
     def _map_power(
         self,
@@ -763,7 +772,7 @@ class Pipeline:
             )
             a = np.asarray(a, dtype=dtype)  # (n, M, L)
             s2 = ev[rows, : max(1, m - int(lcount))].mean(axis=1)
-            pinv = np.linalg.pinv(a)  # (n, L, M)
+            pinv = steering_pinv(a)  # (n, L, M)
             s = pinv @ (rr[rows] - s2[:, None, None] * eye) @ np.conj(np.swapaxes(pinv, 1, 2))
             p = np.maximum(np.real(np.diagonal(s, axis1=1, axis2=2)), 0.0)  # (n, L)
             out[rows[:, None], cols] = p

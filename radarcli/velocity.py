@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from radarcli.dsp import doppler
 from radarcli.dsp.detection import average_maps, averaged_counts, weight_power_sum
-from radarcli.dsp.steering import wave_steering
+from radarcli.dsp.steering import steering_pinv, wave_steering
 from radarcli.radar import RadarConfig
 
 #: Lag-product magnitude, in standard deviations of its noise, below which a velocity is NaN.
@@ -44,7 +44,7 @@ MIN_LAG_SNR = 4.0
 
 @dataclass(frozen=True)
 class VelocityState:
-    """``lag``: (bins, K, K) time-averaged lag-one covariance (the cube's precision), or
+    """``lag``: (K, K, bins) time-averaged lag-one covariance (the cube's precision), or
     None; ``cycles_averaged``: cycles in it since the last restart."""
 
     lag: NDArray[np.complexfloating] | None = None
@@ -55,7 +55,7 @@ class VelocityState:
 class VelocityBlock:
     """What :meth:`VelocityEstimator.velocities` needs of a block of cycles.
 
-    ``lag``: (B, bins, K, K) averaged lag covariances (None: not used);
+    ``lag``: (B, K, K, bins) averaged lag covariances (None: not used);
     ``weight_sumsq``: (B,) ``sum_c w_c^2`` of each cycle's average.
     """
 
@@ -115,7 +115,7 @@ class VelocityEstimator:
             sel = np.flatnonzero(nl == lcount)
             filt = self._filters(az[sel], col[sel], int(lcount))
             if block.lag is not None:
-                c1 = block.lag[rows[sel], bins[sel]]  # (n, K, K)
+                c1 = block.lag[rows[sel], :, :, bins[sel]]  # (n, K, K)
                 rho = np.einsum("wk,wkl,wl->w", filt, c1, np.conj(filt))
                 v = doppler.pulse_pair_velocity_mps(
                     rho, self.radar.wavelength_m, self.radar.chirp_period_s
@@ -143,7 +143,7 @@ class VelocityEstimator:
         cols, a = wave_steering(
             self.radar.num_channels, az, lcount, self.radar.element_spacing_wavelengths
         )  # (n, K, L)
-        pinv = np.linalg.pinv(a)  # (n, L, K)
+        pinv = steering_pinv(a)  # (n, L, K)
         which = np.argmax(cols == col[:, None], axis=1)
         filt: NDArray[np.complex128] = pinv[np.arange(n), which]
         return filt

@@ -63,7 +63,7 @@ def test_least_squares_filter_separates_two_waves_noiseless(alpha: float) -> Non
     amps = _fading(np.random.default_rng(0), 4)
     cube = _two_waves(radar, amps)
     lag, states = est.step_block(cube, [True, False, False, False], VelocityState())
-    assert lag.lag is not None and lag.lag.shape == (4, BINS, 8, 8) and len(states) == 4
+    assert lag.lag is not None and lag.lag.shape == (4, 8, 8, BINS) and len(states) == 4
     assert [s.cycles_averaged for s in states] == [1, 2, 3, 4]
     v = _both_waves(est, cube, lag)
     # The filter of each wave nulls the other exactly, so the Doppler phase is exact (the task

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
 from numpy.typing import NDArray
 
 from radarcli.errors import DspError
@@ -17,6 +19,7 @@ def cluster_labels(
     lateral_gap_m: float,
     velocity_gap_mps: float,
     trail_s: float = 0.0,
+    group: NDArray[np.integer] | None = None,
 ) -> NDArray[np.int64]:
     """Label of each peak's object: connected components of "close" pairs.
 
@@ -37,7 +40,11 @@ def cluster_labels(
 
     Parameters
     ----------
-    range_m, azimuth_deg, velocity_mps : (P,) peaks of one cycle.
+    range_m, azimuth_deg, velocity_mps : (P,) peaks.
+    group : (P,) non-decreasing, optional
+        Peaks of different groups (e.g. the cycles of a block) are never
+        close: one call clusters every group, the same labels as one call per
+        group offset by the labels before it.
     """
     r = np.asarray(range_m, dtype=np.float64)
     a = np.asarray(azimuth_deg, dtype=np.float64)
@@ -47,27 +54,37 @@ def cluster_labels(
     p = r.size
     if p == 0 or min(range_gap_m, lateral_gap_m, velocity_gap_mps) <= 0:
         return np.arange(p, dtype=np.int64)
-    arc_m = 0.5 * (r[:, None] + r[None, :]) * np.deg2rad(np.abs(a[:, None] - a[None, :]))
+    i, j = _pairs(np.zeros(p, dtype=np.int64) if group is None else np.asarray(group))
+    arc_m = 0.5 * (r[i] + r[j]) * np.deg2rad(np.abs(a[i] - a[j]))
     with np.errstate(invalid="ignore"):
-        dv = np.abs(v[:, None] - v[None, :])
-    pair_v = np.nan_to_num(0.5 * (v[:, None] + v[None, :]))  # a velocity unknown: no trail
+        dv = np.abs(v[i] - v[j])
+    pair_v = np.nan_to_num(0.5 * (v[i] + v[j]))  # a velocity unknown: no trail
     close = (
-        (np.abs(r[:, None] - r[None, :]) <= range_gap_m + np.abs(pair_v) * trail_s)
+        (np.abs(r[i] - r[j]) <= range_gap_m + np.abs(pair_v) * trail_s)
         & (arc_m <= lateral_gap_m)
         & ~(dv > velocity_gap_mps)
     )
-    # Connected components by label propagation: each peak takes the smallest
-    # label among its neighbours until nothing changes (at most P rounds; a
-    # cycle's few dozen peaks settle in a handful).
-    labels = np.arange(p)
-    while True:
-        new = np.min(np.where(close, labels[None, :], p), axis=1)
-        if np.array_equal(new, labels):
-            break
-        labels = new
+    graph = scipy.sparse.coo_matrix((np.ones(int(close.sum())), (i[close], j[close])), (p, p))
+    _, comp = scipy.sparse.csgraph.connected_components(graph, directed=False)
     # Renumber 0..C-1 in order of first appearance (the smallest index of each).
-    _, inverse = np.unique(labels, return_inverse=True)
+    first = np.full(comp.max() + 1, p)
+    np.minimum.at(first, comp, np.arange(p))
+    _, inverse = np.unique(first[comp], return_inverse=True)
     return inverse.astype(np.int64).reshape(-1)
+
+
+def _pairs(group: NDArray[np.integer]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Index pairs ``i < j`` of the peaks in the same group (groups contiguous)."""
+    if group.size > 1 and np.any(np.diff(group) < 0):
+        raise DspError("group: must be non-decreasing")
+    start = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
+    size = np.diff(np.r_[start, group.size])
+    width = int(size.max())
+    pos = np.arange(width)
+    upper = np.triu(np.ones((width, width), dtype=bool), k=1)
+    ok = (pos[None, :, None] < size[:, None, None]) & (pos[None, None, :] < size[:, None, None])
+    g, li, lj = np.nonzero(ok & upper[None])
+    return start[g] + li, start[g] + lj
 
 
 def representatives(

@@ -30,7 +30,6 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
-from scipy.ndimage import maximum_filter
 
 from radarcli.dsp.steering import steering_matrix
 from radarcli.errors import DspError
@@ -382,9 +381,23 @@ def cfar_noise_cells(
     """
     _check_table(table, maps)
     b, j, r = cells
-    return _noise_estimate(maps[b[:, None], j[:, None], table[r]], kind, rank)
+    nj, nb = maps.shape[1:]
+    flat = ((b * nj + j) * nb)[:, None] + table[r]  # one flat gather, not three index arrays
+    return _noise_estimate(np.ascontiguousarray(maps).reshape(-1)[flat], kind, rank)
 
 
 def local_maxima(maps: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Cells of ``maps`` (B, J, bins) that are maxima of their 3 x 3 beam x range neighbourhood."""
-    return maps >= maximum_filter(maps, size=(1, 3, 3), mode="nearest")
+    """Cells of ``maps`` (B, J, bins) that are maxima of their 3 x 3 beam x range neighbourhood.
+
+    The neighbourhood maximum is taken along range, then along beams, with
+    shifted slices (an edge cell has no neighbour beyond the edge).
+    """
+    m = np.asarray(maps)
+    along = m.copy()
+    np.maximum(along[..., 1:], m[..., :-1], out=along[..., 1:])
+    np.maximum(along[..., :-1], m[..., 1:], out=along[..., :-1])
+    both = along.copy()
+    np.maximum(both[..., 1:, :], along[..., :-1, :], out=both[..., 1:, :])
+    np.maximum(both[..., :-1, :], along[..., 1:, :], out=both[..., :-1, :])
+    out: NDArray[np.bool_] = m >= both
+    return out

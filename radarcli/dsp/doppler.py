@@ -85,19 +85,27 @@ def lag_covariance(cube: NDArray[np.complexfloating]) -> NDArray[np.complexfloat
     """Chirp-to-chirp (lag one) covariance of every range bin of a block of cycles.
 
     ``C1[b] = 1/(N-1) sum_n x_{n+1}[b] x_n[b]^H`` over the chirps of each cycle:
-    (B, N, K, bins) range cubes in, (B, bins, K, K) out in the cube's complex
-    precision (N >= 2).
+    (B, N, K, bins) range cubes in, (B, K, K, bins) out (bins last, as in the
+    cube) in the cube's complex precision (N >= 2).
     Noise averages out of it (independent chirps); a wave of steering ``a`` and
     velocity ``v`` contributes ``p e^{j phi} a a^H`` with ``phi`` the Doppler
     phase step, so ``w C1 w^H`` for a filter ``w`` that passes only that wave
     has the phase ``phi``.
+
+    Summed as N - 1 broadcast outer products over whole (K, K, bins) planes
+    rather than a batched matmul: each product is (K x (N-1)) @ ((N-1) x K)
+    with N - 1 = 2 on the reference radar, far too small for BLAS, and the
+    batched matmul's per-matrix loop took twice as long.
     """
     c = np.asarray(cube)
     if c.ndim != 4 or c.shape[1] < 2:
         raise DspError(f"cube shape {c.shape} must be (B, N >= 2, K, bins)")
-    x = c.transpose(0, 3, 2, 1)  # (B, bins, K, N) view
-    lag: NDArray[np.complexfloating] = x[..., 1:] @ np.conj(x[..., :-1]).swapaxes(-1, -2)
-    lag /= c.shape[1] - 1
+    n = c.shape[1]
+    cc = np.conj(c)
+    lag: NDArray[np.complexfloating] = c[:, 1, :, None, :] * cc[:, 0, None, :, :]
+    for i in range(1, n - 1):
+        lag += c[:, i + 1, :, None, :] * cc[:, i, None, :, :]
+    lag /= n - 1
     return lag
 
 

@@ -73,3 +73,16 @@ def wave_steering(
     angles = np.take_along_axis(az, cols, 1)
     flat = steering_matrix(K, angles.ravel(), spacing_wavelengths, unitary=unitary)  # (K, n * L)
     return cols, np.ascontiguousarray(flat.reshape(K, n, count).transpose(1, 0, 2))
+
+
+def steering_pinv(a: NDArray[Any]) -> NDArray[Any]:
+    """Pseudo-inverses ``(n, L, K)`` of steering matrices ``a`` ``(n, K, L)``.
+
+    One wave (L = 1), the common case, in closed form ``a^H / |a|^2`` (no SVD);
+    several by :func:`numpy.linalg.pinv`.
+    """
+    if a.shape[-1] == 1:
+        norm = np.sum(np.abs(a) ** 2, axis=1, keepdims=True)  # (n, 1, 1)
+        out: NDArray[Any] = np.conj(np.swapaxes(a, 1, 2)) / norm
+        return out
+    return np.linalg.pinv(a)

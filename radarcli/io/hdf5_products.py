@@ -49,7 +49,7 @@ from radarcli.products import TARGET_FIELDS, TARGET_UNITS, CycleResult
 FILL_TIME = "alloc"
 
 #: Cycles buffered in memory between two writes (a 256 x 401 image is 0.4 MB).
-FLUSH_CYCLES = 16
+FLUSH_CYCLES = 64
 
 #: zlib strategy for each byte plane of a shuffled float32 image chunk, least
 #: significant byte first. Z_RLE only codes runs of the previous byte, with no

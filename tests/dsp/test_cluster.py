@@ -116,3 +116,34 @@ def test_representative_is_at_the_leading_edge_of_a_moving_object() -> None:
     # approaching (-3 m/s): the leading edge is the nearest peak
     np.testing.assert_array_equal(representatives(labels, r, -v, score, **kw), [0, 4])
     assert representatives(np.zeros(0, np.int64), r[:0], v[:0], score[:0], **kw).size == 0
+
+
+def test_groups_cluster_apart_with_labels_offset() -> None:
+    # A block of cycles in one call: the labels of clustering each cycle alone, offset by
+    # the objects before it; identical peaks in two cycles never merge.
+    rng = np.random.default_rng(5)
+    parts = []
+    for n in (5, 0, 9, 1):
+        parts.append(
+            (rng.uniform(40, 48, n), rng.uniform(-3, 3, n), rng.choice([-4.0, np.nan, 3.0], n))
+        )
+    group = np.repeat(np.arange(4), [p[0].size for p in parts])
+    r, az, v = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    gaps = dict(GAPS, trail_s=0.5)
+    labels = cluster_labels(r, az, v, group=group, **gaps)
+    offset, expected = 0, []
+    for p in parts:
+        one = cluster_labels(*p, **gaps)
+        expected.append(one + offset)
+        offset += int(one.max(initial=-1)) + 1
+    np.testing.assert_array_equal(labels, np.concatenate(expected))
+    twice = cluster_labels(
+        np.r_[r[:5], r[:5]],
+        np.r_[az[:5], az[:5]],
+        np.r_[v[:5], v[:5]],
+        group=np.repeat([0, 1], 5),
+        **gaps,
+    )
+    assert set(twice[:5]).isdisjoint(twice[5:])
+    with pytest.raises(DspError, match="non-decreasing"):
+        cluster_labels(r, az, v, group=group[::-1], **gaps)

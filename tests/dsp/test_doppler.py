@@ -118,11 +118,11 @@ def test_lag_covariance_equals_explicit_sum() -> None:
     shape = (2, 4, 3, 5)  # (B, N, K, bins)
     cube = rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
     c1 = doppler.lag_covariance(cube)
-    assert c1.shape == (2, 5, 3, 3) and c1.dtype == np.complex128
+    assert c1.shape == (2, 3, 3, 5) and c1.dtype == np.complex128
     for b in range(2):
         for r in range(5):
             ref = sum(np.outer(cube[b, i + 1, :, r], np.conj(cube[b, i, :, r])) for i in range(3))
-            np.testing.assert_allclose(c1[b, r], ref / 3, rtol=1e-12)
+            np.testing.assert_allclose(c1[b, :, :, r], ref / 3, rtol=1e-12)
     # Out in the cube's complex precision.
     c64 = doppler.lag_covariance(cube.astype(np.complex64))
     assert c64.dtype == np.complex64
@@ -141,12 +141,12 @@ def test_lag_covariance_of_a_wave_has_its_doppler_phase(v: float) -> None:
     phi = 4 * np.pi * v * TC / LAM
     cube = np.zeros((1, n, k, 4), complex)
     cube[0, :, :, 2] = amp * np.exp(1j * phi * np.arange(n))[:, None] * a[None, :]
-    c1 = doppler.lag_covariance(cube)[0, 2]
+    c1 = doppler.lag_covariance(cube)[0, :, :, 2]
     rho = np.vdot(a, c1 @ a)  # a^H C1 a = |A|^2 K^2 e^{j phi}
     assert abs(rho) == pytest.approx(abs(amp) ** 2 * k**2, rel=1e-12)
     assert np.angle(rho) == pytest.approx(np.angle(np.exp(1j * phi)), abs=1e-12)
     assert doppler.pulse_pair_velocity_mps(rho, LAM, TC) == pytest.approx(v, abs=1e-9)
-    assert np.all(doppler.lag_covariance(cube)[0, [0, 1, 3]] == 0)
+    assert np.all(doppler.lag_covariance(cube)[0][..., [0, 1, 3]] == 0)
 
 
 def test_pulse_pair_velocity_any_shape_and_wraps() -> None:
