@@ -261,17 +261,15 @@ class Pipeline:
             remove_dc=self.config.remove_dc,
         )
         b, n, k, nb = cube.shape
+        if self.config.unitary and not self.config.spatial_smoothing:
+            return cube, dsp.unitary_cube_covariance(cube)  # eq. 22 in real arithmetic
         # Snapshots (B * bins, K, N): bin-major, then channels, then chirps.
         x = np.ascontiguousarray(cube.transpose(0, 3, 2, 1)).reshape(b * nb, k, n)
-        r: NDArray[np.generic]
-        if self.config.unitary and not self.config.spatial_smoothing:
-            r = dsp.unitary_sample_covariance(x)  # eq. 22 in real arithmetic
-        else:
-            r = dsp.sample_covariance(x)
-            if self.config.spatial_smoothing:
-                r = dsp.spatial_smoothing(r, self.config.spatial_smoothing, forward_backward=False)
-            if self.config.unitary:
-                r = dsp.unitary_covariance(r)
+        r: NDArray[np.generic] = dsp.sample_covariance(x)
+        if self.config.spatial_smoothing:
+            r = dsp.spatial_smoothing(r, self.config.spatial_smoothing, forward_backward=False)
+        if self.config.unitary:
+            r = dsp.unitary_covariance(r)
         return cube, r.reshape(b, nb, *r.shape[1:])
 
     def covariance(

@@ -41,6 +41,7 @@ from radarcli.dsp.covariance import (
     spatial_smoothing,
     unitary_covariance,
     unitary_matrix,
+    unitary_cube_covariance,
     unitary_sample_covariance,
 )
 from radarcli.dsp.crb import crb_stochastic_deg
@@ -73,5 +74,6 @@ __all__ = [
     "track_subspace",
     "unitary_covariance",
     "unitary_matrix",
+    "unitary_cube_covariance",
     "unitary_sample_covariance",
 ]

@@ -161,6 +161,40 @@ def unitary_sample_covariance(x: Any) -> NDArray[np.floating[Any]]:
     return R
 
 
+def unitary_cube_covariance(cube: Any) -> NDArray[np.floating[Any]]:
+    """:func:`unitary_sample_covariance` of every range bin of a block of range cubes.
+
+    Parameters
+    ----------
+    cube : array_like, shape (B, N, K, bins), complex
+        Chirps x channels x range bins of each cycle (:func:`radarcli.dsp.range_fft`).
+
+    Returns
+    -------
+    R_yy : ndarray, shape (B, bins, K, K), float32 (complex64 input) or float64
+        :func:`unitary_sample_covariance` of each bin's (K, N) snapshots, to
+        round-off (bit-identical where BLAS sums the K products in the same order).
+
+    ``Q^H`` is applied to the cube as it is, K x K times K x bins per chirp
+    (a GEMM each, not one tiny product per bin), and only the real
+    (K, 2N) snapshot matrices are gathered per bin, half the time of
+    transposing the complex cube first.
+    """
+    c = as_array("cube", cube, ndim=4)
+    b, n, k, nb = c.shape
+    if k < 2 or n < 1:
+        raise DspError(f"cube: expected shape (B, N >= 1, K >= 2, bins), got {c.shape}")
+    cdt = complex_dtype(c)
+    QH = unitary_matrix(k).conj().T.astype(cdt)
+    y = np.matmul(QH, c.astype(cdt, copy=False))  # (B, N, K, bins)
+    parts = y.view(y.real.dtype).reshape(b, n, k, nb, 2)  # Re, Im of each value
+    z = np.ascontiguousarray(parts.transpose(0, 3, 2, 1, 4)).reshape(b * nb, k, 2 * n)
+    R = np.matmul(z, z.transpose(0, 2, 1))
+    R /= n
+    out: NDArray[np.floating[Any]] = R.reshape(b, nb, k, k)
+    return out
+
+
 def spatial_smoothing(
     R: Any, subarray_size: int, *, forward_backward: bool = False
 ) -> NDArray[Any]:

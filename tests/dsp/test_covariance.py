@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from _wavesim import plane_waves
 
+from radarcli import dsp
 from radarcli.dsp import (
     effective_snapshots,
     forward_backward,
@@ -177,3 +178,20 @@ def test_effective_snapshots() -> None:
         effective_snapshots(0, unitary=True)
     with pytest.raises(DspError, match="alpha"):
         effective_snapshots(3, unitary=True, alpha=1.0)
+
+
+def test_unitary_cube_covariance_equals_per_bin_snapshots() -> None:
+    rng = np.random.default_rng(11)
+    for dtype, tol in ((np.complex64, 1e-6), (np.complex128, 1e-13)):
+        cube = (rng.standard_normal((3, 4, 6, 5)) + 1j * rng.standard_normal((3, 4, 6, 5))).astype(
+            dtype
+        )
+        r = dsp.unitary_cube_covariance(cube)
+        assert r.shape == (3, 5, 6, 6) and r.dtype == np.real(cube).dtype
+        x = cube.transpose(0, 3, 2, 1).reshape(15, 6, 4)
+        ref = dsp.unitary_sample_covariance(x).reshape(3, 5, 6, 6)
+        np.testing.assert_allclose(r, ref, rtol=tol, atol=tol * np.abs(ref).max())
+        # Blocks do not mix: one cycle alone gives its rows.
+        np.testing.assert_array_equal(dsp.unitary_cube_covariance(cube[1:2])[0], r[1])
+    with pytest.raises(DspError, match="K >= 2"):
+        dsp.unitary_cube_covariance(np.zeros((1, 2, 1, 4), complex))
