@@ -138,6 +138,7 @@ class Detector:
         self.pfa_per_test = det.pfa / len(self.tests)
         self._steady = self._steady_cycles()
         self._factors: dict[tuple[int, float], float] = {}
+        self._beam_matrix: dict[bool, NDArray[np.float64]] = {}
 
     def _steady_cycles(self) -> int:
         """Cycles after which the averaged map's statistics are those of the steady state."""
@@ -171,9 +172,23 @@ class Detector:
                 raise ConfigError(f"detection: {err}") from None
         return self._factors[key]
 
-    def beam_maps(self, cube: NDArray[np.complexfloating]) -> NDArray[np.float64]:
-        """(B, J, bins) beam maps of a block of range cubes (B, N, K, bins)."""
-        return ddet.beam_power(cube, self.weights)
+    def beam_maps(
+        self, cube: NDArray[np.complexfloating], covariance: NDArray[Any] | None = None
+    ) -> NDArray[np.float64]:
+        """(B, J, bins) beam maps of a block of range cubes (B, N, K, bins).
+
+        ``covariance``: the cycles' own (not averaged) covariances (B, bins, K, K),
+        when the pipeline has them: real ones are the unitary ``R_yy``, complex
+        ones ``R_xx``. The maps then come from them by one product
+        (:func:`~radarcli.dsp.detection.beam_power_from_covariance`), the same
+        powers to float32 round-off, without touching the cube again.
+        """
+        if covariance is None:
+            return ddet.beam_power(cube, self.weights)
+        unitary = not np.iscomplexobj(covariance)
+        if unitary not in self._beam_matrix:
+            self._beam_matrix[unitary] = ddet.beam_power_matrix(self.weights, unitary=unitary)
+        return ddet.beam_power_from_covariance(covariance, self._beam_matrix[unitary])
 
     def exceedances(
         self, maps: NDArray[np.float64], test: str, cycles_averaged: list[int]
@@ -195,14 +210,15 @@ class Detector:
         cube: NDArray[np.complexfloating],
         fresh: list[bool],
         state: DetectorState,
+        covariance: NDArray[Any] | None = None,
     ) -> tuple[list[BinDetections], list[DetectorState], NDArray[np.float64]]:
         """Detections of consecutive cycles (B, N, K, bins), the state after each, the beam maps.
 
         ``fresh[j]``: the detection average restarts at cycle ``j`` (the first
         cycle, or a gap in the recording). The beam maps, (B, J, bins), are this
-        cycle's (not averaged).
+        cycle's (not averaged). ``covariance``: see :meth:`beam_maps`.
         """
-        maps = self.beam_maps(cube)
+        maps = self.beam_maps(cube, covariance)
         a = self.config.alpha
         counts = ddet.averaged_counts(state.cycles_averaged, state.average is not None, fresh)
         avg = ddet.average_maps(state.average, maps, a, fresh) if a > 0 else maps

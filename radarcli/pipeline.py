@@ -334,7 +334,11 @@ class Pipeline:
         r: NDArray[Any] = r_new
         if alpha > 0:
             r = dsp.time_average_block(state.covariance, r_new, alpha, fresh)
-        dets, det_states, beam_maps = self.detector.step_block(cube, det_fresh, state.detection)
+        # The cycle's own covariance gives the beam maps unless it is spatially smoothed.
+        own = None if self.config.spatial_smoothing else r_new
+        dets, det_states, beam_maps = self.detector.step_block(
+            cube, det_fresh, state.detection, own
+        )
         lag, vel_states = self.velocity.step_block(cube, det_fresh, state.velocity)
         states: list[PipelineState] = []
         total_resets = state.resets

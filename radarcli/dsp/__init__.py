@@ -40,8 +40,8 @@ from radarcli.dsp.covariance import (
     snapshots,
     spatial_smoothing,
     unitary_covariance,
-    unitary_matrix,
     unitary_cube_covariance,
+    unitary_matrix,
     unitary_sample_covariance,
 )
 from radarcli.dsp.crb import crb_stochastic_deg
@@ -73,7 +73,7 @@ __all__ = [
     "time_average_block",
     "track_subspace",
     "unitary_covariance",
-    "unitary_matrix",
     "unitary_cube_covariance",
+    "unitary_matrix",
     "unitary_sample_covariance",
 ]

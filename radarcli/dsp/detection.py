@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
 
+from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.steering import steering_matrix
 from radarcli.errors import DspError
 
@@ -90,6 +91,66 @@ def beam_power(
     y = np.matmul(wh, c)  # (B, N, J, bins)
     p = y.real.astype(np.float64) ** 2 + y.imag.astype(np.float64) ** 2
     out: NDArray[np.float64] = p.mean(axis=1)
+    return out
+
+
+def beam_power_matrix(
+    weights: NDArray[np.complexfloating], *, unitary: bool
+) -> NDArray[np.float64]:
+    """The linear map ``M`` from a covariance to its beam powers, ``R_flat @ M``.
+
+    The mean chirp power of beam ``w`` is ``w^H R_xx w`` with ``R_xx`` the
+    bin's sample covariance over the chirps. For a steering vector ``w``
+    (:func:`beam_grid`) it equals ``w^H R_fb w`` for the forward-backward
+    average too (``Pi conj(w)`` is ``w`` times a phase), so also
+    ``b^H R_yy b`` with ``b = Q^H w`` for the real unitary covariance ``R_yy``
+    of the proposed pipeline (eq. 22). Either form is linear in ``R``'s
+    entries: ``M[(k, l), j] = Re(conj(b_jk) b_jl)`` for real ``R``; for
+    complex ``R`` (viewed as interleaved real and imaginary parts) the rows
+    ``(k, l, re) = Re(conj(w_jk) w_jl)`` and ``(k, l, im) = -Im(...)``.
+
+    Parameters
+    ----------
+    weights : (K, J) beam weights (:func:`beam_grid`).
+    unitary : the covariances are real unitary-domain ``R_yy`` (else complex ``R_xx``).
+
+    Returns
+    -------
+    (K * K, J) float64 (unitary) or (2 * K * K, J) float64 (complex).
+    """
+    w = np.asarray(weights, dtype=np.complex128)
+    k = w.shape[0]
+    if unitary:
+        w = unitary_matrix(k).conj().T @ w
+    outer = np.conj(w)[:, None, :] * w[None, :, :]  # (K, K, J): conj(w_k) w_l
+    if unitary:
+        return np.ascontiguousarray(outer.real.reshape(k * k, -1))
+    parts = np.stack((outer.real, -outer.imag), axis=2)  # (K, K, 2, J)
+    return np.ascontiguousarray(parts.reshape(2 * k * k, -1))
+
+
+def beam_power_from_covariance(
+    covariance: NDArray[Any], matrix: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Beam maps (B, J, bins) from per-cycle covariances (B, bins, K, K): no cube needed.
+
+    ``matrix`` from :func:`beam_power_matrix` for the covariances' domain. One
+    GEMM in the covariances' precision (a float32 quadratic form of a PSD
+    matrix is accurate to about 1e-6 of the bin's total power, far below the
+    -13 dB sidelobes of the beam), clipped at 0, returned as float64.
+    """
+    r = np.asarray(covariance)
+    b, nb = r.shape[:2]
+    flat = r.reshape(b * nb, -1)
+    if np.iscomplexobj(flat):
+        flat = flat.view(flat.real.dtype)
+    if flat.shape[1] != matrix.shape[0]:
+        raise DspError(
+            f"covariance {r.shape} does not match a beam matrix of {matrix.shape[0]} rows"
+        )
+    p = flat @ matrix.astype(flat.dtype, copy=False)  # (B * bins, J)
+    np.maximum(p, 0, out=p)
+    out: NDArray[np.float64] = p.reshape(b, nb, -1).transpose(0, 2, 1).astype(np.float64)
     return out
 
 

@@ -10,6 +10,7 @@ import scipy.signal
 from numpy.typing import NDArray
 from scipy import stats
 
+from radarcli import dsp
 from radarcli.dsp import detection as ddet
 from radarcli.errors import DspError
 
@@ -396,3 +397,31 @@ def test_local_maxima_by_hand() -> None:
     got = ddet.local_maxima(np.stack((m, 100 + m[::-1])))
     np.testing.assert_array_equal(got[0], expected)
     np.testing.assert_array_equal(got[1], expected[::-1])
+
+
+@pytest.mark.parametrize("unitary", [True, False])
+def test_beam_power_from_covariance_equals_the_cube_maps(unitary: bool) -> None:
+    # Steering weights see the forward-backward (and so the unitary) covariance as the
+    # forward one: the maps from either covariance equal the chirp-power maps of the cube.
+    rng = np.random.default_rng(8)
+    az, w = ddet.beam_grid(8, 0.5, 60.0, 3.0)
+    shape = (3, 4, 8, 20)
+    cube = rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+    cube[:, :, :, 5] += 30 * dsp.steering_matrix(8, [17.0], 0.5)[:, 0][None, None, :]
+    ref = ddet.beam_power(cube, w)
+    if unitary:
+        r = dsp.unitary_cube_covariance(cube)
+    else:
+        x = cube.transpose(0, 3, 2, 1).reshape(-1, 8, 4)
+        r = dsp.sample_covariance(x).reshape(3, 20, 8, 8)
+    m = ddet.beam_power_matrix(w, unitary=unitary)
+    maps = ddet.beam_power_from_covariance(r, m)
+    assert maps.shape == ref.shape == (3, az.size, 20) and maps.dtype == np.float64
+    np.testing.assert_allclose(maps, ref, rtol=1e-12, atol=1e-12 * ref.max())
+    # The wave at 17 deg peaks in the beam nearest 17 deg.
+    assert abs(az[np.argmax(maps[0, :, 5])] - 17.0) < 4.0
+    # float32 covariances: float32 round-off of the bin's power.
+    m32 = ddet.beam_power_from_covariance(r.astype(np.float32 if unitary else np.complex64), m)
+    np.testing.assert_allclose(m32, ref, rtol=0, atol=1e-5 * ref.max())
+    with pytest.raises(DspError, match="beam matrix"):
+        ddet.beam_power_from_covariance(r[:, :, :4, :4], m)
