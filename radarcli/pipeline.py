@@ -602,7 +602,7 @@ class Pipeline:
             rc, cd.cand_bin, az, rows, cols, cd.is_det, cd.det_pos[cd.parent]
         )
         keep: list[int] = []
-        kept_by_cycle: dict[int, list[int]] = {}
+        kept_az: dict[tuple[int, int], list[float]] = {}  # (cycle, bin): azimuths kept
         strongest: dict[int, float] = {}
         w_bin = cd.cand_bin[rows].tolist()
         w_az = az[rows, cols].tolist()
@@ -611,18 +611,18 @@ class Pipeline:
         w_cycle = cd.cand_row[rows].tolist()
         w_det = cd.is_det[rows].tolist()
         merge_deg = det_cfg.merge_azimuth_deg
+        floor_db = det_cfg.wave_dynamic_range_db
         for i in range(rows.size):
-            pi = w_parent[i]
-            if pi in strongest and w_db[i] < strongest[pi] - det_cfg.wave_dynamic_range_db:
+            pi, c, b, a = w_parent[i], w_cycle[i], w_bin[i], w_az[i]
+            if pi in strongest and w_db[i] < strongest[pi] - floor_db:
                 continue
-            kept = kept_by_cycle.setdefault(w_cycle[i], [])
             dup = any(
-                abs(w_bin[k] - w_bin[i]) <= 1 and abs(w_az[k] - w_az[i]) < merge_deg for k in kept
+                abs(k - a) < merge_deg for n in (b - 1, b, b + 1) for k in kept_az.get((c, n), ())
             )
             if not dup and not w_det[i]:
                 dup = not own[i]
             if not dup:
-                kept.append(i)
+                kept_az.setdefault((c, b), []).append(a)
                 keep.append(i)
                 strongest.setdefault(pi, w_db[i])
         keep.sort(key=lambda k: (w_cycle[k], w_bin[k], w_az[k]))
