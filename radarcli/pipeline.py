@@ -11,6 +11,7 @@ two pieces with the state carried across equals processing it whole.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +22,7 @@ from radarcli import dsp
 from radarcli.detector import BinDetections, Detector, DetectorState
 from radarcli.dsp.cluster import cluster_labels, representatives
 from radarcli.dsp.detection import weight_power_sum
-from radarcli.dsp.steering import wave_steering
+from radarcli.dsp.steering import steering_pinv, wave_steering
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.products import CycleResult, TargetList
@@ -260,17 +261,15 @@ class Pipeline:
             remove_dc=self.config.remove_dc,
         )
         b, n, k, nb = cube.shape
+        if self.config.unitary and not self.config.spatial_smoothing:
+            return cube, dsp.unitary_cube_covariance(cube)  # eq. 22 in real arithmetic
         # Snapshots (B * bins, K, N): bin-major, then channels, then chirps.
         x = np.ascontiguousarray(cube.transpose(0, 3, 2, 1)).reshape(b * nb, k, n)
-        r: NDArray[np.generic]
-        if self.config.unitary and not self.config.spatial_smoothing:
-            r = dsp.unitary_sample_covariance(x)  # eq. 22 in real arithmetic
-        else:
-            r = dsp.sample_covariance(x)
-            if self.config.spatial_smoothing:
-                r = dsp.spatial_smoothing(r, self.config.spatial_smoothing, forward_backward=False)
-            if self.config.unitary:
-                r = dsp.unitary_covariance(r)
+        r: NDArray[np.generic] = dsp.sample_covariance(x)
+        if self.config.spatial_smoothing:
+            r = dsp.spatial_smoothing(r, self.config.spatial_smoothing, forward_backward=False)
+        if self.config.unitary:
+            r = dsp.unitary_covariance(r)
         return cube, r.reshape(b, nb, *r.shape[1:])
 
     def covariance(
@@ -335,7 +334,11 @@ class Pipeline:
         r: NDArray[Any] = r_new
         if alpha > 0:
             r = dsp.time_average_block(state.covariance, r_new, alpha, fresh)
-        dets, det_states, beam_maps = self.detector.step_block(cube, det_fresh, state.detection)
+        # The cycle's own covariance gives the beam maps unless it is spatially smoothed.
+        own = None if self.config.spatial_smoothing else r_new
+        dets, det_states, beam_maps = self.detector.step_block(
+            cube, det_fresh, state.detection, own
+        )
         lag, vel_states = self.velocity.step_block(cube, det_fresh, state.velocity)
         states: list[PipelineState] = []
         total_resets = state.resets
@@ -471,7 +474,7 @@ class Pipeline:
         )
         det_bounds = np.concatenate(([0], np.cumsum(counts)))
         src_det = num_src[cd.det_pos]
-        targets = [self._objects(waves, j, index[j], time_s[j]) for j in range(B)]
+        targets = self._objects(waves, index, time_s)
         sources = [src_det[det_bounds[j] : det_bounds[j + 1]] for j in range(B)]
         return targets, sources
 
@@ -602,7 +605,7 @@ class Pipeline:
             rc, cd.cand_bin, az, rows, cols, cd.is_det, cd.det_pos[cd.parent]
         )
         keep: list[int] = []
-        kept_by_cycle: dict[int, list[int]] = {}
+        kept_az: dict[tuple[int, int], list[float]] = {}  # (cycle, bin): azimuths kept
         strongest: dict[int, float] = {}
         w_bin = cd.cand_bin[rows].tolist()
         w_az = az[rows, cols].tolist()
@@ -611,26 +614,26 @@ class Pipeline:
         w_cycle = cd.cand_row[rows].tolist()
         w_det = cd.is_det[rows].tolist()
         merge_deg = det_cfg.merge_azimuth_deg
+        floor_db = det_cfg.wave_dynamic_range_db
         for i in range(rows.size):
-            pi = w_parent[i]
-            if pi in strongest and w_db[i] < strongest[pi] - det_cfg.wave_dynamic_range_db:
+            pi, c, b, a = w_parent[i], w_cycle[i], w_bin[i], w_az[i]
+            if pi in strongest and w_db[i] < strongest[pi] - floor_db:
                 continue
-            kept = kept_by_cycle.setdefault(w_cycle[i], [])
             dup = any(
-                abs(w_bin[k] - w_bin[i]) <= 1 and abs(w_az[k] - w_az[i]) < merge_deg for k in kept
+                abs(k - a) < merge_deg for n in (b - 1, b, b + 1) for k in kept_az.get((c, n), ())
             )
             if not dup and not w_det[i]:
                 dup = not own[i]
             if not dup:
-                kept.append(i)
+                kept_az.setdefault((c, b), []).append(a)
                 keep.append(i)
                 strongest.setdefault(pi, w_db[i])
         keep.sort(key=lambda k: (w_cycle[k], w_bin[k], w_az[k]))
         sel = np.array(keep, dtype=np.int64)
         return rows[sel], cols[sel]
 
-    def _objects(self, waves: _Waves, j: int, index: int, time_s: float) -> TargetList:
-        """Cycle ``j``'s waves as targets, one per object.
+    def _objects(self, waves: _Waves, index: list[int], time_s: list[float]) -> list[TargetList]:
+        """Each cycle's waves as targets, one per object (all cycles of a block in one pass).
 
         Of each cluster the wave strongest in this cycle's beam map near the
         cluster's leading edge is kept (:func:`radarcli.dsp.cluster.representatives`):
@@ -639,40 +642,48 @@ class Pipeline:
         echo fades this cycle, its trail must not stand for it.
         """
         det_cfg = self.config.detection
-        a, b = np.searchsorted(waves.cycle, [j, j + 1])
+        gap_m = det_cfg.cluster_range_bins * self.radar.range_resolution_m
         labels = cluster_labels(
-            waves.range_m[a:b],
-            waves.azimuth_deg[a:b],
-            waves.velocity_mps[a:b],
-            range_gap_m=det_cfg.cluster_range_bins * self.radar.range_resolution_m,
+            waves.range_m,
+            waves.azimuth_deg,
+            waves.velocity_mps,
+            range_gap_m=gap_m,
             lateral_gap_m=det_cfg.cluster_lateral_m,
             velocity_gap_mps=det_cfg.cluster_velocity_mps,
             trail_s=self.trail_s,
+            group=waves.cycle,
         )
-        keep = a + representatives(
+        keep = representatives(
             labels,
-            waves.range_m[a:b],
-            waves.velocity_mps[a:b],
-            waves.now_power[a:b],
-            range_gap_m=det_cfg.cluster_range_bins * self.radar.range_resolution_m,
+            waves.range_m,
+            waves.velocity_mps,
+            waves.now_power,
+            range_gap_m=gap_m,
             moving_mps=det_cfg.cluster_velocity_mps,
-        )  # in the waves' order: by bin, then azimuth
-        size = np.bincount(labels)[labels[keep - a]].astype(np.int64)
+        )  # in the waves' order: by cycle, bin, then azimuth
+        size = np.bincount(labels)[labels[keep]].astype(np.int64)
         rng, azv = waves.range_m[keep], waves.azimuth_deg[keep]
         rad = np.deg2rad(azv)
-        n = keep.size
-        return TargetList(
-            cycle=np.full(n, index, dtype=np.int64),
-            time=np.full(n, time_s, dtype=np.float64),
-            range=rng,
-            azimuth=azv,
-            x=rng * np.cos(rad),
-            y=rng * np.sin(rad),
-            power=waves.power_db[keep],
-            snr=waves.snr_db[keep],
-            radial_velocity=waves.velocity_mps[keep],
-            cluster_size=size,
-        )
+        x, y = rng * np.cos(rad), rng * np.sin(rad)
+        bounds = np.searchsorted(waves.cycle[keep], np.arange(len(index) + 1))
+        out = []
+        for j, (lo, hi) in enumerate(itertools.pairwise(bounds)):
+            k = keep[lo:hi]
+            out.append(
+                TargetList(
+                    cycle=np.full(hi - lo, index[j], dtype=np.int64),
+                    time=np.full(hi - lo, time_s[j], dtype=np.float64),
+                    range=rng[lo:hi],
+                    azimuth=azv[lo:hi],
+                    x=x[lo:hi],
+                    y=y[lo:hi],
+                    power=waves.power_db[k],
+                    snr=waves.snr_db[k],
+                    radial_velocity=waves.velocity_mps[k],
+                    cluster_size=size[lo:hi],
+                )
+            )
+        return out
 
     def _map_power(
         self,
@@ -766,7 +777,7 @@ class Pipeline:
             )
             a = np.asarray(a, dtype=dtype)  # (n, M, L)
             s2 = ev[rows, : max(1, m - int(lcount))].mean(axis=1)
-            pinv = np.linalg.pinv(a)  # (n, L, M)
+            pinv = steering_pinv(a)  # (n, L, M)
             s = pinv @ (rr[rows] - s2[:, None, None] * eye) @ np.conj(np.swapaxes(pinv, 1, 2))
             p = np.maximum(np.real(np.diagonal(s, axis1=1, axis2=2)), 0.0)  # (n, L)
             out[rows[:, None], cols] = p

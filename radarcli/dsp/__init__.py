@@ -40,6 +40,7 @@ from radarcli.dsp.covariance import (
     snapshots,
     spatial_smoothing,
     unitary_covariance,
+    unitary_cube_covariance,
     unitary_matrix,
     unitary_sample_covariance,
 )
@@ -72,6 +73,7 @@ __all__ = [
     "time_average_block",
     "track_subspace",
     "unitary_covariance",
+    "unitary_cube_covariance",
     "unitary_matrix",
     "unitary_sample_covariance",
 ]
