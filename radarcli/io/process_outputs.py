@@ -201,17 +201,46 @@ def _open_h5(path: Path) -> Any:
         raise RecordingError(f"{path}: not a readable HDF5 file ({reason})") from None
 
 
-def _time_origin_s(f: Any) -> float:
-    """Seconds to subtract from a stored ``time`` to get seconds since the first cycle.
+def _units(ds: Any) -> str:
+    value = ds.attrs.get("units", "s")
+    return value.decode() if isinstance(value, bytes) else str(value)
 
-    Outputs with CF time units ("seconds since <start>") store that already (0);
-    older outputs stored the log time in "s": subtract the first cycle's.
+
+def _epoch_s(units: str) -> float | None:
+    """The origin of CF ``seconds since <ISO 8601>`` units in seconds since 1970 (None: not CF)."""
+    import datetime as dt
+
+    if not units.startswith("seconds since "):
+        return None
+    text = units.removeprefix("seconds since ").strip().replace(" ", "T", 1)
+    try:
+        origin = dt.datetime.fromisoformat(text)
+    except ValueError:
+        return None
+    if origin.tzinfo is None:
+        origin = origin.replace(tzinfo=dt.UTC)
+    return origin.timestamp()
+
+
+def _time_origin_s(f: Any, time: Any = None) -> float:
+    """Seconds to subtract from the stored ``time`` (default: the root's) to get seconds
+    since the first cycle.
+
+    The root ``time`` with CF units ("seconds since <first cycle>") needs nothing; a
+    variable in plain "s" (log time: outputs before the CF layout, or a group written
+    so) needs the first cycle's log time, from the root's units or its first value.
     """
-    units = f["time"].attrs.get("units", "s") if "time" in f else "s"
-    units = units.decode() if isinstance(units, bytes) else str(units)
-    if units.startswith("seconds since") or f["time"].shape[0] == 0:
+    root = f["time"] if "time" in f else None
+    var = root if time is None else time
+    if var is None:
         return 0.0
-    return float(f["time"][0])
+    own = _epoch_s(_units(var))
+    base = None if root is None else _epoch_s(_units(root))
+    if own is not None:
+        return 0.0 if base is None else base - own
+    if base is not None:
+        return base  # plain log time beside a CF root time
+    return float(root[0]) if root is not None and root.shape[0] else 0.0
 
 
 def _h5_group_blocks(
@@ -224,7 +253,7 @@ def _h5_group_blocks(
         missing = [n for n in ("cycle", "time") if n not in g]
         if missing:
             raise RecordingError(f"{path}: {group}/{missing[0]} is missing")
-        t0 = _time_origin_s(f) if "time" in f else 0.0
+        t0 = _time_origin_s(f, g["time"])
         present = [n for n in names if n in g]
         extra = [n for n in ("track_id",) if n in g and n not in names]
         rows = int(g["cycle"].shape[0])

@@ -123,3 +123,20 @@ def test_no_tracks_is_a_usage_error(sbs_outputs):
         assert not po.has_tracks(sbs_outputs[fmt])
         with pytest.raises(UsageError, match="has no tracks"):
             po.read_tracks(sbs_outputs[fmt], ALL)
+
+
+def test_group_times_in_log_seconds_beside_a_cf_root_time(tmp_path):
+    # a real capture's output: root time CF since its first cycle, a group in plain log time
+    start = 1_765_900_000.25
+    with h5py.File(tmp_path / "f.h5", "w") as f:
+        f.create_dataset("time", data=[0.0, 0.05])
+        f["time"].attrs["units"] = "seconds since 2025-12-16T15:46:40.250000Z"
+        g = f.create_group("tracks")
+        g.create_dataset("time", data=[start + 0.05])
+        g["time"].attrs["units"] = "s"
+        h = f.create_group("later")
+        h.create_dataset("time", data=[0.05])
+        h["time"].attrs["units"] = "seconds since 2025-12-16T15:46:40.200000Z"
+        assert po._time_origin_s(f) == 0.0
+        assert g["time"][0] - po._time_origin_s(f, g["time"]) == pytest.approx(0.05, abs=1e-6)
+        assert h["time"][0] - po._time_origin_s(f, h["time"]) == pytest.approx(0.0, abs=1e-9)
