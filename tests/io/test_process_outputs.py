@@ -140,4 +140,6 @@ def test_group_times_in_log_seconds_beside_a_cf_root_time(tmp_path):
         h["time"].attrs["units"] = "seconds since 2025-12-16T15:46:40.200000Z"
         assert po._time_origin_s(f) == 0.0
         assert g["time"][0] - po._time_origin_s(f, g["time"]) == pytest.approx(0.05, abs=1e-6)
-        assert h["time"][0] - po._time_origin_s(f, h["time"]) == pytest.approx(0.0, abs=1e-9)
+        assert h["time"][0] - po._time_origin_s(f, h["time"]) == pytest.approx(
+            0.0, abs=1e-6
+        )  # float64 epoch: 0.24 us ulp
