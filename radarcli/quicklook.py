@@ -121,7 +121,7 @@ def _image_panel(fig: Any, ax: Any, look: QuickLook) -> None:
     ax.set_xlabel("azimuth (deg, positive left)")
     ax.set_ylabel("range (m)")
     ax.set_title("radar image (grey: no wave)", fontsize=9)
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(loc="upper right", fontsize=7, facecolor="0.6")  # the white target marks show
     fig.colorbar(mesh, ax=ax, label=f"dB re {img.reference.split(':')[0]}", shrink=0.9)
 
 
