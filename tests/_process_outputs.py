@@ -54,6 +54,8 @@ def write_h5_tracks(path: Path) -> None:
             g.create_dataset(name, data=np.asarray(values, dtype=dtype))
         g["status"].attrs["flag_values"] = np.array([0, 1, 2], dtype=np.int8)
         g["status"].attrs["flag_meanings"] = "tentative confirmed coasting"
+        n = f["targets/cycle"].shape[0]  # the targets gain their track (-1: none)
+        f["targets"].create_dataset("track_id", data=np.where(np.arange(n) % 2, 0, -1))
 
 
 def write_mcap_tracks(path: Path) -> None:

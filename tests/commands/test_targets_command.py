@@ -100,3 +100,13 @@ def test_tracks_table(sbs_outputs, tmp_path):
         (obj,) = [json.loads(line) for line in res.stdout.splitlines()]
         assert obj["track_id"] == 0 and obj["status"] == 2
         assert np.isclose(obj["range_m"], 50.0)
+
+
+def test_targets_of_a_tracked_output_show_their_track(sbs_outputs, tmp_path):
+    h5 = tmp_path / "tracked.h5"
+    h5.write_bytes(sbs_outputs["h5"].read_bytes())
+    write_h5_tracks(h5)
+    res = _run(str(h5), "--format", "csv")
+    rows = list(csv.DictReader(io.StringIO(res.stdout)))
+    assert list(rows[0])[:3] == ["cycle", "time_s", "track_id"]
+    assert [int(r["track_id"]) for r in rows[:4]] == [-1, 0, -1, 0]
