@@ -10,6 +10,7 @@ axes. matplotlib is the ``plot`` extra (:mod:`radarcli.figures`).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from numpy.typing import NDArray
 
 from radarcli import figures
 from radarcli.io import process_outputs as po
+from radarcli.io.recording import TruncatedRecordingWarning
 
 #: Colour range of the image below its peak (dB).
 DYNAMIC_RANGE_DB = 40.0
@@ -44,14 +46,16 @@ def load(path: str | Path, cycle: int | None) -> QuickLook:
     p = Path(path)
     po.output_format(p)
     everything = po.CycleSelection()
-    targets = _columns(po.read_targets(p, everything))
-    truth = _columns(po.read_truth(p, everything)) if po.has_truth(p) else None
-    image = None
-    try:
-        image = po.read_image(p, cycle)
-    except po.NoImageError:
-        if cycle is not None:
-            po.check_cycle(p, cycle)
+    targets = _columns(po.read_targets(p, everything))  # warns once for a truncated file
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedRecordingWarning)
+        truth = _columns(po.read_truth(p, everything)) if po.has_truth(p) else None
+        image = None
+        try:
+            image = po.read_image(p, cycle)
+        except po.NoImageError:
+            if cycle is not None:
+                po.check_cycle(p, cycle)
     return QuickLook(image=image, targets=targets, truth=truth)
 
 

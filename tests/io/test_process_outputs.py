@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from radarcli.errors import RecordingError, UsageError
+from radarcli.io import hdf5_outputs
 from radarcli.io import process_outputs as po
-from radarcli.io.recording import open_recording
+from radarcli.io.recording import TruncatedRecordingWarning, open_recording
 from tests._process_outputs import OUTPUT_CYCLES, TRACKS, write_h5_tracks, write_mcap_tracks
 
 ALL = po.CycleSelection()
@@ -138,8 +139,30 @@ def test_group_times_in_log_seconds_beside_a_cf_root_time(tmp_path):
         h = f.create_group("later")
         h.create_dataset("time", data=[0.05])
         h["time"].attrs["units"] = "seconds since 2025-12-16T15:46:40.200000Z"
-        assert po._time_origin_s(f) == 0.0
-        assert g["time"][0] - po._time_origin_s(f, g["time"]) == pytest.approx(0.05, abs=1e-6)
-        assert h["time"][0] - po._time_origin_s(f, h["time"]) == pytest.approx(
+        assert hdf5_outputs.time_origin_s(f) == 0.0
+        assert g["time"][0] - hdf5_outputs.time_origin_s(f, g["time"]) == pytest.approx(
+            0.05, abs=1e-6
+        )
+        assert h["time"][0] - hdf5_outputs.time_origin_s(f, h["time"]) == pytest.approx(
             0.0, abs=1e-6
         )  # float64 epoch: 0.24 us ulp
+
+
+def test_a_truncated_mcap_output_is_read_to_its_last_complete_message(sbs_outputs, tmp_path):
+    data = sbs_outputs["mcap"].read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.warns(TruncatedRecordingWarning, match="process output is truncated"):
+        got = po.concat(po.read_targets(cut, ALL))
+    whole = po.concat(po.read_targets(sbs_outputs["mcap"], ALL))
+    n = got["cycle"].size
+    assert 0 < n < whole["cycle"].size
+    np.testing.assert_array_equal(got["range"], whole["range"][:n])
+
+
+def test_another_hdf5_file_is_refused(tmp_path):
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = np.arange(3)
+    with pytest.raises(RecordingError, match="'pipeline_config' is missing; not a radarcli"):
+        list(po.read_targets(other, ALL))

@@ -1,0 +1,280 @@
+"""MCAP side of :mod:`radarcli.io.process_outputs`: column blocks and images of an MCAP output.
+
+One linear pass over the file per call (:func:`radarcli.io.mcap_scan.iter_topic_messages`):
+the target lists share their chunks with the images, so an index would not save reading.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+import math
+import warnings
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from radarcli.errors import RecordingError, UsageError
+from radarcli.io.hdf5_products import image_reference
+from radarcli.io.process_outputs import (
+    TRACK_COLUMNS,
+    Columns,
+    CycleImage,
+    CycleSelection,
+    NoImageError,
+)
+
+TARGETS_TOPIC = "/radar/targets"
+TRACKS_TOPIC = "/radar/tracks"
+IMAGE_TOPIC = "/radar/image"
+TRUTH_TOPIC = "/ground_truth/targets"
+PIPELINE_TOPIC = "/radar/pipeline"
+
+#: MCAP TargetList field -> column.
+
+_MCAP_TARGET_FIELDS = {
+    "range_m": "range",
+    "azimuth_deg": "azimuth",
+    "x_m": "x",
+    "y_m": "y",
+    "power_db": "power",
+    "snr_db": "snr",
+    "radial_velocity_mps": "radial_velocity",
+    "cluster_size": "cluster_size",
+    "track_id": "track_id",
+}
+_MCAP_TRUTH_FIELDS = {
+    "object_id": "object_id",
+    "range_m": "range",
+    "azimuth_deg": "azimuth",
+    "x_m": "x",
+    "y_m": "y",
+    "radial_velocity_mps": "radial_velocity",
+}
+_INT_COLUMNS = {"cycle", "cluster_size", "track_id", "status"}
+
+
+def _messages(path: Path, topics: set[str]) -> Iterator[tuple[str, Any, int]]:
+    """``(topic, decoded JSON, log time ns)`` of ``topics`` in file order (one linear pass)."""
+    from radarcli.io import mcap_scan
+
+    with mcap_scan.open_binary(path) as stream:
+        for topic, message in mcap_scan.iter_topic_messages(path, stream, topics):
+            try:
+                obj = json.loads(message.data)
+            except (UnicodeDecodeError, json.JSONDecodeError) as err:
+                raise RecordingError(
+                    f"{path}: {topic}: message is not valid JSON ({err})"
+                ) from None
+            if not isinstance(obj, dict):
+                raise RecordingError(f"{path}: {topic}: message is not a JSON object")
+            yield topic, obj, message.log_time
+
+
+def start_ns(path: Path) -> int:
+    """Log time of the first ``/radar/targets`` message (the output's first cycle), 0 if none.
+
+    Warns (TruncatedRecordingWarning) when the file is cut short: what is read is
+    what was complete.
+    """
+    from radarcli.io import mcap_scan
+    from radarcli.io.recording import TruncatedRecordingWarning
+
+    view = mcap_scan.overview(path)
+    if PIPELINE_TOPIC not in view.topics:
+        raise RecordingError(
+            f"{path}: channel {PIPELINE_TOPIC} is missing; not a radarcli process output"
+        )
+    if view.truncated:
+        warnings.warn(
+            TruncatedRecordingWarning(
+                f"{path}: process output is truncated (no summary section): read up to its "
+                f"last complete message ({view.message_counts.get(TARGETS_TOPIC, 0)} cycles)"
+            ),
+            stacklevel=3,
+        )
+    msg = mcap_scan.first_message(view, TARGETS_TOPIC)
+    return 0 if msg is None else int(msg.log_time)
+
+
+def has_topic(path: Path, topic: str) -> bool:
+    """Whether the output has messages on ``topic`` (a channel without any does not count)."""
+    from radarcli.io import mcap_scan
+
+    return mcap_scan.overview(path).message_counts.get(topic, 0) > 0
+
+
+def _number(path: Path, topic: str, field: str, value: Any) -> float:
+    if value is None:
+        return math.nan
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise RecordingError(f"{path}: {topic}: field {field!r} = {value!r} is not a number")
+    return float(value)
+
+
+def _rows(path: Path, topic: str, obj: dict[str, Any], key: str, fields: dict[str, str]) -> Columns:
+    """Columns of one message whose ``key`` is a list of objects (TargetList, GroundTruth)."""
+    items = obj.get(key)
+    if not isinstance(items, list):
+        raise RecordingError(f"{path}: {topic}: field {key!r} is missing or not a list")
+    out: Columns = {}
+    for field, column in fields.items():
+        if not items or field not in items[0]:
+            continue
+        values = [it.get(field) if isinstance(it, dict) else None for it in items]
+        if column == "object_id":
+            out[column] = np.array([str(v) for v in values], dtype=object)
+        else:
+            nums = [_number(path, topic, field, v) for v in values]
+            out[column] = np.array(nums, dtype=np.int64 if column in _INT_COLUMNS else np.float64)
+    return out
+
+
+def _cycle(path: Path, topic: str, obj: dict[str, Any], log_ns: int) -> int:
+    for key in ("cycle_index", "cycle"):
+        value = obj.get(key)
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    raise RecordingError(f"{path}: {topic}: field 'cycle_index' is missing or not an integer")
+
+
+def blocks(
+    path: Path, topic: str, select: CycleSelection, rows: Callable[[dict[str, Any]], Columns]
+) -> Iterator[Columns]:
+    start = start_ns(path)
+    for _, obj, log_ns in _messages(path, {topic}):
+        cycle = _cycle(path, topic, obj, log_ns)
+        time_s = (log_ns - start) / 1e9
+        if not select.mask(np.array([cycle]), np.array([time_s]))[0]:
+            continue
+        block = rows(obj)
+        n = len(next(iter(block.values()))) if block else 0
+        if n == 0:
+            continue
+        yield {
+            "cycle": np.full(n, cycle, dtype=np.int64),
+            "time": np.full(n, time_s),
+            **block,
+        }
+
+
+def cycles(path: Path) -> NDArray[np.int64]:
+    """Every cycle index of the output (one pass)."""
+    start_ns(path)  # a process output, or one line saying what it is not
+    found = [_cycle(path, t, obj, ns) for t, obj, ns in _messages(path, {TARGETS_TOPIC})]
+    return np.asarray(found, dtype=np.int64)
+
+
+def targets(path: Path, select: CycleSelection) -> Iterator[Columns]:
+    """Target columns of ``/radar/targets``."""
+    return blocks(
+        path,
+        TARGETS_TOPIC,
+        select,
+        lambda obj: _rows(path, TARGETS_TOPIC, obj, "targets", _MCAP_TARGET_FIELDS),
+    )
+
+
+def truth(path: Path, select: CycleSelection) -> Iterator[Columns]:
+    """Ground-truth columns of ``/ground_truth/targets``."""
+    return blocks(
+        path,
+        TRUTH_TOPIC,
+        select,
+        lambda obj: _rows(path, TRUTH_TOPIC, obj, "objects", _MCAP_TRUTH_FIELDS),
+    )
+
+
+def tracks(path: Path, select: CycleSelection) -> Iterator[Columns]:
+    """Track columns of ``/radar/tracks``."""
+    return blocks(path, TRACKS_TOPIC, select, lambda obj: _track_rows(path, obj))
+
+
+def _track_rows(path: Path, obj: dict[str, Any]) -> Columns:
+    """Columns of one ``radarcli.TrackList`` message: per-cycle arrays named as the columns.
+
+    Also accepts a list of track objects under ``tracks`` (the TargetList style).
+    """
+    if isinstance(obj.get("tracks"), list):
+        fields = {name: name for name in TRACK_COLUMNS if name not in ("cycle", "time")}
+        fields.update({f"{n}_m": n for n in ("x", "y", "range")})
+        fields.update({"azimuth_deg": "azimuth", "radial_velocity_mps": "radial_velocity"})
+        fields.update({"vx_mps": "vx", "vy_mps": "vy"})
+        return _rows(path, TRACKS_TOPIC, obj, "tracks", fields)
+    out: Columns = {}
+    for name in TRACK_COLUMNS:
+        if name in ("cycle", "time") or name not in obj:
+            continue
+        values = obj[name]
+        if not isinstance(values, list):
+            raise RecordingError(f"{path}: {TRACKS_TOPIC}: field {name!r} is not an array")
+        nums = [_number(path, TRACKS_TOPIC, name, v) for v in values]
+        out[name] = np.array(nums, dtype=np.int64 if name in _INT_COLUMNS else np.float64)
+    sizes = {v.size for v in out.values()}
+    if len(sizes) > 1:
+        raise RecordingError(f"{path}: {TRACKS_TOPIC}: arrays of different lengths {sorted(sizes)}")
+    return out
+
+
+def image(p: Path, cycle: int | None) -> CycleImage:
+    pipe: dict[str, Any] | None = None
+    start: int | None = None
+    pending: tuple[int, dict[str, Any]] | None = None  # an image waiting for its cycle
+    found: tuple[int, int, dict[str, Any]] | None = None  # (cycle, log time, image)
+    for topic, obj, log_ns in _messages(p, {PIPELINE_TOPIC, IMAGE_TOPIC, TARGETS_TOPIC}):
+        if topic == PIPELINE_TOPIC:
+            pipe = obj
+        elif topic == IMAGE_TOPIC:
+            pending = (log_ns, obj)
+        else:
+            # A cycle's image precedes its target list, at the same log time.
+            start = log_ns if start is None else start
+            if pending is not None and pending[0] == log_ns:
+                found = (_cycle(p, topic, obj, log_ns), *pending)
+                if found[0] == cycle:
+                    break
+            pending = None
+    if pipe is None:
+        raise RecordingError(f"{p}: channel {PIPELINE_TOPIC} is missing; not a process output")
+    if not pipe.get("image_topic") or found is None:
+        raise NoImageError(f"{p}: has no radar image (processed with --no-image)")
+    if cycle is not None and found[0] != cycle:
+        raise UsageError(f"{p}: --cycle {cycle}: no such cycle (last cycle {found[0]})")
+    return _decode_mcap_image(p, pipe, found, start if start is not None else found[1])
+
+
+def _decode_mcap_image(
+    p: Path, pipe: dict[str, Any], found: tuple[int, int, dict[str, Any]], start_ns: int
+) -> CycleImage:
+    cycle, log_ns, msg = found
+    rows = np.asarray(pipe.get("image_rows_range_m") or [], dtype=np.float64)
+    cols = np.asarray(pipe.get("image_cols_azimuth_deg") or [], dtype=np.float64)
+    encoding = msg.get("encoding")
+    if encoding != "32FC1":
+        raise RecordingError(f"{p}: {IMAGE_TOPIC}: encoding {encoding!r} is not 32FC1")
+    try:
+        data = base64.b64decode(msg.get("data", ""), validate=True)
+    except (binascii.Error, TypeError) as err:
+        raise RecordingError(f"{p}: {IMAGE_TOPIC}: data is not base64 ({err})") from None
+    h, w = msg.get("height"), msg.get("width")
+    if (h, w) != (rows.size, cols.size) or len(data) != 4 * rows.size * cols.size:
+        raise RecordingError(
+            f"{p}: {IMAGE_TOPIC}: image {h} x {w} ({len(data)} bytes) does not match the "
+            f"axes of {PIPELINE_TOPIC} ({rows.size} x {cols.size})"
+        )
+    img = np.frombuffer(data, dtype="<f4").reshape(rows.size, cols.size)
+    # Rows far first, columns left first: reorder to ascending range and azimuth.
+    order_r, order_a = np.argsort(rows), np.argsort(cols)
+    method = (pipe.get("pipeline") or {}).get("method", "")
+    return CycleImage(
+        cycle=cycle,
+        time_s=(log_ns - start_ns) / 1e9,
+        range_m=rows[order_r],
+        azimuth_deg=cols[order_a],
+        image_db=np.ascontiguousarray(img[order_r][:, order_a]).astype(np.float32),
+        reference=image_reference(str(method))[1],
+    )
