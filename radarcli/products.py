@@ -26,11 +26,13 @@ TARGET_FIELDS = (
     "radial_velocity",
     "cluster_size",
 )
+#: Units of the fields: UDUNITS spellings ("degree", not "deg"); the HDF5 output writes
+#: dB in UDUNITS' logarithmic form with its reference (radarcli.io.hdf5_products).
 TARGET_UNITS = {
     "cycle": "1",
     "time": "s",
     "range": "m",
-    "azimuth": "deg",
+    "azimuth": "degree",
     "x": "m",
     "y": "m",
     "power": "dB",
@@ -131,7 +133,7 @@ TRACK_UNITS = {
     "vx": "m/s",
     "vy": "m/s",
     "range": "m",
-    "azimuth": "deg",
+    "azimuth": "degree",
     "radial_velocity": "m/s",
     "target_index": "1",
 }

@@ -87,9 +87,8 @@ _TARGET_DTYPES = {"cycle": np.int64, "cluster_size": np.int64}
 #: knows no "dB" or "deg"; "0.1 lg(re X)" is its spelling of "dB re X".
 DB_RE_1 = "0.1 lg(re 1)"
 DB_RE_1_V2 = "0.1 lg(re 1 V2)"
-_UDUNITS = {"deg": "degree"}
 _TARGET_HDF5_UNITS = {
-    **{name: _UDUNITS.get(u, u) for name, u in TARGET_UNITS.items()},
+    **TARGET_UNITS,
     "power": DB_RE_1_V2,
     "snr": DB_RE_1,
 }
