@@ -204,8 +204,10 @@ def command(
     Each INPUT is an MCAP recording (from `radarcli simulate` or `radarcli
     record`). The output kind follows the extension of -o: HDF5 (.h5, .hdf5;
     opens in xarray with dims time, range, azimuth) or MCAP (.mcap; opens in
-    Foxglove). With several inputs, -o is a directory and each output is named
-    after its input (drive_01.mcap -> drive_01.h5, kind from --format).
+    Foxglove). With several inputs, or -o ending in '/', -o is a directory
+    (created if missing) and each output is named after its input
+    (drive_01.mcap -> drive_01.h5, kind from --format; --keep-tree keeps the
+    inputs' folders). A batch ends with a summary line on stderr.
 
     Batch jobs: `find drive/ -name '*.mcap' | radarcli process --from-list -
     -o out/ --jobs 0 --skip-existing --report out/report.jsonl` processes a
