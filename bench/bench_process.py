@@ -3,8 +3,9 @@
 Workload: a simulated ``highway`` recording (the DSP reference dimensions:
 256 range bins, K = 8, N = 3), 200 cycles, through the ``proposed`` pipeline
 on the 401-angle grid (-20..20 deg by 0.1 deg), MCAP in, HDF5 and MCAP out,
-with and without images. Peak memory: the same job on a 10x longer recording,
-each run in a fresh process (``ru_maxrss``), as a ratio to the short one.
+with and without images, and with the tracker against ``tracker = "none"``.
+Peak memory: the same job on a 10x longer recording, each run in a fresh
+process (``ru_maxrss``), as a ratio to the short one.
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ def bench_config() -> Any:
     return apply_overrides(preset("proposed"), GRID, "bench")
 
 
-def _rate(rec: Path, out: Path, image: bool, repeats: int = 3) -> float:
-    cfg = bench_config()
+def _rate(rec: Path, out: Path, image: bool, repeats: int = 3, cfg: Any = None) -> float:
+    cfg = bench_config() if cfg is None else cfg
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -40,6 +41,26 @@ def _rate(rec: Path, out: Path, image: bool, repeats: int = 3) -> float:
         best = min(best, time.perf_counter() - t0)
         assert s.cycles == CYCLES
     return CYCLES / best
+
+
+def _tracking_overhead(rec: Path, d: Path) -> list[dict[str, Any]]:
+    """``process`` with the tracker against ``tracker = "none"``, alternated (issue 14: <= 10 %)."""
+    off = apply_overrides(bench_config(), {"tracking": {"tracker": "none"}}, "bench")
+    rows = []
+    for image in (True, False):
+        on_r, off_r = 0.0, 0.0
+        for _ in range(3):  # alternate, so the shared machine's load hits both alike
+            on_r = max(on_r, _rate(rec, d / "t.h5", image, repeats=1))
+            off_r = max(off_r, _rate(rec, d / "t.h5", image, repeats=1, cfg=off))
+        overhead = off_r / on_r - 1.0
+        label = f"tracking overhead, {'with images' if image else '--no-image'}"
+        rows.append({"stage": label, "overhead": overhead, "target": 0.10})
+        print(
+            f"{label:34s} {100 * overhead:+8.1f} %  ({on_r:.0f} vs {off_r:.0f} cycles/s "
+            "without the tracker; target <= +10 %)",
+            flush=True,
+        )
+    return rows
 
 
 def _repeat(src: Path, dst: Path, times: int) -> None:
@@ -89,6 +110,7 @@ def main() -> list[dict[str, Any]]:
             r = _rate(short, out, image)
             rows.append({"stage": label, "cycles_per_s": r, "target": target})
             print(f"{label:34s} {r:9.1f} {1e3 / r:9.2f} {'>= ' + str(target):>8s}", flush=True)
+        rows += _tracking_overhead(short, d)
         long = d / "highway-long.mcap"
         _repeat(short, long, 10)
         m_short = _peak_rss_mb(short, d / "ms.h5")

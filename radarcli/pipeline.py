@@ -11,6 +11,7 @@ two pieces with the state carried across equals processing it whole.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,8 +26,9 @@ from radarcli.dsp.detection import weight_power_sum
 from radarcli.dsp.steering import steering_pinv, wave_steering
 from radarcli.errors import ConfigError, DspError, RecordingError
 from radarcli.pipeline_config import PipelineConfig
-from radarcli.products import CycleResult, TargetList
+from radarcli.products import CycleResult, TargetList, TrackList
 from radarcli.radar import RadarConfig
+from radarcli.tracker import Tracker, TrackerState
 from radarcli.velocity import VelocityBlock, VelocityEstimator, VelocityState
 
 #: Working memory of one block of cycles in :meth:`Pipeline.step_block` (bytes).
@@ -47,6 +49,7 @@ class PipelineState:
     resets : number of resets (gaps) so far.
     detection : the detection stage's own time average (:class:`DetectorState`).
     velocity : the velocity stage's averaged lag-one covariance (:class:`VelocityState`).
+    tracking : the tracker's tracks (:class:`~radarcli.tracker.TrackerState`).
     """
 
     covariance: NDArray[np.generic] | None = None
@@ -56,6 +59,7 @@ class PipelineState:
     resets: int = 0
     detection: DetectorState = field(default_factory=DetectorState)
     velocity: VelocityState = field(default_factory=VelocityState)
+    tracking: TrackerState = field(default_factory=TrackerState)
 
 
 @dataclass(frozen=True)
@@ -104,6 +108,14 @@ def warmup_snapshots(n_per_cycle: float, alpha: float, cycles: int) -> float:
     if alpha == 0 or cycles < 1:
         return float(n_per_cycle)
     return float(n_per_cycle / weight_power_sum(alpha, cycles, 2))
+
+
+def _with_track_ids(targets: TargetList, tracks: TrackList) -> TargetList:
+    """``targets`` with the id of the track each was assigned to (-1: none)."""
+    ids = np.full(len(targets), -1, dtype=np.int64)
+    hit = tracks.target_index >= 0
+    ids[tracks.target_index[hit]] = tracks.track_id[hit]
+    return dataclasses.replace(targets, track_id=ids)
 
 
 def _parabolic_offset(
@@ -166,6 +178,7 @@ class Pipeline:
         self.first_bin = int(np.ceil(config.detection.min_range_m / radar.range_resolution_m))
         self.detector = Detector(radar, config, az_lo, az_hi, self.first_bin)
         self.velocity = VelocityEstimator(radar, config.detection.velocity_alpha)
+        self.tracker = Tracker(config.tracking, velocity_measured=radar.chirps_per_cycle >= 2)
         #: Half the null-to-null width of a detection beam, in sin(azimuth).
         self._half_lobe_u = 1.0 / (radar.num_channels * radar.element_spacing_wavelengths)
         #: Memory of the time averages (s): a moving object's trail in them is merged with it.
@@ -340,6 +353,17 @@ class Pipeline:
             cube, det_fresh, state.detection, own
         )
         lag, vel_states = self.velocity.step_block(cube, det_fresh, state.velocity)
+        snaps = self.snapshots_for(np.array(averaged))
+
+        r_rows = r.reshape(B * self.num_bins, *r.shape[2:])
+        analysed, image_db = self._image(r_rows, snaps, B) if self.image else (None, None)
+        targets, num_sources = self._targets(
+            idx, tim, r_rows, cube, lag, beam_maps, dets, snaps, analysed
+        )
+        tracks, trk_states = self.tracker.step_block(
+            targets, tim, state.tracking, resets=resets, indices=idx
+        )
+        targets = [_with_track_ids(t, tr) for t, tr in zip(targets, tracks, strict=True)]
         states: list[PipelineState] = []
         total_resets = state.resets
         for j in range(B):
@@ -353,15 +377,9 @@ class Pipeline:
                     resets=total_resets,
                     detection=det_states[j],
                     velocity=vel_states[j],
+                    tracking=trk_states[j],
                 )
             )
-        snaps = self.snapshots_for(np.array([s.cycles_averaged for s in states]))
-
-        r_rows = r.reshape(B * self.num_bins, *r.shape[2:])
-        analysed, image_db = self._image(r_rows, snaps, B) if self.image else (None, None)
-        targets, num_sources = self._targets(
-            idx, tim, r_rows, cube, lag, beam_maps, dets, snaps, analysed
-        )
         results = [
             CycleResult(
                 index=idx[j],
@@ -371,6 +389,7 @@ class Pipeline:
                 detected_bins=dets[j].bins,
                 num_sources=num_sources[j],
                 reset=resets[j],
+                tracks=tracks[j],
             )
             for j in range(B)
         ]
@@ -678,6 +697,7 @@ class Pipeline:
                     snr=waves.snr_db[k],
                     radial_velocity=waves.velocity_mps[k],
                     cluster_size=size[lo:hi],
+                    track_id=np.full(hi - lo, -1, dtype=np.int64),
                 )
             )
         return out

@@ -39,6 +39,10 @@ Method = Literal["music", "bf", "capon"]
 SourceRule = Literal["mdl", "aic"]
 CfarKind = Literal["ca", "os"]
 DetectionProfile = Literal["both", "averaged", "cycle"]
+TrackerKind = Literal["gnn", "none"]
+
+#: Longest M-of-N window of track confirmation accepted.
+MAX_CONFIRM_WINDOW = 1000
 
 PRESETS = ("proposed", "conventional", "bf", "capon")
 #: Largest azimuth grid (0.01 deg steps over +-50 deg); a finer grid only costs time,
@@ -59,6 +63,14 @@ def _valid_window(name: str) -> bool:
 def _check(cond: bool, source: str, name: str, value: Any, limit: str) -> None:
     if not cond:
         raise ConfigError(f"{source}: {name} = {value!r} is invalid: {limit}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 @dataclass(frozen=True)
@@ -221,6 +233,119 @@ class DetectionConfig:
 
 
 @dataclass(frozen=True)
+class TrackingConfig:
+    """Multi-target tracking (:mod:`radarcli.tracker`).
+
+    ``tracker``: ``"gnn"`` (global nearest neighbour) or ``"none"`` (no
+    tracks). ``confirm_hits`` M of ``confirm_window`` N: hits needed in a
+    track's first N cycles to confirm it (``1 <= M <= N <= 1000``). 4 of 6
+    because false targets without a radial velocity (noise peaks, whose lag
+    product is below the velocity stage's threshold, are NaN) have only range
+    and azimuth to gate on: with 5 uniform false targets per cycle over
+    1-150 m and +-60 deg, 3 of 5 confirmed 8 false tracks in 10 runs of 200
+    cycles, 4 of 6 none in 50 runs (none in 20 runs at 10 per cycle), while a
+    car detected in 85 % of cycles is confirmed within 6 cycles with
+    probability 0.97;
+    ``max_coast_cycles``: consecutive misses a confirmed track survives;
+    ``gate_probability``: probability that a track's own target falls inside
+    its gate (the chi-square quantile of 3 degrees of freedom, 2 without
+    radial velocity; 0.999 gives 16.3 and 13.8); ``max_gap_periods``: a cycle
+    more than this many cycle periods after the previous one restarts the
+    tracks.
+
+    Noise (standard deviations). The measurement noise defaults are the radar's
+    resolutions and the estimation errors measured on the built-in scenes
+    (README, ``compare`` on two-sources, side-by-side, overtake) for the
+    ``proposed`` pipeline, rounded up:
+
+    - ``range_std_m = 0.3``: the quantisation floor of a 0.75 m range bin,
+      ``0.75 / sqrt(12) = 0.22`` m, combined with the measured range RMSE of
+      0.1-0.3 m (0.08-0.16 m overall, 0.37 m while two cars share a bin):
+      ``sqrt(0.22^2 + 0.2^2) = 0.3`` m;
+    - ``azimuth_std_deg = 0.3``: the measured 0.1-0.3 deg RMSE of the proposed
+      pipeline (conventional MUSIC measures 0.4-1.2 deg: set about 1.0 there);
+    - ``radial_velocity_std_mps = 0.2``: the measured 0.1-0.2 m/s (highway
+      0.21 m/s); an unknown (NaN) radial velocity is simply not used.
+
+    ``accel_std_mps2 = 2``: the process noise, a white acceleration per axis
+    held over each cycle; 2 m/s^2 covers braking and lane changes of cars
+    relative to the host. ``initial_velocity_std_mps = 10``: the prior of a
+    new track's velocity across the line of sight (and along it when the
+    target has no radial velocity), the scale of relative speeds on a road.
+    """
+
+    tracker: TrackerKind = "gnn"
+    confirm_hits: int = 4
+    confirm_window: int = 6
+    max_coast_cycles: int = 5
+    gate_probability: float = 0.999
+    accel_std_mps2: float = 2.0
+    range_std_m: float = 0.3
+    azimuth_std_deg: float = 0.3
+    radial_velocity_std_mps: float = 0.2
+    initial_velocity_std_mps: float = 10.0
+    max_gap_periods: float = 5.0
+    confirm_needs_velocity: bool = True
+
+    def __post_init__(self) -> None:
+        self.validate("pipeline")
+
+    def validate(self, source: str) -> None:
+        """Raise ConfigError naming ``source``, the key and the value of the first bad field."""
+        s = f"{source}: tracking"
+        _check(
+            self.tracker in get_args(TrackerKind),
+            s,
+            "tracker",
+            self.tracker,
+            f"one of {get_args(TrackerKind)}",
+        )
+        _check(
+            _is_int(self.confirm_window) and 1 <= self.confirm_window <= MAX_CONFIRM_WINDOW,
+            s,
+            "confirm_window",
+            self.confirm_window,
+            f"an integer in 1..{MAX_CONFIRM_WINDOW}",
+        )
+        _check(
+            _is_int(self.confirm_hits) and 1 <= self.confirm_hits <= self.confirm_window,
+            s,
+            "confirm_hits",
+            self.confirm_hits,
+            f"an integer in 1..confirm_window ({self.confirm_window})",
+        )
+        _check(
+            _is_int(self.max_coast_cycles) and self.max_coast_cycles >= 0,
+            s,
+            "max_coast_cycles",
+            self.max_coast_cycles,
+            "an integer >= 0",
+        )
+        _check(
+            _is_real(self.gate_probability) and 0 < self.gate_probability < 1,
+            s,
+            "gate_probability",
+            self.gate_probability,
+            "in (0, 1)",
+        )
+        for name in ("accel_std_mps2", "initial_velocity_std_mps"):
+            value = getattr(self, name)
+            ok = _is_real(value) and math.isfinite(value) and value >= 0
+            _check(ok, s, name, value, "finite and >= 0")
+        for name in ("range_std_m", "azimuth_std_deg", "radial_velocity_std_mps"):
+            value = getattr(self, name)
+            ok = _is_real(value) and math.isfinite(value) and value > 0
+            _check(ok, s, name, value, "finite and > 0")
+        _check(
+            _is_real(self.max_gap_periods) and self.max_gap_periods > 1,
+            s,
+            "max_gap_periods",
+            self.max_gap_periods,
+            "a number > 1",
+        )
+
+
+@dataclass(frozen=True)
 class PipelineConfig:
     """One processing pipeline, fully resolved.
 
@@ -250,6 +375,7 @@ class PipelineConfig:
     spatial_smoothing: int = 0
     reset_gap_factor: float = 2.5
     detection: DetectionConfig = field(default_factory=DetectionConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -321,6 +447,7 @@ class PipelineConfig:
             "not a scipy.signal.get_window window name",
         )
         self.detection.validate(s)
+        self.tracking.validate(s)
 
     def _check_grid(self, s: str) -> None:
         lo, hi = self.azimuth_limits_deg()
@@ -395,7 +522,14 @@ def preset(name: str) -> PipelineConfig:
     if name == "proposed":
         return PipelineConfig(name="proposed")
     if name == "conventional":
-        return PipelineConfig(name="conventional", unitary=False, alpha=0.0)
+        # Conventional MUSIC's azimuth error measures 0.4-1.2 deg on the built-in
+        # scenes (README); the tracker's measurement noise says so.
+        return PipelineConfig(
+            name="conventional",
+            unitary=False,
+            alpha=0.0,
+            tracking=TrackingConfig(azimuth_std_deg=1.0),
+        )
     if name == "bf":
         return PipelineConfig(name="bf", method="bf", unitary=False, alpha=0.0)
     if name == "capon":
@@ -403,8 +537,10 @@ def preset(name: str) -> PipelineConfig:
     raise ConfigError(f"unknown pipeline preset {name!r} (known: {', '.join(PRESETS)})")
 
 
-_TOP_FIELDS = {f.name for f in dataclasses.fields(PipelineConfig)} - {"detection"}
-_DET_FIELDS = {f.name for f in dataclasses.fields(DetectionConfig)}
+#: The tables of a pipeline file: the nested configurations.
+_TABLES: dict[str, type[Any]] = {"detection": DetectionConfig, "tracking": TrackingConfig}
+_TOP_FIELDS = {f.name for f in dataclasses.fields(PipelineConfig)} - set(_TABLES)
+_TABLE_FIELDS = {name: {f.name for f in dataclasses.fields(cls)} for name, cls in _TABLES.items()}
 
 
 def _coerce(base: Any, key: str, value: Any, source: str) -> Any:
@@ -435,28 +571,28 @@ def _coerce(base: Any, key: str, value: Any, source: str) -> Any:
 
 
 def apply_overrides(cfg: PipelineConfig, values: dict[str, Any], source: str) -> PipelineConfig:
-    """A new config with ``values`` (top-level fields and a ``detection`` dict) applied."""
+    """A new config with ``values`` (top-level fields and ``detection``/``tracking`` dicts)."""
     top: dict[str, Any] = {}
-    det: dict[str, Any] = {}
+    tables: dict[str, dict[str, Any]] = {name: {} for name in _TABLES}
     for key, value in values.items():
-        if key == "detection":
+        if key in _TABLES:
             if not isinstance(value, dict):
-                raise ConfigError(f"{source}: [detection] must be a table")
+                raise ConfigError(f"{source}: [{key}] must be a table")
+            known = _TABLE_FIELDS[key]
             for dk, dv in value.items():
-                if dk not in _DET_FIELDS:
+                if dk not in known:
                     raise ConfigError(
-                        f"{source}: unknown key detection.{dk} "
-                        f"(known: {', '.join(sorted(_DET_FIELDS))})"
+                        f"{source}: unknown key {key}.{dk} (known: {', '.join(sorted(known))})"
                     )
-                det[dk] = _coerce(cfg.detection, dk, dv, f"{source}: detection")
+                tables[key][dk] = _coerce(getattr(cfg, key), dk, dv, f"{source}: {key}")
         elif key in _TOP_FIELDS:
             top[key] = _coerce(cfg, key, value, source)
         else:
-            known = ", ".join(sorted(_TOP_FIELDS | {"detection", "preset"}))
-            raise ConfigError(f"{source}: unknown key {key!r} (known: {known})")
+            known_top = ", ".join(sorted(_TOP_FIELDS | set(_TABLES) | {"preset"}))
+            raise ConfigError(f"{source}: unknown key {key!r} (known: {known_top})")
     try:
-        detection = dataclasses.replace(cfg.detection, **det)
-        out = dataclasses.replace(cfg, detection=detection, **top)
+        nested = {name: dataclasses.replace(getattr(cfg, name), **v) for name, v in tables.items()}
+        out = dataclasses.replace(cfg, **nested, **top)
     except ConfigError as err:
         raise ConfigError(f"{source}: {err}") from None
     return out

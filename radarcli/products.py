@@ -9,7 +9,7 @@ cycle produced). Units of the fields are in :data:`TARGET_UNITS` and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +25,7 @@ TARGET_FIELDS = (
     "snr",
     "radial_velocity",
     "cluster_size",
+    "track_id",
 )
 TARGET_UNITS = {
     "cycle": "1",
@@ -37,6 +38,7 @@ TARGET_UNITS = {
     "snr": "dB",
     "radial_velocity": "m/s",
     "cluster_size": "1",
+    "track_id": "1",
 }
 
 
@@ -48,7 +50,9 @@ class TargetList:
     one chirp per cycle); ``cluster_size``: how many peaks of one object in
     neighbouring range bins and azimuths were merged into this target (1 for a
     lone peak; an extended object such as a truck gives one target with a
-    larger count).
+    larger count); ``track_id``: the id of the track the tracker assigned
+    this target to (any status, see :class:`TrackList`), -1 when none (no
+    tracker, or the target started no track).
     """
 
     cycle: NDArray[np.int64]
@@ -61,6 +65,7 @@ class TargetList:
     snr: NDArray[np.float64]
     radial_velocity: NDArray[np.float64]
     cluster_size: NDArray[np.int64]
+    track_id: NDArray[np.int64]
 
     def __len__(self) -> int:
         return int(self.cycle.size)
@@ -69,7 +74,7 @@ class TargetList:
     def empty() -> TargetList:
         f = np.zeros(0, dtype=np.float64)
         i = np.zeros(0, dtype=np.int64)
-        return TargetList(i, f, f, f, f, f, f, f, f, i)
+        return TargetList(i, f, f, f, f, f, f, f, f, i, i)
 
     def as_dict(self) -> dict[str, NDArray[np.generic]]:
         return {name: getattr(self, name) for name in TARGET_FIELDS}
@@ -81,7 +86,8 @@ class CycleResult:
 
     ``image_db``: (bins, A) float32 spectrum in dB over the azimuth grid
     (None with ``image=False``); ``targets``: the cycle's targets;
-    ``num_sources``: (D,) waves per detected bin; ``detected_bins``: (D,).
+    ``num_sources``: (D,) waves per detected bin; ``detected_bins``: (D,);
+    ``tracks``: the tracks after this cycle (empty with ``tracker = "none"``).
     Arrays from :meth:`Pipeline.step_block` are views into that block's arrays:
     copy ``image_db`` to keep a result without keeping its whole block alive.
     """
@@ -93,6 +99,7 @@ class CycleResult:
     detected_bins: NDArray[np.int64]
     num_sources: NDArray[np.int64]
     reset: bool
+    tracks: TrackList = field(default_factory=lambda: TrackList.empty())
 
 
 #: Track status codes of :class:`TrackList` (a small integer in every output).
@@ -142,7 +149,8 @@ class TrackList:
     ``range``, ``azimuth`` (deg, positive left) and ``radial_velocity`` (> 0
     receding) are of that state. ``target_index``: index of the target of the
     cycle's :class:`TargetList` assigned to the track, -1 when none (coasting).
-    ``cycle``: the tracker's cycle count (0 at the tracker's first cycle).
+    ``cycle``: the recording's cycle index (the tracker's own count of cycles
+    when it is given no indices).
     """
 
     cycle: NDArray[np.int64]

@@ -69,7 +69,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, get_args
+from typing import Any
 
 import numpy as np
 import scipy.optimize
@@ -78,6 +78,7 @@ from numpy.typing import NDArray
 
 from radarcli.dsp import kalman
 from radarcli.errors import ConfigError
+from radarcli.pipeline_config import TrackingConfig
 from radarcli.products import (
     TRACK_COASTING,
     TRACK_CONFIRMED,
@@ -85,136 +86,6 @@ from radarcli.products import (
     TargetList,
     TrackList,
 )
-
-TrackerKind = Literal["gnn", "none"]
-
-#: Longest M-of-N window accepted.
-MAX_CONFIRM_WINDOW = 1000
-
-
-def _check(cond: bool, source: str, name: str, value: Any, limit: str) -> None:
-    if not cond:
-        raise ConfigError(f"{source}: {name} = {value!r} is invalid: {limit}")
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_real(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-@dataclass(frozen=True)
-class TrackingConfig:
-    """Multi-target tracking (:mod:`radarcli.tracker`).
-
-    ``tracker``: ``"gnn"`` (global nearest neighbour) or ``"none"`` (no
-    tracks). ``confirm_hits`` M of ``confirm_window`` N: hits needed in a
-    track's first N cycles to confirm it (``1 <= M <= N <= 1000``). 4 of 6
-    because false targets without a radial velocity (noise peaks, whose lag
-    product is below the velocity stage's threshold, are NaN) have only range
-    and azimuth to gate on: with 5 uniform false targets per cycle over
-    1-150 m and +-60 deg, 3 of 5 confirmed 8 false tracks in 10 runs of 200
-    cycles, 4 of 6 none in 50 runs (none in 20 runs at 10 per cycle), while a
-    car detected in 85 % of cycles is confirmed within 6 cycles with
-    probability 0.97;
-    ``max_coast_cycles``: consecutive misses a confirmed track survives;
-    ``gate_probability``: probability that a track's own target falls inside
-    its gate (the chi-square quantile of 3 degrees of freedom, 2 without
-    radial velocity; 0.999 gives 16.3 and 13.8); ``max_gap_periods``: a cycle
-    more than this many cycle periods after the previous one restarts the
-    tracks.
-
-    Noise (standard deviations). The measurement noise defaults are the radar's
-    resolutions and the estimation errors measured on the built-in scenes
-    (README, ``compare`` on two-sources, side-by-side, overtake) for the
-    ``proposed`` pipeline, rounded up:
-
-    - ``range_std_m = 0.3``: the quantisation floor of a 0.75 m range bin,
-      ``0.75 / sqrt(12) = 0.22`` m, combined with the measured range RMSE of
-      0.1-0.3 m (0.08-0.16 m overall, 0.37 m while two cars share a bin):
-      ``sqrt(0.22^2 + 0.2^2) = 0.3`` m;
-    - ``azimuth_std_deg = 0.3``: the measured 0.1-0.3 deg RMSE of the proposed
-      pipeline (conventional MUSIC measures 0.4-1.2 deg: set about 1.0 there);
-    - ``radial_velocity_std_mps = 0.2``: the measured 0.1-0.2 m/s (highway
-      0.21 m/s); an unknown (NaN) radial velocity is simply not used.
-
-    ``accel_std_mps2 = 2``: the process noise, a white acceleration per axis
-    held over each cycle; 2 m/s^2 covers braking and lane changes of cars
-    relative to the host. ``initial_velocity_std_mps = 10``: the prior of a
-    new track's velocity across the line of sight (and along it when the
-    target has no radial velocity), the scale of relative speeds on a road.
-    """
-
-    tracker: TrackerKind = "gnn"
-    confirm_hits: int = 4
-    confirm_window: int = 6
-    max_coast_cycles: int = 5
-    gate_probability: float = 0.999
-    accel_std_mps2: float = 2.0
-    range_std_m: float = 0.3
-    azimuth_std_deg: float = 0.3
-    radial_velocity_std_mps: float = 0.2
-    initial_velocity_std_mps: float = 10.0
-    max_gap_periods: float = 5.0
-
-    def __post_init__(self) -> None:
-        self.validate("pipeline")
-
-    def validate(self, source: str) -> None:
-        """Raise ConfigError naming ``source``, the key and the value of the first bad field."""
-        s = f"{source}: tracking"
-        _check(
-            self.tracker in get_args(TrackerKind),
-            s,
-            "tracker",
-            self.tracker,
-            f"one of {get_args(TrackerKind)}",
-        )
-        _check(
-            _is_int(self.confirm_window) and 1 <= self.confirm_window <= MAX_CONFIRM_WINDOW,
-            s,
-            "confirm_window",
-            self.confirm_window,
-            f"an integer in 1..{MAX_CONFIRM_WINDOW}",
-        )
-        _check(
-            _is_int(self.confirm_hits) and 1 <= self.confirm_hits <= self.confirm_window,
-            s,
-            "confirm_hits",
-            self.confirm_hits,
-            f"an integer in 1..confirm_window ({self.confirm_window})",
-        )
-        _check(
-            _is_int(self.max_coast_cycles) and self.max_coast_cycles >= 0,
-            s,
-            "max_coast_cycles",
-            self.max_coast_cycles,
-            "an integer >= 0",
-        )
-        _check(
-            _is_real(self.gate_probability) and 0 < self.gate_probability < 1,
-            s,
-            "gate_probability",
-            self.gate_probability,
-            "in (0, 1)",
-        )
-        for name in ("accel_std_mps2", "initial_velocity_std_mps"):
-            value = getattr(self, name)
-            ok = _is_real(value) and math.isfinite(value) and value >= 0
-            _check(ok, s, name, value, "finite and >= 0")
-        for name in ("range_std_m", "azimuth_std_deg", "radial_velocity_std_mps"):
-            value = getattr(self, name)
-            ok = _is_real(value) and math.isfinite(value) and value > 0
-            _check(ok, s, name, value, "finite and > 0")
-        _check(
-            _is_real(self.max_gap_periods) and self.max_gap_periods > 1,
-            s,
-            "max_gap_periods",
-            self.max_gap_periods,
-            "a number > 1",
-        )
 
 
 def _frozen(a: NDArray[Any]) -> NDArray[Any]:
@@ -269,10 +140,15 @@ class Tracker:
     Parameters
     ----------
     config : TrackingConfig
+    velocity_measured : the targets can have a radial velocity (False for a
+        radar with one chirp per cycle: then every hit counts toward
+        confirmation, see ``TrackingConfig.confirm_needs_velocity``).
     """
 
-    def __init__(self, config: TrackingConfig) -> None:
+    def __init__(self, config: TrackingConfig, *, velocity_measured: bool = True) -> None:
         self.config = config
+        #: The radar measures radial velocity (two or more chirps per cycle).
+        self.velocity_measured = velocity_measured
         self.noise_std = np.array(
             [
                 config.range_std_m,
@@ -290,13 +166,16 @@ class Tracker:
         times_s: Sequence[float] | NDArray[np.floating[Any]],
         state: TrackerState,
         resets: Sequence[bool] | None = None,
+        indices: Sequence[int] | None = None,
     ) -> tuple[list[TrackList], list[TrackerState]]:
         """Track a block of consecutive cycles.
 
         ``target_lists``: one :class:`TargetList` per cycle (range m, azimuth
         deg, radial velocity m/s or NaN); ``times_s``: the cycle times (s);
-        ``resets``: cycles at which to restart the tracks (None: none).
-        Returns the per-cycle track lists and the state after each cycle.
+        ``resets``: cycles at which to restart the tracks (None: none);
+        ``indices``: the cycles' indices for the tracks' ``cycle`` (None: the
+        tracker's own count). Returns the per-cycle track lists and the state
+        after each cycle.
         """
         times = np.asarray(times_s, dtype=np.float64)
         if times.shape != (len(target_lists),):
@@ -306,13 +185,14 @@ class Tracker:
         results, states = [], []
         for j, targets in enumerate(target_lists):
             reset = bool(resets[j]) if resets is not None else False
-            out, state = self._step(targets, float(times[j]), state, reset)
+            cycle = int(indices[j]) if indices is not None else state.cycles
+            out, state = self._step(targets, float(times[j]), state, reset, cycle)
             results.append(out)
             states.append(state)
         return results, states
 
     def _step(
-        self, targets: TargetList, t: float, state: TrackerState, reset: bool
+        self, targets: TargetList, t: float, state: TrackerState, reset: bool, cycle: int
     ) -> tuple[TrackList, TrackerState]:
         cfg = self.config
         dt = t - state.time_s
@@ -370,7 +250,7 @@ class Tracker:
                     )
                     x[hit_rows], P[hit_rows] = xu, pu
             hit = assigned >= 0
-            hits = state.hits + hit
+            hits = state.hits + (hit & self._counts(z, assigned))
             age = state.age + 1
             misses = np.where(hit, 0, state.misses + 1)
             tent = state.status == TRACK_TENTATIVE
@@ -405,12 +285,12 @@ class Tracker:
             next_id += nb
             status = np.concatenate([status, np.full(nb, TRACK_TENTATIVE, np.int64)])
             x, P = np.concatenate([x, xb]), np.concatenate([P, pb])
-            hits = np.concatenate([hits, np.ones(nb, np.int64)])
+            hits = np.concatenate([hits, self._counts(z, born).astype(np.int64)])
             age = np.concatenate([age, np.ones(nb, np.int64)])
             misses = np.concatenate([misses, np.zeros(nb, np.int64)])
             assigned = np.concatenate([assigned, born])
             if cfg.confirm_hits == 1:
-                status[-nb:] = TRACK_CONFIRMED
+                status[-nb:] = np.where(hits[-nb:] >= 1, TRACK_CONFIRMED, TRACK_TENTATIVE)
         new = TrackerState(
             ids=_frozen(ids),
             status=_frozen(status),
@@ -424,7 +304,22 @@ class Tracker:
             time_s=t,
             period_s=dt if math.isfinite(dt) and dt > 0 else math.nan,
         )
-        return self._track_list(new, assigned, state.cycles, t), new
+        return self._track_list(new, assigned, cycle, t), new
+
+    def _counts(self, z: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """Whether the targets ``z[rows]`` (-1: none) count as hits toward confirmation.
+
+        With ``confirm_needs_velocity`` and a radar that measures radial
+        velocity, only a target with one does: a noise peak, and the trail a
+        moving object leaves in the time-averaged covariances, have a lag
+        product below the velocity stage's noise threshold (NaN).
+        """
+        if not (self.config.confirm_needs_velocity and self.velocity_measured):
+            return np.ones(rows.size, dtype=bool)
+        ok = rows >= 0
+        out = np.zeros(rows.size, dtype=bool)
+        out[ok] = np.isfinite(z[rows[ok], 2])
+        return out
 
     @staticmethod
     def _track_list(

@@ -31,7 +31,7 @@ def targets(r: ArrayLike, az_deg: ArrayLike, vr: ArrayLike) -> TargetList:
     n = ra.size
     i, f = np.zeros(n, np.int64), np.zeros(n)
     th = np.radians(aa)
-    return TargetList(i, f, ra, aa, ra * np.cos(th), ra * np.sin(th), f, f, va, i + 1)
+    return TargetList(i, f, ra, aa, ra * np.cos(th), ra * np.sin(th), f, f, va, i + 1, i - 1)
 
 
 def observe(states: np.ndarray, rng: np.random.Generator, cfg: TrackingConfig = CFG) -> TargetList:

@@ -18,6 +18,7 @@ from radarcli.compare.detection_study import (
 )
 from radarcli.compare.run import Comparison
 from radarcli.compare.studies import SnapshotStudy, SnrStudy, StudyConfig
+from radarcli.compare.track_metrics import ObjectTracking, TrackingMetrics
 
 SCHEMA_VERSION = 1
 Better = Literal["higher", "lower", "abs-lower", "none"]
@@ -165,6 +166,7 @@ def comparison_rows(c: Comparison) -> list[tuple[str, Sequence[float | None], st
                     "higher",
                 )
             )
+    rows += _tracking_rows(c)
     rows.append(("targets per cycle", [r.targets_per_cycle for r in runs], ".2f", "none"))
     rows.append(
         (
@@ -175,6 +177,77 @@ def comparison_rows(c: Comparison) -> list[tuple[str, Sequence[float | None], st
         )
     )
     return rows
+
+
+def _tracking_rows(c: Comparison) -> list[tuple[str, Sequence[float | None], str, Better]]:
+    """The tracks against the truth (pipelines without tracks show ``-``)."""
+    tms = [r.tracking for r in c.runs]
+    if not any(tms):
+        return []
+
+    def per_pipeline(get: Callable[[TrackingMetrics], float]) -> list[float | None]:
+        return [None if t is None else get(t) for t in tms]
+
+    def per_object(oid: str, get: Callable[[ObjectTracking], float]) -> list[float | None]:
+        objs = [
+            None if t is None else next((o for o in t.objects if o.object_id == oid), None)
+            for t in tms
+        ]
+        return [None if o is None else get(o) for o in objs]
+
+    rows: list[tuple[str, Sequence[float | None], str, Better]] = [
+        ("GOSPA (m, c = gate range, p = 2)", per_pipeline(lambda t: t.gospa), ".3f", "lower"),
+        ("false confirmed tracks", per_pipeline(lambda t: float(t.false_tracks)), ".0f", "lower"),
+    ]
+    first = next(t for t in tms if t is not None)
+    for o in first.objects:
+        oid = o.object_id
+        rows += [
+            (f"track coverage {oid}", per_object(oid, lambda x: x.track_coverage), ".3f", "higher"),
+            (
+                f"  id switches {oid}",
+                per_object(oid, lambda x: float(x.id_switches)),
+                ".0f",
+                "lower",
+            ),
+            (
+                f"  longest track {oid} (cycles)",
+                per_object(oid, lambda x: float(x.longest_track_cycles)),
+                ".0f",
+                "higher",
+            ),
+            (
+                f"  track velocity RMSE {oid} (m/s)",
+                per_object(oid, lambda x: x.velocity_rmse_mps),
+                ".3f",
+                "lower",
+            ),
+        ]
+    return rows
+
+
+def _tracking_json(t: TrackingMetrics | None) -> dict[str, Any] | None:
+    if t is None:
+        return None
+    return {
+        "gospa": _num(t.gospa),
+        "gospa_missed_per_cycle": _num(t.gospa_missed),
+        "gospa_false_per_cycle": _num(t.gospa_false),
+        "confirmed_tracks": t.confirmed_tracks,
+        "false_tracks": t.false_tracks,
+        "objects": [
+            {
+                "id": o.object_id,
+                "cycles_present": o.present_cycles,
+                "track_ids": list(o.track_ids),
+                "id_switches": o.id_switches,
+                "longest_track_cycles": o.longest_track_cycles,
+                "track_coverage": _num(o.track_coverage),
+                "track_velocity_rmse_mps": _num(o.velocity_rmse_mps),
+            }
+            for o in t.objects
+        ],
+    }
 
 
 def format_comparison(c: Comparison) -> str:
@@ -267,6 +340,7 @@ def comparison_json(c: Comparison) -> dict[str, Any]:
                 "targets_per_cycle": _num(r.targets_per_cycle),
                 "seconds_per_cycle": _num(r.seconds_per_cycle),
                 "truth": truth,
+                "tracking": _tracking_json(r.tracking),
             }
         )
     return {

@@ -32,6 +32,7 @@ from radarcli.compare.metrics import (
     evaluate_cycle,
     truth_metrics,
 )
+from radarcli.compare.track_metrics import TrackingMetrics, TrackScorer
 from radarcli.errors import RadarcliError, RecordingError, UsageError
 from radarcli.pipeline_config import PRESETS, PipelineConfig
 
@@ -62,6 +63,34 @@ def load_pipelines(specs: Sequence[str]) -> tuple[PipelineConfig, ...]:
 
 
 @dataclass(frozen=True)
+class TrackPoints:
+    """Confirmed tracks (status confirmed or coasting) of every cycle, parallel (P,) arrays."""
+
+    time_s: NDArray[np.float64]
+    track_id: NDArray[np.int64]
+    x_m: NDArray[np.float64]
+    y_m: NDArray[np.float64]
+
+    @staticmethod
+    def of(tracks: Any) -> TrackPoints:
+        """The confirmed tracks of one cycle's :class:`~radarcli.products.TrackList` (copies)."""
+        k = tracks.status >= 1
+        return TrackPoints(tracks.time[k], tracks.track_id[k], tracks.x[k], tracks.y[k])
+
+    @staticmethod
+    def concatenate(parts: Sequence[TrackPoints]) -> TrackPoints:
+        def cat(name: str, dtype: Any) -> NDArray[Any]:
+            return np.concatenate([np.zeros(0, dtype)] + [getattr(p, name) for p in parts])
+
+        return TrackPoints(
+            cat("time_s", np.float64),
+            cat("track_id", np.int64),
+            cat("x_m", np.float64),
+            cat("y_m", np.float64),
+        )
+
+
+@dataclass(frozen=True)
 class PipelineRun:
     """One pipeline over the recording.
 
@@ -75,6 +104,10 @@ class PipelineRun:
         None for a recording without ground truth.
     target_x_m, target_y_m : ndarray, shape (targets,), float64
         Every target of every cycle: forward and left position (m).
+    tracking : TrackingMetrics or None
+        The tracks against the truth; None without truth or with ``tracker = "none"``.
+    tracks : TrackPoints
+        The confirmed tracks of every cycle (for the Fig. 8 picture).
     """
 
     config: PipelineConfig
@@ -84,6 +117,8 @@ class PipelineRun:
     truth: TruthMetrics | None
     target_x_m: NDArray[np.float64]
     target_y_m: NDArray[np.float64]
+    tracking: TrackingMetrics | None = None
+    tracks: TrackPoints | None = None
 
     @property
     def name(self) -> str:
@@ -170,6 +205,8 @@ def compare_recording(
         n_targets = [0] * len(pipes)
         evals: list[list[CycleEvaluation]] = [[] for _ in pipes]
         xs: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
+        scorers = [TrackScorer(gate) for _ in pipes]
+        track_parts: list[list[TrackPoints]] = [[] for _ in pipes]
         ys: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
         pairs = [(i, j) for i in range(len(pipes)) for j in range(i + 1, len(pipes))]
         agree: dict[tuple[int, int], list[AgreementCycle]] = {p: [] for p in pairs}
@@ -193,6 +230,7 @@ def compare_recording(
                 n_targets[k] += len(res.targets)
                 xs[k].append(res.targets.x)
                 ys[k].append(res.targets.y)
+                track_parts[k].append(TrackPoints.of(res.tracks))
             truth = cyc.truth
             if truth is not None:
                 has_truth = True
@@ -205,6 +243,15 @@ def compare_recording(
                     tx.append(o.x_m)
                     ty.append(o.y_m)
                 for k, res in enumerate(results):
+                    scorers[k].add(
+                        ids,
+                        cyc.time_s,
+                        [o.x_m for o in truth],
+                        [o.y_m for o in truth],
+                        tr,
+                        ta,
+                        res.tracks,
+                    )
                     t = res.targets
                     evals[k].append(
                         evaluate_cycle(
@@ -254,6 +301,10 @@ def compare_recording(
             truth=truth_metrics(evals[k], radar.range_resolution_m) if has_truth else None,
             target_x_m=np.concatenate(xs[k]).astype(np.float64),
             target_y_m=np.concatenate(ys[k]).astype(np.float64),
+            tracking=scorers[k].result()
+            if has_truth and p.config.tracking.tracker != "none"
+            else None,
+            tracks=TrackPoints.concatenate(track_parts[k]),
         )
         for k, p in enumerate(pipes)
     )

@@ -17,11 +17,20 @@ gives named dimensions, coordinates and units; MATLAB's ``h5read`` reads it too)
 ``/targets``
     1-D variables ``cycle``, ``time``, ``range``, ``azimuth``, ``x``, ``y``,
     ``power``, ``snr``, ``radial_velocity`` (m/s, positive receding, NaN when
-    not estimated), ``cluster_size`` (int64, >= 1) over dimension ``target``,
+    not estimated), ``cluster_size`` (int64, >= 1), ``track_id`` (int64, the
+    track the target was assigned to, -1 none) over dimension ``target``,
     each with ``units`` (:data:`radarcli.products.TARGET_UNITS`).
+``/tracks``
+    The tracker's state after every cycle, one row per (cycle, track):
+    ``cycle``, ``time``, ``track_id``, ``status`` (int8, ``flag_values`` 0 1 2
+    = ``flag_meanings`` tentative confirmed coasting), ``x``, ``y`` (m),
+    ``vx``, ``vy`` (m/s), ``range`` (m), ``azimuth`` (deg), ``radial_velocity``
+    (m/s), ``target_index`` (the row of ``/targets`` assigned this cycle, -1
+    when coasting) over dimension ``track_point``
+    (:data:`radarcli.products.TRACK_UNITS`). Empty with ``tracker = "none"``.
 
 With ``image=False`` the root holds only the ``time`` and ``cycle``
-variables and the axes, and the ``targets`` group.
+variables and the axes, and the ``targets`` and ``tracks`` groups.
 """
 
 from __future__ import annotations
@@ -31,6 +40,8 @@ import json
 import os
 import zlib
 from collections.abc import Sequence
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +52,16 @@ from numpy.typing import NDArray
 from radarcli import __version__
 from radarcli.io.precision import IMAGE_MANTISSA_BITS, round_mantissa
 from radarcli.io.products import ProductWriter
-from radarcli.products import TARGET_FIELDS, TARGET_UNITS, CycleResult
+from radarcli.products import (
+    TARGET_FIELDS,
+    TARGET_UNITS,
+    TRACK_COASTING,
+    TRACK_CONFIRMED,
+    TRACK_FIELDS,
+    TRACK_TENTATIVE,
+    TRACK_UNITS,
+    CycleResult,
+)
 
 #: Chunks are filled with the default fill value when allocated, so the unwritten
 #: part of a partly written chunk (the last chunk of a growing 1-D variable) is
@@ -63,7 +83,22 @@ PLANE_STRATEGIES: tuple[int, ...] = (zlib.Z_RLE, zlib.Z_RLE, zlib.Z_RLE, zlib.Z_
 #: (the level field is informational).
 _ZLIB_HEADER = b"\x78\x01"
 
-_TARGET_DTYPES = {"cycle": np.int64, "cluster_size": np.int64}
+
+@dataclass(frozen=True)
+class _Table:
+    """A group of 1-D variables over one growing dimension (the targets, the tracks)."""
+
+    group: str
+    dim: str
+    dim_long_name: str
+    fields: tuple[str, ...]
+    units: dict[str, str]
+    long_names: dict[str, str]
+    dtypes: dict[str, Any]
+    attrs: dict[str, dict[str, Any]] = dataclass_field(default_factory=dict)
+
+
+_TARGET_DTYPES = {"cycle": np.int64, "cluster_size": np.int64, "track_id": np.int64}
 _LONG_NAMES = {
     "cycle": "radar cycle index",
     "time": "cycle time",
@@ -75,7 +110,42 @@ _LONG_NAMES = {
     "snr": "wave power over the CFAR noise estimate of its range bin",
     "radial_velocity": "target range rate, positive receding",
     "cluster_size": "peaks of one object merged into this target",
+    "track_id": "id of the track the target was assigned to (-1: none)",
 }
+_TRACK_LONG_NAMES = {
+    "cycle": "radar cycle index",
+    "time": "cycle time",
+    "track_id": "track identity (increasing from 0, never reused)",
+    "status": "track status",
+    "x": "filtered track x, forward (ROS REP 103)",
+    "y": "filtered track y, left (ROS REP 103)",
+    "vx": "filtered track velocity along x",
+    "vy": "filtered track velocity along y",
+    "range": "range of the filtered track position",
+    "azimuth": "azimuth of the filtered track position, positive to the left",
+    "radial_velocity": "range rate of the filtered track state, positive receding",
+    "target_index": "index into /targets of this cycle's assigned target (-1: coasting)",
+}
+TARGETS_TABLE = _Table(
+    "targets", "target", "target index", TARGET_FIELDS, TARGET_UNITS, _LONG_NAMES, _TARGET_DTYPES
+)
+TRACKS_TABLE = _Table(
+    "tracks",
+    "track_point",
+    "index of a (cycle, track) state",
+    TRACK_FIELDS,
+    TRACK_UNITS,
+    _TRACK_LONG_NAMES,
+    {"cycle": np.int64, "track_id": np.int64, "status": np.int8, "target_index": np.int64},
+    {
+        "status": {
+            "flag_values": np.array(
+                [TRACK_TENTATIVE, TRACK_CONFIRMED, TRACK_COASTING], dtype=np.int8
+            ),
+            "flag_meanings": "tentative confirmed coasting",
+        }
+    },
+)
 
 
 def shuffle_bytes(values: NDArray[Any]) -> NDArray[np.uint8]:
@@ -255,12 +325,16 @@ class Hdf5ProductWriter(ProductWriter):
         self._f: h5py.File | None = None
         self._ds: dict[str, h5py.Dataset] = {}
         self._n_cycles = 0
-        self._n_targets = 0
+        self._tables = (TARGETS_TABLE, TRACKS_TABLE)
+        self._rows = {t.group: 0 for t in self._tables}  # rows written per table
+        self._targets_seen = 0  # targets received, written or buffered
         self._buf_time: list[float] = []
         self._buf_cycle: list[int] = []
         self._buf_chunks: list[bytes] = []  # encoded image chunks, one per cycle
         self._image_shape = (self.range_m.size, self.azimuth_deg.size)
-        self._buf_targets: list[dict[str, NDArray[Any]]] = []
+        self._buf_rows: dict[str, list[dict[str, NDArray[Any]]]] = {
+            t.group: [] for t in self._tables
+        }
 
     def _open(self, tmp: Path) -> None:
         self._file = _GuardedFile(tmp)
@@ -307,22 +381,28 @@ class Hdf5ProductWriter(ProductWriter):
             img.attrs["mantissa_bits"] = IMAGE_MANTISSA_BITS
             for i, name in enumerate(("time", "range", "azimuth")):
                 img.dims[i].attach_scale(f[name])
-        g = f.create_group("targets", track_order=True)
-        tgt = _scale(g, "target", None, np.int64, "1", "target index")
-        for name in TARGET_FIELDS:
+        for table in self._tables:
+            self._create_table(f, table)
+
+    def _create_table(self, f: h5py.File, table: _Table) -> None:
+        g = f.create_group(table.group, track_order=True)
+        index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name)
+        for name in table.fields:
             ds = g.create_dataset(
                 name,
                 fill_time=FILL_TIME,
                 shape=(0,),
                 maxshape=(None,),
-                dtype=_TARGET_DTYPES.get(name, np.float64),
+                dtype=table.dtypes.get(name, np.float64),
                 chunks=(4096,),
                 compression="gzip",
                 compression_opts=self.compression_level,
             )
-            ds.attrs["units"] = TARGET_UNITS[name]
-            ds.attrs["long_name"] = _LONG_NAMES[name]
-            ds.dims[0].attach_scale(tgt)
+            ds.attrs["units"] = table.units[name]
+            ds.attrs["long_name"] = table.long_names[name]
+            for key, value in table.attrs.get(name, {}).items():
+                ds.attrs[key] = value
+            ds.dims[0].attach_scale(index)
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle's products (buffered; flushed every ``FLUSH_CYCLES`` cycles).
@@ -345,7 +425,13 @@ class Hdf5ProductWriter(ProductWriter):
         self._buf_time.append(result.time_s)
         self._buf_cycle.append(result.index)
         if len(result.targets):
-            self._buf_targets.append(result.targets.as_dict())
+            self._buf_rows["targets"].append(result.targets.as_dict())
+        if len(result.tracks):
+            tracks = result.tracks.as_dict()
+            ti = result.tracks.target_index  # of this cycle's targets: the row in /targets
+            tracks["target_index"] = np.where(ti >= 0, ti + self._targets_seen, -1)
+            self._buf_rows["tracks"].append(tracks)
+        self._targets_seen += len(result.targets)
         if len(self._buf_time) >= FLUSH_CYCLES:
             self._flush()
             self._file.check()
@@ -360,7 +446,9 @@ class Hdf5ProductWriter(ProductWriter):
         if not self._ds:
             names = ["time", "cycle", *(["image"] if self.image else [])]
             self._ds = {name: f[name] for name in names}
-            self._ds.update({f"targets/{n}": f["targets"][n] for n in ("target", *TARGET_FIELDS)})
+            for t in self._tables:
+                g = f[t.group]
+                self._ds.update({f"{t.group}/{n}": g[n] for n in (t.dim, *t.fields)})
         ds = self._ds
         n = len(self._buf_time)
         if n:
@@ -375,20 +463,26 @@ class Hdf5ProductWriter(ProductWriter):
                 for j, chunk in enumerate(self._buf_chunks):
                     img.id.write_direct_chunk((i + j, 0, 0), chunk, filter_mask=0)
             self._n_cycles += n
-        if self._buf_targets:
-            cols = {
-                name: np.concatenate([t[name] for t in self._buf_targets]) for name in TARGET_FIELDS
-            }
-            m = cols["cycle"].size
-            j = self._n_targets
-            for name in ("target", *TARGET_FIELDS):
-                ds[f"targets/{name}"].resize((j + m,))
-            ds["targets/target"][j : j + m] = np.arange(j, j + m)
-            for name, values in cols.items():
-                ds[f"targets/{name}"][j : j + m] = values
-            self._n_targets += m
-        self._buf_time, self._buf_cycle, self._buf_chunks, self._buf_targets = [], [], [], []
+        for t in self._tables:
+            self._flush_table(t)
+        self._buf_time, self._buf_cycle, self._buf_chunks = [], [], []
         f.flush()  # write the cached chunks now, at the same point in every run
+
+    def _flush_table(self, table: _Table) -> None:
+        buf = self._buf_rows[table.group]
+        if not buf:
+            return
+        cols = {name: np.concatenate([b[name] for b in buf]) for name in table.fields}
+        m = cols[table.fields[0]].size
+        j = self._rows[table.group]
+        ds = {name: self._ds[f"{table.group}/{name}"] for name in (table.dim, *table.fields)}
+        for d in ds.values():
+            d.resize((j + m,))
+        ds[table.dim][j : j + m] = np.arange(j, j + m)
+        for name, values in cols.items():
+            ds[name][j : j + m] = values
+        self._rows[table.group] = j + m
+        self._buf_rows[table.group] = []
 
     def _close(self, ok: bool) -> None:
         f, self._f = self._f, None
@@ -399,7 +493,8 @@ class Hdf5ProductWriter(ProductWriter):
                 self._f = f
                 self._flush()
                 f.attrs["num_cycles"] = self._n_cycles
-                f.attrs["num_targets"] = self._n_targets
+                f.attrs["num_targets"] = self._rows["targets"]
+                f.attrs["num_track_points"] = self._rows["tracks"]
                 self._file.check()
                 self._f = None
             else:

@@ -206,6 +206,7 @@ class McapProductWriter(ProductWriter):
                         "snr_db": float(tg.snr[i]),
                         "radial_velocity_mps": _number_or_null(float(tg.radial_velocity[i])),
                         "cluster_size": int(tg.cluster_size[i]),
+                        "track_id": int(tg.track_id[i]),
                     }
                     for i in range(len(tg))
                 ],

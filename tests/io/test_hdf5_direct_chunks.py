@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
@@ -21,7 +21,7 @@ from radarcli.io.hdf5_products import (
     shuffle_bytes,
 )
 from radarcli.io.precision import round_mantissa
-from radarcli.products import TargetList
+from radarcli.products import TargetList, TrackList
 
 BINS, ANGLES = 64, 101
 
@@ -34,6 +34,7 @@ class _Result:
     time_s: float
     image_db: NDArray[np.float32]
     targets: TargetList
+    tracks: TrackList = field(default_factory=TrackList.empty)
 
 
 def _image(rng: np.random.Generator, bins: int = BINS, angles: int = ANGLES) -> NDArray[np.float32]:

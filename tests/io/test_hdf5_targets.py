@@ -33,6 +33,7 @@ def _targets(cycle: int, velocity: list[float], cluster: list[int]) -> TargetLis
         snr=z + 20.0,
         radial_velocity=np.asarray(velocity, dtype=np.float64),
         cluster_size=np.asarray(cluster, dtype=np.int64),
+        track_id=np.arange(n, dtype=np.int64) - 1,
     )
 
 

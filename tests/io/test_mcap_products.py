@@ -136,6 +136,7 @@ def _targets(cycle: int, velocity: list[float], cluster: list[int]) -> TargetLis
         snr=20.0 + rng,
         radial_velocity=np.asarray(velocity, dtype=np.float64),
         cluster_size=np.asarray(cluster, dtype=np.int64),
+        track_id=np.arange(n, dtype=np.int64) - 1,
     )
 
 
@@ -218,6 +219,7 @@ def test_target_schema_requires_the_new_fields_and_rejects_bad_values() -> None:
         "snr_db": 20.0,
         "radial_velocity_mps": None,
         "cluster_size": 1,
+        "track_id": -1,
     }
 
     def msg(**change: object) -> dict:
@@ -236,3 +238,6 @@ def test_target_schema_requires_the_new_fields_and_rejects_bad_values() -> None:
     assert not validator.is_valid(msg(cluster_size=0))
     assert not validator.is_valid(msg(cluster_size=1.5))
     assert not validator.is_valid(msg(cluster_size=...))
+    assert validator.is_valid(msg(track_id=17))
+    assert not validator.is_valid(msg(track_id=-2))
+    assert not validator.is_valid(msg(track_id=...))

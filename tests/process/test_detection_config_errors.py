@@ -1,4 +1,4 @@
-"""A detection section that cannot work: one line naming the file, key and value, exit 2."""
+"""A detection or tracking section that cannot work: one line naming file, key and value, exit 2."""
 
 from __future__ import annotations
 
@@ -27,6 +27,15 @@ from radarcli.cli import main
             "detection.training_cells = 200 (guard_cells = 2, every 2 bins for the 'hann' "
             "window) reaches +-401 bins, beyond a profile of 256 range bins",
         ),
+        (
+            "[tracking]\nconfirm_hits = 7\nconfirm_window = 6\n",
+            "tracking: confirm_hits = 7 is invalid: an integer in 1..confirm_window (6)",
+        ),
+        ("[tracking]\nrange_std_m = -0.3\n", "tracking: range_std_m = -0.3 is invalid"),
+        ("[tracking]\naccel_std_mps2 = -1\n", "tracking: accel_std_mps2 = -1.0 is invalid"),
+        ('[tracking]\ntracker = "jpda"\n', "tracking: tracker = 'jpda' is invalid"),
+        ("[tracking]\ngate_probability = 1\n", "tracking: gate_probability = 1.0 is invalid"),
+        ("[tracking]\nbogus = 1\n", "unknown key tracking.bogus"),
         (
             "azimuth_min_deg = 70.0\n",
             "empty grid in the radar's field of view of +-60 deg",

@@ -11,6 +11,7 @@ from radarcli.io.recording import open_recording
 from radarcli.pipeline import Pipeline, warmup_snapshots
 from radarcli.pipeline_config import preset
 from radarcli.process import run_pipeline
+from radarcli.products import TRACK_FIELDS
 
 
 def _results(rec_path: Path, name: str, split: int | None) -> list:
@@ -38,6 +39,12 @@ def test_split_equals_whole(scenes: dict[str, Path], name: str) -> None:
         np.testing.assert_array_equal(a.image_db, b.image_db)
         np.testing.assert_array_equal(a.targets.azimuth, b.targets.azimuth)
         np.testing.assert_array_equal(a.targets.range, b.targets.range)
+        np.testing.assert_array_equal(a.targets.track_id, b.targets.track_id)
+        _same_tracks(a.tracks, b.tracks)
+    # The tracks carried across the split: the cars keep their ids.
+    assert len(whole[-1].tracks) >= 2 and any(
+        r.targets.track_id.max(initial=-1) >= 0 for r in whole
+    )
 
 
 def test_gap_resets_average(scenes: dict[str, Path]) -> None:
@@ -108,8 +115,14 @@ def _same_results(a: list, b: list) -> None:
             assert y.image_db is None
         else:
             np.testing.assert_array_equal(x.image_db, y.image_db)
-        for field in ("cycle", "time", "range", "azimuth", "x", "y", "power", "snr"):
+        for field in ("cycle", "time", "range", "azimuth", "x", "y", "power", "snr", "track_id"):
             np.testing.assert_array_equal(getattr(x.targets, field), getattr(y.targets, field))
+        _same_tracks(x.tracks, y.tracks)
+
+
+def _same_tracks(a, b) -> None:  # type: ignore[no-untyped-def]
+    for field in TRACK_FIELDS:
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
 
 
 @pytest.mark.parametrize("image", [True, False])
