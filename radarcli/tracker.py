@@ -216,7 +216,7 @@ class Tracker:
             z_pred, H = kalman.measure(x)
             if z.shape[0]:
                 S = kalman.innovation_covariance(P, H, self.noise_std)
-                s_inv = np.linalg.inv(S).astype(np.float64, copy=False)
+                s_inv = np.linalg.inv(S)
                 d2 = kalman.gate_distances(z, z_pred, S, s_inv)
                 gate = np.where(np.isfinite(z[:, 2]), self.gate3, self.gate2)
                 cost = np.minimum(d2 - gate[None, :], 0.0)

@@ -54,10 +54,21 @@ def cv_process_noise(dt: float, accel_std_mps2: float) -> F64:
 
 
 def predict(x: F64, P: F64, dt: float, accel_std_mps2: float) -> tuple[F64, F64]:
-    """States ``(T, 4)`` and covariances ``(T, 4, 4)`` ``dt`` seconds later."""
-    f = cv_transition(dt)
-    xp: F64 = x @ f.T
-    pp: F64 = f @ P @ f.T + cv_process_noise(dt, accel_std_mps2)
+    """States ``(T, 4)`` and covariances ``(T, 4, 4)`` ``dt`` seconds later.
+
+    ``F P F^T + Q`` in 2 x 2 blocks (position A, cross B, velocity C):
+    ``A + dt (B + B^T) + dt^2 C``, ``B + dt C``, ``C`` (the same numbers as
+    the matrix products, in a third of the operations).
+    """
+    xp = x.copy()
+    xp[:, :2] += dt * x[:, 2:]
+    a, b, c = P[:, :2, :2], P[:, :2, 2:], P[:, 2:, 2:]
+    pp = P.copy()
+    bc = b + dt * c
+    pp[:, :2, 2:] = bc
+    pp[:, 2:, :2] = np.swapaxes(bc, 1, 2)
+    pp[:, :2, :2] = a + dt * (b + np.swapaxes(b, 1, 2)) + (dt * dt) * c
+    pp += cv_process_noise(dt, accel_std_mps2)
     return xp, pp
 
 
@@ -71,7 +82,8 @@ def measure(x: F64) -> tuple[F64, F64]:
     r = np.maximum(np.hypot(px, py), 1e-3)
     ux, uy = px / r, py / r
     vr = ux * vx + uy * vy
-    z = np.stack([r, np.arctan2(py, px), vr], axis=1)
+    z = np.empty((x.shape[0], 3))
+    z[:, 0], z[:, 1], z[:, 2] = r, np.arctan2(py, px), vr
     h = np.zeros((x.shape[0], 3, 4))
     h[:, 0, 0], h[:, 0, 1] = ux, uy
     h[:, 1, 0], h[:, 1, 1] = -uy / r, ux / r
@@ -107,17 +119,18 @@ def gate_distances(z: F64, z_pred: F64, S: F64, S_inv: F64 | None = None) -> F64
     """``(T, D)`` squared Mahalanobis distances of measurements ``z`` (D, 3) to tracks.
 
     Measurements with a NaN radial velocity use the range-azimuth block of
-    ``S`` (2 degrees of freedom), the others all three components.
-    ``S_inv``: ``inv(S)`` when already computed.
+    ``S`` (2 degrees of freedom, its inverse in closed form), the others all
+    three components. ``S_inv``: ``inv(S)`` when already computed.
     """
     nu = innovations(z, z_pred)
     s_inv = np.linalg.inv(S) if S_inv is None else S_inv
-    d3 = np.sum((nu @ s_inv) * nu, axis=-1)  # (T, D, 3) @ (T, 3, 3)
+    d3 = np.einsum("tdi,tij,tdj->td", nu, s_inv, nu)
     has_vr = np.isfinite(z[:, 2])
     if has_vr.all():
         return np.asarray(d3, dtype=np.float64)
-    n2 = nu[..., :2]
-    d2 = np.sum((n2 @ np.linalg.inv(S[:, :2, :2])) * n2, axis=-1)
+    a, b, c = S[:, 0, 0, None], S[:, 0, 1, None], S[:, 1, 1, None]
+    n0, n1 = nu[..., 0], nu[..., 1]
+    d2 = (c * n0 * n0 - 2.0 * b * n0 * n1 + a * n1 * n1) / (a * c - b * b)
     return np.asarray(np.where(has_vr[None, :], d3, d2), dtype=np.float64)
 
 
@@ -176,20 +189,19 @@ def initial_state(z: F64, noise_std: F64, velocity_std_mps: float) -> tuple[F64,
     sr, sa, sv = (float(v) for v in noise_std)
     has_vr = np.isfinite(vr)
     n = z.shape[0]
-    x = np.zeros((n, 4))
+    x = np.empty((n, 4))
     x[:, 0], x[:, 1] = rng * c, rng * s
     v = np.where(has_vr, vr, 0.0)
     x[:, 2], x[:, 3] = v * c, v * s
-    # rotation from (radial, tangential) to (x, y): columns u = (c, s), t = (-s, c)
-    rot = np.zeros((n, 2, 2))
-    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = c, -s, s, c
-    pos = np.zeros((n, 2, 2))
-    pos[:, 0, 0], pos[:, 1, 1] = sr**2, (rng * sa) ** 2
-    vel = np.zeros((n, 2, 2))
-    vel[:, 0, 0] = np.where(has_vr, sv**2, velocity_std_mps**2)
-    vel[:, 1, 1] = velocity_std_mps**2
-    rt = np.swapaxes(rot, -1, -2)
+    # A diagonal (radial, tangential) covariance diag(u, w) rotated to (x, y) by the
+    # azimuth: [[c^2 u + s^2 w, c s (u - w)], [c s (u - w), s^2 u + c^2 w]].
     p = np.zeros((n, 4, 4))
-    p[:, :2, :2] = rot @ pos @ rt
-    p[:, 2:, 2:] = rot @ vel @ rt
+    cc, ss, cs = c * c, s * s, c * s
+    for lo, u, w in (
+        (0, np.full(n, sr * sr), (rng * sa) ** 2),
+        (2, np.where(has_vr, sv * sv, velocity_std_mps**2), np.full(n, velocity_std_mps**2)),
+    ):
+        p[:, lo, lo] = cc * u + ss * w
+        p[:, lo + 1, lo + 1] = ss * u + cc * w
+        p[:, lo, lo + 1] = p[:, lo + 1, lo] = cs * (u - w)
     return x, p
