@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
-import h5py
-import numpy as np
 from mcap.writer import Writer
 
 from radarcli.pipeline_config import preset
@@ -19,17 +18,23 @@ OUTPUT_CYCLES = 20
 
 
 def make_sbs_outputs(tmp: Path) -> dict[str, Path]:
-    """``recording`` and its outputs ``h5``, ``mcap`` (proposed) and ``bf.h5`` (Bartlett)."""
+    """``recording`` and its outputs ``h5``, ``mcap`` (proposed, tracked), ``bf.h5`` (Bartlett)
+    and ``untracked.h5`` (Bartlett, ``tracker = "none"``, no image)."""
     rec = tmp / "sbs.mcap"
     simulate_to_file(load_scenario("side-by-side"), rec, cycles=OUTPUT_CYCLES, seed=3)
     out = {"recording": rec, "h5": tmp / "sbs.h5", "mcap": tmp / "sbs.out.mcap"}
     out["bf.h5"] = tmp / "sbs.bf.h5"
+    out["untracked.h5"] = tmp / "sbs.untracked.h5"
     process_recording(rec, out["h5"], preset("proposed"))
     process_recording(rec, out["mcap"], preset("proposed"))
     process_recording(rec, out["bf.h5"], preset("bf"))
+    untracked = replace(preset("bf"), tracking=replace(preset("bf").tracking, tracker="none"))
+    process_recording(rec, out["untracked.h5"], untracked, image=False)
     return out
 
 
+#: Tracks in the MCAP layout of issue 14 (radarcli.TrackList, per-cycle arrays), which the
+#: MCAP writer does not write yet: a test file carries them.
 TRACKS = {  # two cycles: track 0 confirmed then coasting, track 1 tentative
     "cycle": [4, 4, 5],
     "time": [0.2, 0.2, 0.25],
@@ -43,19 +48,6 @@ TRACKS = {  # two cycles: track 0 confirmed then coasting, track 1 tentative
     "azimuth": [0.11, -6.65, 0.11],
     "radial_velocity": [-0.1, 1.0, -0.1],
 }
-
-
-def write_h5_tracks(path: Path) -> None:
-    """Add a ``tracks`` group as issue 14 lays it out to an HDF5 output."""
-    with h5py.File(path, "a") as f:
-        g = f.create_group("tracks")
-        for name, values in TRACKS.items():
-            dtype = np.int8 if name == "status" else None
-            g.create_dataset(name, data=np.asarray(values, dtype=dtype))
-        g["status"].attrs["flag_values"] = np.array([0, 1, 2], dtype=np.int8)
-        g["status"].attrs["flag_meanings"] = "tentative confirmed coasting"
-        n = f["targets/cycle"].shape[0]  # the targets gain their track (-1: none)
-        f["targets"].create_dataset("track_id", data=np.where(np.arange(n) % 2, 0, -1))
 
 
 def write_mcap_tracks(path: Path) -> None:

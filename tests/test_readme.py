@@ -131,4 +131,4 @@ def test_look_at_the_results_commands_print_what_the_readme_shows(tmp_path, monk
         if command.split()[1] == "plot":
             assert stderr.splitlines() == shown, command
     assert (tmp_path / "sbs.png").read_bytes().startswith(b"\x89PNG")
-    assert (tmp_path / "last.csv").read_text().startswith("cycle,time_s,range_m,")
+    assert (tmp_path / "last.csv").read_text().startswith("cycle,time_s,track_id,range_m,")

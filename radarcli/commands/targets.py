@@ -25,6 +25,7 @@ COLUMN_FORMATS: dict[str, tuple[str, int, str]] = {
     "snr": ("snr_db", 7, ".1f"),
     "radial_velocity": ("radial_velocity_mps", 19, ".2f"),
     "cluster_size": ("cluster_size", 12, "d"),
+    "target_index": ("target_index", 12, "d"),
 }
 
 

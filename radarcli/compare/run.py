@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ from radarcli.compare.metrics import (
     evaluate_cycle,
     truth_metrics,
 )
+from radarcli.compare.track_metrics import TrackingMetrics, TrackScorer
 from radarcli.errors import RadarcliError, RecordingError, UsageError
 from radarcli.pipeline_config import PRESETS, PipelineConfig
 
@@ -62,6 +63,34 @@ def load_pipelines(specs: Sequence[str]) -> tuple[PipelineConfig, ...]:
 
 
 @dataclass(frozen=True)
+class TrackPoints:
+    """Confirmed tracks (status confirmed or coasting) of every cycle, parallel (P,) arrays."""
+
+    time_s: NDArray[np.float64]
+    track_id: NDArray[np.int64]
+    x_m: NDArray[np.float64]
+    y_m: NDArray[np.float64]
+
+    @staticmethod
+    def of(tracks: Any) -> TrackPoints:
+        """The confirmed tracks of one cycle's :class:`~radarcli.products.TrackList` (copies)."""
+        k = tracks.status >= 1
+        return TrackPoints(tracks.time[k], tracks.track_id[k], tracks.x[k], tracks.y[k])
+
+    @staticmethod
+    def concatenate(parts: Sequence[TrackPoints]) -> TrackPoints:
+        def cat(name: str, dtype: Any) -> NDArray[Any]:
+            return np.concatenate([np.zeros(0, dtype)] + [getattr(p, name) for p in parts])
+
+        return TrackPoints(
+            cat("time_s", np.float64),
+            cat("track_id", np.int64),
+            cat("x_m", np.float64),
+            cat("y_m", np.float64),
+        )
+
+
+@dataclass(frozen=True)
 class PipelineRun:
     """One pipeline over the recording.
 
@@ -75,6 +104,10 @@ class PipelineRun:
         None for a recording without ground truth.
     target_x_m, target_y_m : ndarray, shape (targets,), float64
         Every target of every cycle: forward and left position (m).
+    tracking : TrackingMetrics or None
+        The tracks against the truth; None without truth or with ``tracker = "none"``.
+    tracks : TrackPoints
+        The confirmed tracks of every cycle (for the Fig. 8 picture).
     target_time_s : ndarray, shape (targets,), float64
         Each target's cycle time (s, as recorded).
     """
@@ -86,7 +119,9 @@ class PipelineRun:
     truth: TruthMetrics | None
     target_x_m: NDArray[np.float64]
     target_y_m: NDArray[np.float64]
-    target_time_s: NDArray[np.float64]
+    tracking: TrackingMetrics | None = None
+    tracks: TrackPoints | None = None
+    target_time_s: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
     def name(self) -> str:
@@ -177,6 +212,8 @@ def compare_recording(
         n_targets = [0] * len(pipes)
         evals: list[list[CycleEvaluation]] = [[] for _ in pipes]
         xs: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
+        scorers = [TrackScorer(gate) for _ in pipes]
+        track_parts: list[list[TrackPoints]] = [[] for _ in pipes]
         ys: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
         ts: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
         first_time_s: float | None = None
@@ -204,6 +241,7 @@ def compare_recording(
                 xs[k].append(res.targets.x)
                 ys[k].append(res.targets.y)
                 ts[k].append(np.full(len(res.targets), cyc.time_s))
+                track_parts[k].append(TrackPoints.of(res.tracks))
             first_time_s = cyc.time_s if first_time_s is None else first_time_s
             last_time_s = cyc.time_s
             truth = cyc.truth
@@ -218,6 +256,15 @@ def compare_recording(
                     tx.append(o.x_m)
                     ty.append(o.y_m)
                 for k, res in enumerate(results):
+                    scorers[k].add(
+                        ids,
+                        cyc.time_s,
+                        [o.x_m for o in truth],
+                        [o.y_m for o in truth],
+                        tr,
+                        ta,
+                        res.tracks,
+                    )
                     t = res.targets
                     evals[k].append(
                         evaluate_cycle(
@@ -269,6 +316,10 @@ def compare_recording(
             truth=truth_metrics(evals[k], radar.range_resolution_m) if has_truth else None,
             target_x_m=np.concatenate(xs[k]).astype(np.float64),
             target_y_m=np.concatenate(ys[k]).astype(np.float64),
+            tracking=scorers[k].result()
+            if has_truth and p.config.tracking.tracker != "none"
+            else None,
+            tracks=TrackPoints.concatenate(track_parts[k]),
             target_time_s=np.concatenate(ts[k]).astype(np.float64),
         )
         for k, p in enumerate(pipes)

@@ -113,11 +113,24 @@ def group_blocks(
 
 
 def has_group(path: Path, name: str) -> bool:
-    """Whether the output has the group ``name`` (``tracks``, ``truth``)."""
+    """Whether the output has the group ``name`` (``tracks``, ``truth``).
+
+    A ``tracks`` group written with ``tracker = "none"`` (empty) does not count.
+    """
+    import json
+
     import h5py
 
     with open_output(path) as f:
-        return name in f and isinstance(f[name], h5py.Group)
+        if name not in f or not isinstance(f[name], h5py.Group):
+            return False
+        if name != "tracks":
+            return True
+        try:
+            tracking = json.loads(f.attrs["pipeline_config"]).get("tracking") or {}
+        except (ValueError, AttributeError):
+            tracking = {}
+        return tracking.get("tracker") != "none"
 
 
 def cycles(path: Path) -> NDArray[np.int64]:

@@ -1,4 +1,4 @@
-"""HDF5 output of ``radarcli process``: radar images, target lists and ground truth.
+"""HDF5 output of ``radarcli process``: radar images, targets, tracks and ground truth.
 
 Layout (netCDF-4 and CF-1.8 compatible, so ``xarray.open_dataset(path,
 engine="h5netcdf")`` or ``engine="netcdf4"`` gives named dimensions,
@@ -16,8 +16,8 @@ its logarithmic form, ``0.1 lg(re 1)`` (dB re 1) and ``0.1 lg(re 1 V2)`` (dB re
     grown as cycles arrive (written every ``FLUSH_CYCLES`` cycles); values keep
     12 mantissa bits (attribute ``mantissa_bits``; error below 0.008 dB, see
     :mod:`radarcli.io.precision`). A MUSIC range bin with no wave (MDL/AIC found
-    L = 0, so the spectrum is exactly 1, 0 dB, everywhere) is NaN, the
-    ``_FillValue``: 93-96 % of the bins of a typical cycle.
+    L = 0, so the spectrum is 1, 0 dB, everywhere) is NaN, the ``_FillValue``:
+    93-96 % of the bins of a typical cycle.
     ``time`` (CF time coordinate: ``seconds since`` the first cycle's log time,
     ISO 8601 UTC; ``axis = "T"``, ``standard_name = "time"``), ``range`` (m),
     ``azimuth`` (degree, positive left) are HDF5 dimension scales with
@@ -31,8 +31,17 @@ its logarithmic form, ``0.1 lg(re 1)`` (dB re 1) and ``0.1 lg(re 1 V2)`` (dB re
     1-D variables ``cycle``, ``time`` (the same CF units), ``range``,
     ``azimuth``, ``x``, ``y``, ``power`` (dB re 1 V^2), ``snr`` (dB),
     ``radial_velocity`` (m/s, positive receding, NaN when not estimated),
-    ``cluster_size`` (int64, >= 1) over dimension ``target``, each with
-    ``units`` and ``long_name``.
+    ``cluster_size`` (int64, >= 1), ``track_id`` (int64, the track the target
+    was assigned to, -1 none) over dimension ``target``, each with ``units``
+    and ``long_name``.
+``/tracks``
+    The tracker's state after every cycle, one row per (cycle, track):
+    ``cycle``, ``time``, ``track_id``, ``status`` (int8, ``flag_values`` 0 1 2
+    = ``flag_meanings`` tentative confirmed coasting), ``x``, ``y`` (m),
+    ``vx``, ``vy`` (m/s), ``range`` (m), ``azimuth`` (degree),
+    ``radial_velocity`` (m/s), ``target_index`` (the row of ``/targets``
+    assigned this cycle, -1 when coasting) over dimension ``track_point``
+    (:data:`radarcli.products.TRACK_UNITS`). Empty with ``tracker = "none"``.
 ``/truth``
     When the input has ground truth (simulations): one row per cycle and
     object over dimension ``truth_point``: ``cycle``, ``time``, ``object_id``
@@ -49,6 +58,8 @@ import json
 import os
 import zlib
 from collections.abc import Sequence
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 from typing import Any
 
@@ -59,7 +70,16 @@ from numpy.typing import NDArray
 from radarcli import __version__
 from radarcli.io.precision import IMAGE_MANTISSA_BITS, round_mantissa
 from radarcli.io.products import ProductWriter
-from radarcli.products import TARGET_FIELDS, TARGET_UNITS, CycleResult
+from radarcli.products import (
+    TARGET_FIELDS,
+    TARGET_UNITS,
+    TRACK_COASTING,
+    TRACK_CONFIRMED,
+    TRACK_FIELDS,
+    TRACK_TENTATIVE,
+    TRACK_UNITS,
+    CycleResult,
+)
 
 #: Chunks are filled with the default fill value when allocated, so the unwritten
 #: part of a partly written chunk (the last chunk of a growing 1-D variable) is
@@ -81,18 +101,16 @@ PLANE_STRATEGIES: tuple[int, ...] = (zlib.Z_RLE, zlib.Z_RLE, zlib.Z_RLE, zlib.Z_
 #: (the level field is informational).
 _ZLIB_HEADER = b"\x78\x01"
 
-_TARGET_DTYPES = {"cycle": np.int64, "cluster_size": np.int64}
 
 #: Units of the target variables, as UDUNITS-2 parses them (cf-units, cfunits): UDUNITS
 #: knows no "dB" or "deg"; "0.1 lg(re X)" is its spelling of "dB re X".
 DB_RE_1 = "0.1 lg(re 1)"
 DB_RE_1_V2 = "0.1 lg(re 1 V2)"
-_TARGET_HDF5_UNITS = {
-    **TARGET_UNITS,
-    "power": DB_RE_1_V2,
-    "snr": DB_RE_1,
+_TARGET_HDF5_UNITS = {**TARGET_UNITS, "power": DB_RE_1_V2, "snr": DB_RE_1}
+_TARGET_ATTRS = {
+    "power": {"reference": "1 V^2"},
+    "snr": {"reference": "1 (the CFAR noise estimate of the bin)"},
 }
-_REFERENCES = {"power": "1 V^2", "snr": "1 (the CFAR noise estimate of the bin)"}
 
 #: Ground-truth variables of the ``truth`` group: name -> (TruthObject field, units, long name).
 TRUTH_VARIABLES = {
@@ -141,6 +159,23 @@ _WARMUP = (
     "noise-only bins; they are kept as computed (radarcli plot scales its colour bar from "
     "the cycle it shows)"
 )
+
+
+@dataclass(frozen=True)
+class _Table:
+    """A group of 1-D variables over one growing dimension (the targets, the tracks)."""
+
+    group: str
+    dim: str
+    dim_long_name: str
+    fields: tuple[str, ...]
+    units: dict[str, str]
+    long_names: dict[str, str]
+    dtypes: dict[str, Any]
+    attrs: dict[str, dict[str, Any]] = dataclass_field(default_factory=dict)
+
+
+_TARGET_DTYPES = {"cycle": np.int64, "cluster_size": np.int64, "track_id": np.int64}
 _LONG_NAMES = {
     "cycle": "radar cycle index",
     "time": "cycle time",
@@ -152,7 +187,66 @@ _LONG_NAMES = {
     "snr": "wave power over the CFAR noise estimate of its range bin",
     "radial_velocity": "target range rate, positive receding",
     "cluster_size": "peaks of one object merged into this target",
+    "track_id": "id of the track the target was assigned to (-1: none)",
 }
+_TRACK_LONG_NAMES = {
+    "cycle": "radar cycle index",
+    "time": "cycle time",
+    "track_id": "track identity (increasing from 0, never reused)",
+    "status": "track status",
+    "x": "filtered track x, forward (ROS REP 103)",
+    "y": "filtered track y, left (ROS REP 103)",
+    "vx": "filtered track velocity along x",
+    "vy": "filtered track velocity along y",
+    "range": "range of the filtered track position",
+    "azimuth": "azimuth of the filtered track position, positive to the left",
+    "radial_velocity": "range rate of the filtered track state, positive receding",
+    "target_index": "index into /targets of this cycle's assigned target (-1: coasting)",
+}
+TARGETS_TABLE = _Table(
+    "targets",
+    "target",
+    "target index",
+    TARGET_FIELDS,
+    _TARGET_HDF5_UNITS,
+    _LONG_NAMES,
+    _TARGET_DTYPES,
+    _TARGET_ATTRS,
+)
+TRACKS_TABLE = _Table(
+    "tracks",
+    "track_point",
+    "index of a (cycle, track) state",
+    TRACK_FIELDS,
+    TRACK_UNITS,
+    _TRACK_LONG_NAMES,
+    {"cycle": np.int64, "track_id": np.int64, "status": np.int8, "target_index": np.int64},
+    {
+        "status": {
+            "flag_values": np.array(
+                [TRACK_TENTATIVE, TRACK_CONFIRMED, TRACK_COASTING], dtype=np.int8
+            ),
+            "flag_meanings": "tentative confirmed coasting",
+        }
+    },
+)
+
+
+TRUTH_FIELDS = ("cycle", "time", "object_id", *TRUTH_VARIABLES)
+TRUTH_TABLE = _Table(
+    "truth",
+    "truth_point",
+    "ground-truth row index",
+    TRUTH_FIELDS,
+    {"cycle": "1", "time": "s", "object_id": "", **{k: v[1] for k, v in TRUTH_VARIABLES.items()}},
+    {
+        "cycle": "radar cycle index",
+        "time": "cycle time",
+        "object_id": "simulated object identifier",
+        **{k: v[2] for k, v in TRUTH_VARIABLES.items()},
+    },
+    {"cycle": np.int64, "object_id": h5py.string_dtype()},
+)
 
 
 def shuffle_bytes(values: NDArray[Any]) -> NDArray[np.uint8]:
@@ -332,16 +426,19 @@ class Hdf5ProductWriter(ProductWriter):
         self._f: h5py.File | None = None
         self._ds: dict[str, h5py.Dataset] = {}
         self._n_cycles = 0
-        self._n_targets = 0
+        self._tables: tuple[_Table, ...] = (TARGETS_TABLE, TRACKS_TABLE)
+        self._rows = {t.group: 0 for t in self._tables}  # rows written per table
+        self._targets_seen = 0  # targets received, written or buffered
         self._buf_time: list[float] = []
         self._buf_cycle: list[int] = []
         self._buf_chunks: list[bytes] = []  # encoded image chunks, one per cycle
         self._image_shape = (self.range_m.size, self.azimuth_deg.size)
-        self._buf_targets: list[dict[str, NDArray[Any]]] = []
+        self._buf_rows: dict[str, list[dict[str, NDArray[Any]]]] = {
+            t.group: [] for t in (*self._tables, TRUTH_TABLE)
+        }
+        self._rows["truth"] = 0
         self._buf_averaged: list[int] = []
-        self._buf_truth: list[dict[str, Any]] = []
-        self._has_truth = False
-        self._n_truth = 0
+        self._has_truth = False  # the truth table is created at the first cycle with truth
         self._origin_s: float | None = None  # the first cycle's time, "seconds since" it
         self._method = str(self.pipeline_config.get("method", ""))
 
@@ -362,39 +459,25 @@ class Hdf5ProductWriter(ProductWriter):
             "degree",
             "azimuth, positive to the left (ROS REP 103)",
         )
-        for name, dtype, long_name in (
-            ("cycle", np.int64, "radar cycle index"),
-            ("cycles_averaged", np.int64, _CYCLES_AVERAGED),
+        for name, long_name in (
+            ("cycle", "radar cycle index"),
+            ("cycles_averaged", _CYCLES_AVERAGED),
         ):
             ds = f.create_dataset(
-                name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(1024,), fill_time=FILL_TIME
+                name,
+                shape=(0,),
+                maxshape=(None,),
+                dtype=np.int64,
+                chunks=(1024,),
+                fill_time=FILL_TIME,
             )
             ds.attrs["units"] = "1"
             ds.attrs["long_name"] = long_name
             ds.dims[0].attach_scale(t)
         if self.image:
             self._open_image(f)
-        g = f.create_group("targets", track_order=True)
-        tgt = _scale(g, "target", None, np.int64, "1", "target index")
-        for name in TARGET_FIELDS:
-            ds = self._column(g, name, _TARGET_DTYPES.get(name, np.float64))
-            ds.attrs["units"] = _TARGET_HDF5_UNITS[name]
-            ds.attrs["long_name"] = _LONG_NAMES[name]
-            if name in _REFERENCES:
-                ds.attrs["reference"] = _REFERENCES[name]
-            ds.dims[0].attach_scale(tgt)
-
-    def _column(self, group: h5py.Group, name: str, dtype: Any) -> h5py.Dataset:
-        return group.create_dataset(
-            name,
-            fill_time=FILL_TIME,
-            shape=(0,),
-            maxshape=(None,),
-            dtype=dtype,
-            chunks=(4096,),
-            compression="gzip",
-            compression_opts=self.compression_level,
-        )
+        for table in self._tables:
+            self._create_table(f, table)
 
     def _open_image(self, f: h5py.File) -> None:
         nb, na = self.range_m.size, self.azimuth_deg.size
@@ -420,24 +503,26 @@ class Hdf5ProductWriter(ProductWriter):
         for i, name in enumerate(("time", "range", "azimuth")):
             img.dims[i].attach_scale(f[name])
 
-    def _open_truth(self) -> None:
-        f = self._f
-        assert f is not None
-        g = f.create_group("truth", track_order=True)
-        pt = _scale(g, "truth_point", None, np.int64, "1", "ground-truth row index")
-        cols: dict[str, tuple[Any, str, str]] = {
-            "cycle": (np.int64, "1", "radar cycle index"),
-            "time": (np.float64, f["time"].attrs["units"], "cycle time (log time)"),
-            "object_id": (h5py.string_dtype(), "", "simulated object identifier"),
-            **{k: (np.float64, u, n) for k, (_, u, n) in TRUTH_VARIABLES.items()},
-        }
-        for name, (dtype, units, long_name) in cols.items():
-            ds = self._column(g, name, dtype)
-            if units:
-                ds.attrs["units"] = units
-            ds.attrs["long_name"] = long_name
-            ds.dims[0].attach_scale(pt)
-        self._ds.update({f"truth/{n}": g[n] for n in ("truth_point", *cols)})
+    def _create_table(self, f: h5py.File, table: _Table) -> None:
+        g = f.create_group(table.group, track_order=True)
+        index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name)
+        for name in table.fields:
+            ds = g.create_dataset(
+                name,
+                fill_time=FILL_TIME,
+                shape=(0,),
+                maxshape=(None,),
+                dtype=table.dtypes.get(name, np.float64),
+                chunks=(4096,),
+                compression="gzip",
+                compression_opts=self.compression_level,
+            )
+            if table.units[name]:
+                ds.attrs["units"] = table.units[name]
+            ds.attrs["long_name"] = table.long_names[name]
+            for key, value in table.attrs.get(name, {}).items():
+                ds.attrs[key] = value
+            ds.dims[0].attach_scale(index)
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle's products (buffered; flushed every ``FLUSH_CYCLES`` cycles).
@@ -449,8 +534,8 @@ class Hdf5ProductWriter(ProductWriter):
             raise RuntimeError("use Hdf5ProductWriter as a context manager")
         if self._origin_s is None:
             units, self._origin_s = time_units(result.time_s)
-            self._f["time"].attrs["units"] = units
-            self._f["targets/time"].attrs["units"] = units
+            for name in ("time", "targets/time", "tracks/time"):
+                self._f[name].attrs["units"] = units
         if self.image:
             self._buf_chunks.append(self._image_chunk(result))
         t = result.time_s - self._origin_s
@@ -458,18 +543,35 @@ class Hdf5ProductWriter(ProductWriter):
         self._buf_cycle.append(result.index)
         self._buf_averaged.append(result.cycles_averaged)
         if len(result.targets):
-            cols: dict[str, Any] = result.targets.as_dict()
-            self._buf_targets.append({**cols, "time": cols["time"] - self._origin_s})
+            targets: dict[str, Any] = result.targets.as_dict()
+            targets["time"] = targets["time"] - self._origin_s
+            self._buf_rows["targets"].append(targets)
+        if len(result.tracks):
+            tracks: dict[str, Any] = result.tracks.as_dict()
+            ti = result.tracks.target_index  # of this cycle's targets: the row in /targets
+            tracks["target_index"] = np.where(ti >= 0, ti + self._targets_seen, -1)
+            tracks["time"] = tracks["time"] - self._origin_s
+            self._buf_rows["tracks"].append(tracks)
+        self._targets_seen += len(result.targets)
         if truth is not None:
             self._has_truth = True
-            for o in truth:
-                row = {k: getattr(o, field) for k, (field, _, _) in TRUTH_VARIABLES.items()}
-                self._buf_truth.append(
-                    {"cycle": result.index, "time": t, "object_id": o.object_id, **row}
-                )
+            if truth:
+                self._buf_rows["truth"].append(self._truth_columns(result.index, t, truth))
         if len(self._buf_time) >= FLUSH_CYCLES:
             self._flush()
             self._file.check()
+
+    @staticmethod
+    def _truth_columns(index: int, time_s: float, truth: Any) -> dict[str, NDArray[Any]]:
+        n = len(truth)
+        cols: dict[str, NDArray[Any]] = {
+            "cycle": np.full(n, index, dtype=np.int64),
+            "time": np.full(n, time_s),
+            "object_id": np.array([o.object_id for o in truth], dtype=object),
+        }
+        for name, (field, _, _) in TRUTH_VARIABLES.items():
+            cols[name] = np.array([getattr(o, field) for o in truth], dtype=np.float64)
+        return cols
 
     def _image_chunk(self, result: CycleResult) -> bytes:
         """The encoded chunk of one cycle's image; MUSIC rows with no wave become NaN."""
@@ -495,12 +597,18 @@ class Hdf5ProductWriter(ProductWriter):
         # a dataset's cached chunks when its last handle closes, and handles looked up
         # per flush close whenever Python collects them, which made the allocation
         # order, and so the file's bytes, differ from run to run.
-        if "time" not in self._ds:
+        if not self._ds:
             names = ["time", "cycle", "cycles_averaged", *(["image"] if self.image else [])]
-            self._ds.update({name: f[name] for name in names})
-            self._ds.update({f"targets/{n}": f["targets"][n] for n in ("target", *TARGET_FIELDS)})
-        if self._has_truth and "truth/cycle" not in self._ds:
-            self._open_truth()
+            self._ds = {name: f[name] for name in names}
+            for t in self._tables:
+                g = f[t.group]
+                self._ds.update({f"{t.group}/{n}": g[n] for n in (t.dim, *t.fields)})
+        if self._has_truth and TRUTH_TABLE not in self._tables:
+            self._create_table(f, TRUTH_TABLE)
+            f["truth/time"].attrs["units"] = f["time"].attrs["units"]
+            g = f["truth"]
+            self._ds.update({f"truth/{n}": g[n] for n in ("truth_point", *TRUTH_FIELDS)})
+            self._tables = (*self._tables, TRUTH_TABLE)
         ds = self._ds
         n = len(self._buf_time)
         if n:
@@ -519,36 +627,27 @@ class Hdf5ProductWriter(ProductWriter):
                 for j, chunk in enumerate(self._buf_chunks):
                     img.id.write_direct_chunk((i + j, 0, 0), chunk, filter_mask=0)
             self._n_cycles += n
-        if self._buf_targets:
-            cols = {
-                name: np.concatenate([t[name] for t in self._buf_targets]) for name in TARGET_FIELDS
-            }
-            m = cols["cycle"].size
-            j = self._n_targets
-            for name in ("target", *TARGET_FIELDS):
-                ds[f"targets/{name}"].resize((j + m,))
-            ds["targets/target"][j : j + m] = np.arange(j, j + m)
-            for name, values in cols.items():
-                ds[f"targets/{name}"][j : j + m] = values
-            self._n_targets += m
-        if self._buf_truth:
-            self._flush_truth()
-        self._buf_time, self._buf_cycle, self._buf_chunks, self._buf_targets = [], [], [], []
-        self._buf_averaged, self._buf_truth = [], []
+        for t in self._tables:
+            self._flush_table(t)
+        self._buf_time, self._buf_cycle, self._buf_chunks = [], [], []
+        self._buf_averaged = []
         f.flush()  # write the cached chunks now, at the same point in every run
 
-    def _flush_truth(self) -> None:
-        ds, rows = self._ds, self._buf_truth
-        j, m = self._n_truth, len(rows)
-        for name in ("truth_point", "cycle", "time", "object_id", *TRUTH_VARIABLES):
-            ds[f"truth/{name}"].resize((j + m,))
-        ds["truth/truth_point"][j : j + m] = np.arange(j, j + m)
-        for name in ("cycle", "time", "object_id", *TRUTH_VARIABLES):
-            values = [r[name] for r in rows]
-            ds[f"truth/{name}"][j : j + m] = (
-                np.array(values, dtype=object) if name == "object_id" else values
-            )
-        self._n_truth += m
+    def _flush_table(self, table: _Table) -> None:
+        buf = self._buf_rows[table.group]
+        if not buf:
+            return
+        cols = {name: np.concatenate([b[name] for b in buf]) for name in table.fields}
+        m = cols[table.fields[0]].size
+        j = self._rows[table.group]
+        ds = {name: self._ds[f"{table.group}/{name}"] for name in (table.dim, *table.fields)}
+        for d in ds.values():
+            d.resize((j + m,))
+        ds[table.dim][j : j + m] = np.arange(j, j + m)
+        for name, values in cols.items():
+            ds[name][j : j + m] = values
+        self._rows[table.group] = j + m
+        self._buf_rows[table.group] = []
 
     def _close(self, ok: bool) -> None:
         f, self._f = self._f, None
@@ -559,7 +658,8 @@ class Hdf5ProductWriter(ProductWriter):
                 self._f = f
                 self._flush()
                 f.attrs["num_cycles"] = self._n_cycles
-                f.attrs["num_targets"] = self._n_targets
+                f.attrs["num_targets"] = self._rows["targets"]
+                f.attrs["num_track_points"] = self._rows["tracks"]
                 self._file.check()
                 self._f = None
             else:

@@ -52,6 +52,7 @@ TRACK_COLUMNS: dict[str, str] = {
     "range": "m",
     "azimuth": "degree",
     "radial_velocity": "m/s",
+    "target_index": "1",
 }
 #: Ground-truth columns and their units (``object_id`` is text).
 

@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from radarcli.cli import main
-from tests._process_outputs import OUTPUT_CYCLES, write_h5_tracks, write_mcap_tracks
+from tests._process_outputs import OUTPUT_CYCLES, write_mcap_tracks
 
 LAST = str(OUTPUT_CYCLES - 1)
 
@@ -26,14 +26,16 @@ def test_table_has_units_and_the_cars(sbs_outputs, fmt):
     assert res.exit_code == 0, res.output
     head, *rows = res.stdout.splitlines()
     assert head.split() == [
-        "cycle", "time_s", "range_m", "azimuth_deg", "x_m", "y_m", "power_db", "snr_db",
-        "radial_velocity_mps", "cluster_size",
+        "cycle", "time_s", "track_id", "range_m", "azimuth_deg", "x_m", "y_m", "power_db",
+        "snr_db", "radial_velocity_mps", "cluster_size",
     ]  # fmt: skip
-    assert len(rows) == 2  # the two cars, 50 m ahead at 0 and -4 deg
+    assert len(rows) == 2  # the two cars, 50 m ahead at 0 and -4 deg, each in its own track
     cells = [r.split() for r in rows]
     assert [c[0] for c in cells] == [LAST, LAST]
-    assert all(abs(float(c[2]) - 50.0) < 0.4 for c in cells)
-    assert sorted(round(float(c[3])) for c in cells) == [-4, 0]
+    ids = {int(c[2]) for c in cells}
+    assert len(ids) == 2 and min(ids) >= 0
+    assert all(abs(float(c[3]) - 50.0) < 0.4 for c in cells)
+    assert sorted(round(float(c[4])) for c in cells) == [-4, 0]
     # aligned: every column ends where its header ends
     ends = [head.index(name) + len(name) for name in head.split()]
     for r in rows:
@@ -67,7 +69,6 @@ def test_time_range(sbs_outputs):
         (["--cycle", "99"], 2, "--cycle 99: no such cycle (cycles 0..19)"),
         (["--cycle", "1", "--time-range", "0:1"], 2, "exclude each other"),
         (["--time-range", "x"], 2, "--time-range 'x': expected A:B"),
-        (["--tracks"], 2, "has no tracks"),
     ],
 )
 def test_errors_are_one_line(sbs_outputs, args, code, message):
@@ -84,29 +85,34 @@ def test_a_recording_is_refused(sbs_outputs, tmp_path):
     assert res.exit_code == 1 and "missing.h5: no such file" in res.stderr
 
 
-def test_tracks_table(sbs_outputs, tmp_path):
-    h5 = tmp_path / "tracked.h5"
-    h5.write_bytes(sbs_outputs["h5"].read_bytes())
-    write_h5_tracks(h5)
+def test_tracks_table_of_a_real_output(sbs_outputs):
+    res = _run(str(sbs_outputs["h5"]), "--tracks", "--cycle", LAST)
+    assert res.exit_code == 0, res.output
+    head, *rows = res.stdout.splitlines()
+    assert head.split()[:4] == ["cycle", "time_s", "track_id", "status"]
+    assert head.split()[-1] == "target_index"
+    confirmed = [r.split() for r in rows if r.split()[3] == "confirmed"]
+    assert len(confirmed) == 2 and all(abs(float(c[8]) - 50.0) < 1.0 for c in confirmed)
+    res = _run(str(sbs_outputs["h5"]), "--tracks", "--format", "json", "--time-range", "0:0")
+    objs = [json.loads(line) for line in res.stdout.splitlines()]
+    assert objs and all(o["cycle"] == 0 and o["status"] == 0 for o in objs)  # all tentative
+
+
+def test_tracks_table_of_an_mcap_file(tmp_path):
     mc = tmp_path / "tracked.mcap"
     write_mcap_tracks(mc)
-    for path in (h5, mc):
-        res = _run(str(path), "--tracks")
-        assert res.exit_code == 0, res.output
-        head, *rows = res.stdout.splitlines()
-        assert head.split()[:4] == ["cycle", "time_s", "track_id", "status"]
-        assert [r.split()[3] for r in rows] == ["confirmed", "tentative", "coasting"]
-        res = _run(str(path), "--tracks", "--format", "json", "--cycle", "5")
-        (obj,) = [json.loads(line) for line in res.stdout.splitlines()]
-        assert obj["track_id"] == 0 and obj["status"] == 2
-        assert np.isclose(obj["range_m"], 50.0)
+    res = _run(str(mc), "--tracks")
+    assert res.exit_code == 0, res.output
+    _, *rows = res.stdout.splitlines()
+    assert [r.split()[3] for r in rows] == ["confirmed", "tentative", "coasting"]
+    res = _run(str(mc), "--tracks", "--format", "json", "--cycle", "5")
+    (obj,) = [json.loads(line) for line in res.stdout.splitlines()]
+    assert obj["track_id"] == 0 and obj["status"] == 2
+    assert np.isclose(obj["range_m"], 50.0)
 
 
-def test_targets_of_a_tracked_output_show_their_track(sbs_outputs, tmp_path):
-    h5 = tmp_path / "tracked.h5"
-    h5.write_bytes(sbs_outputs["h5"].read_bytes())
-    write_h5_tracks(h5)
-    res = _run(str(h5), "--format", "csv")
-    rows = list(csv.DictReader(io.StringIO(res.stdout)))
-    assert list(rows[0])[:3] == ["cycle", "time_s", "track_id"]
-    assert [int(r["track_id"]) for r in rows[:4]] == [-1, 0, -1, 0]
+@pytest.mark.parametrize("name", ["mcap", "untracked.h5"])
+def test_no_tracks_is_one_line_exit_2(sbs_outputs, name):
+    res = _run(str(sbs_outputs[name]), "--tracks")
+    assert res.exit_code == 2 and res.stdout == ""
+    assert res.stderr.count("\n") == 1 and "has no tracks" in res.stderr

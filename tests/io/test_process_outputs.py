@@ -10,7 +10,7 @@ from radarcli.errors import RecordingError, UsageError
 from radarcli.io import hdf5_outputs
 from radarcli.io import process_outputs as po
 from radarcli.io.recording import TruncatedRecordingWarning, open_recording
-from tests._process_outputs import OUTPUT_CYCLES, TRACKS, write_h5_tracks, write_mcap_tracks
+from tests._process_outputs import OUTPUT_CYCLES, TRACKS, write_mcap_tracks
 
 ALL = po.CycleSelection()
 
@@ -18,8 +18,8 @@ ALL = po.CycleSelection()
 def test_targets_are_the_same_in_both_formats_and_at_the_cars(sbs_outputs):
     a = po.concat(po.read_targets(sbs_outputs["h5"], ALL))
     b = po.concat(po.read_targets(sbs_outputs["mcap"], ALL))
-    assert set(a) == set(po.TARGET_COLUMNS) == set(b)
-    for name in po.TARGET_COLUMNS:
+    assert set(a) == {*po.TARGET_COLUMNS, "track_id"} == set(b)
+    for name in a:
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
     last = a["cycle"] == OUTPUT_CYCLES - 1
     assert last.sum() == 2  # the two cars side by side, 50 m ahead at 0 and -4 deg
@@ -103,28 +103,39 @@ def test_a_recording_is_not_a_process_output(sbs_outputs, tmp_path):
         po.read_targets(text, ALL)
 
 
-def test_tracks_of_both_formats(sbs_outputs, tmp_path):
-    h5 = tmp_path / "tracked.h5"
-    h5.write_bytes(sbs_outputs["h5"].read_bytes())
-    write_h5_tracks(h5)
+def test_tracks_of_a_real_hdf5_output(sbs_outputs):
+    assert po.has_tracks(sbs_outputs["h5"])
+    t = po.concat(po.read_tracks(sbs_outputs["h5"], po.CycleSelection(cycle=OUTPUT_CYCLES - 1)))
+    confirmed = t["status"] == 1
+    assert confirmed.sum() == 2  # the two cars, 50 m ahead at 0 and -4 deg
+    np.testing.assert_allclose(t["range"][confirmed], 50.0, atol=1.0)
+    np.testing.assert_allclose(np.sort(t["azimuth"][confirmed]), [-4.0, 0.0], atol=0.5)
+    # each confirmed track's target (target_index, a row of /targets) carries its track_id
+    targets = po.concat(po.read_targets(sbs_outputs["h5"], ALL))
+    rows = t["target_index"][confirmed]
+    np.testing.assert_array_equal(targets["track_id"][rows], t["track_id"][confirmed])
+    np.testing.assert_allclose(t["time"], 0.05 * (OUTPUT_CYCLES - 1), atol=1e-9)
+
+
+def test_tracks_of_an_mcap_file_in_the_issue_14_layout(tmp_path):
     mc = tmp_path / "tracked.mcap"
     write_mcap_tracks(mc)
-    for path in (h5, mc):
-        assert po.has_tracks(path)
-        t = po.concat(po.read_tracks(path, ALL))
-        assert t["track_id"].tolist() == TRACKS["track_id"]
-        assert t["status"].tolist() == TRACKS["status"]
-        np.testing.assert_allclose(t["range"], TRACKS["range"])
-        five = po.concat(po.read_tracks(path, po.CycleSelection(cycle=5)))
-        assert five["track_id"].tolist() == [0] and five["status"].tolist() == [2]
-    np.testing.assert_allclose(po.concat(po.read_tracks(mc, ALL))["time"], [0, 0, 0.05])
+    assert po.has_tracks(mc)
+    t = po.concat(po.read_tracks(mc, ALL))
+    assert t["track_id"].tolist() == TRACKS["track_id"]
+    assert t["status"].tolist() == TRACKS["status"]
+    np.testing.assert_allclose(t["range"], TRACKS["range"])
+    np.testing.assert_allclose(t["time"], [0, 0, 0.05])
+    five = po.concat(po.read_tracks(mc, po.CycleSelection(cycle=5)))
+    assert five["track_id"].tolist() == [0] and five["status"].tolist() == [2]
 
 
 def test_no_tracks_is_a_usage_error(sbs_outputs):
-    for fmt in ("h5", "mcap"):
-        assert not po.has_tracks(sbs_outputs[fmt])
+    # the MCAP writer has no /radar/tracks yet; an HDF5 output of tracker = "none"
+    for name in ("mcap", "untracked.h5"):
+        assert not po.has_tracks(sbs_outputs[name])
         with pytest.raises(UsageError, match="has no tracks"):
-            po.read_tracks(sbs_outputs[fmt], ALL)
+            po.read_tracks(sbs_outputs[name], ALL)
 
 
 def test_group_times_in_log_seconds_beside_a_cf_root_time(tmp_path):
