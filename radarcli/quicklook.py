@@ -118,9 +118,13 @@ def _image_panel(fig: Any, ax: Any, look: QuickLook) -> None:
             edgecolors="r",
             label="ground truth",
         )
-    far = np.concatenate([t["range"], look.truth["range"] if look.truth is not None else []])
-    top = min(float(img.range_m[-1]), 1.3 * float(far.max()) + 10.0) if far.size else None
-    ax.set_ylim(float(img.range_m[0]), top if top is not None else float(img.range_m[-1]))
+    # range shown: to beyond the truth, else beyond most targets (not a stray far one)
+    if look.truth is not None and look.truth["range"].size:
+        far: float | None = float(look.truth["range"].max())
+    else:
+        far = float(np.percentile(t["range"], 98)) if t["range"].size else None
+    top = float(img.range_m[-1]) if far is None else min(float(img.range_m[-1]), 1.3 * far + 10)
+    ax.set_ylim(float(img.range_m[0]), top)
     ax.invert_xaxis()  # positive azimuth (left of the vehicle) on the left
     ax.set_xlabel("azimuth (deg, positive left)")
     ax.set_ylabel("range (m)")
@@ -134,8 +138,7 @@ def _birdseye_panels(fig: Any, axes: list[Any], look: QuickLook) -> None:
     sets = [("targets", t)] + ([("ground truth", look.truth)] if look.truth is not None else [])
     times = np.concatenate([c["time"] for _, c in sets])
     t_max = float(times.max()) if times.size else 1.0
-    xs = np.concatenate([c["x"] for _, c in sets])
-    ys = np.concatenate([c["y"] for _, c in sets])
+    view = _view(look)
     points = None
     for ax, (title, cols) in zip(axes, sets, strict=True):
         points = ax.scatter(
@@ -145,10 +148,29 @@ def _birdseye_panels(fig: Any, axes: list[Any], look: QuickLook) -> None:
         ax.set_xlabel("y (m, positive left)")
         ax.set_ylabel("x (m, forward)")
         ax.grid(True, alpha=0.3)
-        if xs.size:
-            pad = 5.0
-            ax.set_xlim(float(ys.max()) + pad, float(ys.min()) - pad)  # left on the left
-            ax.set_ylim(max(0.0, float(xs.min()) - pad), float(xs.max()) + pad)
+        if view is not None:
+            (y_left, y_right), (x_near, x_far) = view
+            ax.set_xlim(y_left, y_right)  # left on the left
+            ax.set_ylim(x_near, x_far)
         else:
             ax.invert_xaxis()
     fig.colorbar(points, ax=axes, label="time since the first cycle (s)", shrink=0.9)
+
+
+def _view(look: QuickLook) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """Bird's-eye limits ((y left, y right), (x near, x far)): the truth's extent when there
+    is truth (as compare's tracks figure), else the 2nd to 98th percentile of the targets, so
+    a stray target far off (a guard-rail post at 45 deg) does not shrink the scene to a dot."""
+    if look.truth is not None and look.truth["x"].size:
+        xs, ys = look.truth["x"], look.truth["y"]
+        pad_y, pad_x = 6.0, 15.0
+    elif look.targets["x"].size:
+        xs = np.percentile(look.targets["x"], [2, 98])
+        ys = np.percentile(look.targets["y"], [2, 98])
+        pad_y, pad_x = 5.0, 5.0
+    else:
+        return None
+    return (
+        (float(np.max(ys)) + pad_y, float(np.min(ys)) - pad_y),
+        (max(0.0, float(np.min(xs)) - pad_x), float(np.max(xs)) + pad_x),
+    )

@@ -7,7 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from radarcli.cli import main
-from radarcli.quicklook import draw, load
+from radarcli.quicklook import QuickLook, _view, draw, load
 from tests._process_outputs import OUTPUT_CYCLES
 
 pytest.importorskip("matplotlib")
@@ -74,3 +74,15 @@ def test_errors_are_one_line_exit_2(sbs_outputs, tmp_path, args, message):
     assert res.stderr.count("\n") == 1
     assert (tmp_path / "exists.png").read_bytes() == b"keep"
     assert not (tmp_path / "f.png").exists()
+
+
+def test_the_birds_eye_view_is_not_shrunk_by_a_stray_target():
+    rng = np.random.default_rng(0)
+    x = np.r_[50.0 + rng.normal(0, 1, 200), 130.0]  # a car at 50 m, and one post far off
+    y = np.r_[-3.5 + rng.normal(0, 0.2, 200), 120.0]
+    cols = {"x": x, "y": y, "time": np.zeros(201), "cycle": np.zeros(201, np.int64)}
+    (left, right), (near, far) = _view(QuickLook(None, cols, None))
+    assert left < 5.0 and right > -10.0 and far < 60.0 and near > 35.0
+    truth = {"x": np.array([40.0, 60.0]), "y": np.array([0.0, -3.5])}
+    (left, right), (near, far) = _view(QuickLook(None, cols, truth))
+    assert (left, right, near, far) == (6.0, -9.5, 25.0, 75.0)  # the truth +-6 m, +-15 m
