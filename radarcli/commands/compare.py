@@ -66,6 +66,7 @@ def run_detection_study(
 
 def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], Any]:
     """Run ``--study snapshots|snr`` with the command-line options: (table, JSON, result)."""
+    from radarcli.commands._feedback import progress
     from radarcli.compare import report, studies
 
     base = studies.StudyConfig()
@@ -80,21 +81,25 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
     )
     cycles = opts["cycles"]
     if study == "snapshots":
-        s = studies.snapshot_study(
-            cfg,
-            _ints("snapshots", opts["snapshots"]) or (1, 2, 3, 5, 10, 15, 20, 30),
-            alphas=_floats("alpha", opts["alpha"]) or (0.5, 0.8, 0.9),
-            proposed_snapshots=opts["proposed_snapshots"],
-            cycles=cycles,
-        )
+        with progress("snapshot study") as on_step:
+            s = studies.snapshot_study(
+                cfg,
+                _ints("snapshots", opts["snapshots"]) or (1, 2, 3, 5, 10, 15, 20, 30),
+                alphas=_floats("alpha", opts["alpha"]) or (0.5, 0.8, 0.9),
+                proposed_snapshots=opts["proposed_snapshots"],
+                cycles=cycles,
+                on_step=on_step,
+            )
         return report.format_snapshot_study(s), report.snapshot_study_json(s), s
-    t = studies.snr_study(
-        cfg,
-        _floats("snr", opts["snr"]) or (0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0),
-        snapshots=opts["proposed_snapshots"],
-        alphas=_floats("alpha", opts["alpha"]) or (0.9,),
-        cycles=cycles,
-    )
+    with progress("SNR study") as on_step:
+        t = studies.snr_study(
+            cfg,
+            _floats("snr", opts["snr"]) or (0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0),
+            snapshots=opts["proposed_snapshots"],
+            alphas=_floats("alpha", opts["alpha"]) or (0.9,),
+            cycles=cycles,
+            on_step=on_step,
+        )
     return report.format_snr_study(t), report.snr_study_json(t), t
 
 

@@ -21,6 +21,7 @@ all waves carry the same signal (fully correlated). "Resolved" means two
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -203,6 +204,19 @@ class SnapshotStudy:
     seconds: float = field(default=0.0, compare=False)
 
 
+def _stepper(total: int, on_step: Callable[[int, int], None] | None) -> Callable[[], None]:
+    """A function that reports one more of ``total`` steps to ``on_step`` (if any)."""
+    done = 0
+
+    def step() -> None:
+        nonlocal done
+        done += 1
+        if on_step is not None:
+            on_step(done, total)
+
+    return step
+
+
 def snapshot_study(
     cfg: StudyConfig,
     snapshots: tuple[int, ...] = (1, 2, 3, 5, 10, 15, 20, 30),
@@ -210,8 +224,12 @@ def snapshot_study(
     alphas: tuple[float, ...] = (0.5, 0.8, 0.9),
     proposed_snapshots: int = 3,
     cycles: int = 30,
+    on_step: Callable[[int, int], None] | None = None,
 ) -> SnapshotStudy:
-    """Resolution probability of conventional MUSIC against N, and of the proposed method."""
+    """Resolution probability of conventional MUSIC against N, and of the proposed method.
+
+    ``on_step(done, total)`` is called after each point (progress).
+    """
     import time
 
     _check_positive_ints("snapshots", snapshots)
@@ -219,15 +237,18 @@ def snapshot_study(
     _check_positive_ints("cycles", (cycles,))
     _check_alphas(alphas)
     t0 = time.perf_counter()
+    step = _stepper(len(snapshots) + len(alphas), on_step)
     conv = []
     for j, n in enumerate(snapshots):
         rng = np.random.default_rng([cfg.seed, j])
         conv.append(float(_resolved(cfg, conventional_trials(cfg, rng, n, cfg.snr_db)).mean()))
+        step()
     prop = []
     for j, a in enumerate(alphas):
         rng = np.random.default_rng([cfg.seed, 1000 + j])
         err = proposed_trials(cfg, rng, proposed_snapshots, a, cycles, cfg.snr_db)
         prop.append(float(_resolved(cfg, err).mean()))
+        step()
     return SnapshotStudy(
         cfg,
         tuple(snapshots),
@@ -288,6 +309,7 @@ def snr_study(
     snapshots: int = 3,
     alphas: tuple[float, ...] = (0.9,),
     cycles: int = 30,
+    on_step: Callable[[int, int], None] | None = None,
 ) -> SnrStudy:
     """Azimuth RMSE (deg) of each method against per-element SNR (dB), beside the CRB.
 
@@ -295,6 +317,7 @@ def snr_study(
     the exponential window's equivalent ``N (1 + alpha) / (1 - alpha)``
     independent snapshots (forward-backward averaging adds no information, so
     the factor 2 of :func:`radarcli.dsp.effective_snapshots` is left out).
+    ``on_step(done, total)`` is called after each point (progress).
     """
     import time
 
@@ -310,6 +333,7 @@ def snr_study(
     for a in alphas:
         methods.append((f"proposed N={snapshots} alpha={a:g}", a, snapshots * (1 + a) / (1 - a)))
     curves = []
+    step = _stepper(len(methods) * len(snr_db), on_step)
     for m, (label, alpha, n_crb) in enumerate(methods):
         rmse, res, crb = [], [], []
         for j, s in enumerate(snr_db):
@@ -321,5 +345,6 @@ def snr_study(
             rmse.append(_rmse(err))
             res.append(float(_resolved(cfg, err).mean()))
             crb.append(_crb(cfg, s, n_crb))
+            step()
         curves.append(SnrCurve(label, tuple(rmse), tuple(res), float(n_crb), tuple(crb)))
     return SnrStudy(cfg, tuple(snr_db), snapshots, cycles, tuple(curves), time.perf_counter() - t0)

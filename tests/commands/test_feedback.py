@@ -44,3 +44,15 @@ def test_compare_reports_every_cycle(synthetic_recording):
     assert seen == [(i, 12) for i in range(1, 13)]
     assert c.time_span_s == pytest.approx((0.0, 11 * synthetic_recording.config.cycle_period_s))
     assert c.runs[0].target_time_s.size == c.runs[0].targets
+
+
+def test_studies_report_every_point():
+    from radarcli.compare.studies import StudyConfig, snapshot_study, snr_study
+
+    cfg = StudyConfig(trials=5)
+    seen: list[tuple[int, int]] = []
+    snapshot_study(cfg, (3, 15), alphas=(0.9,), cycles=3, on_step=lambda d, t: seen.append((d, t)))
+    assert seen == [(1, 3), (2, 3), (3, 3)]
+    seen.clear()
+    snr_study(cfg, (10.0, 20.0), cycles=3, on_step=lambda d, t: seen.append((d, t)))
+    assert seen == [(i, 4) for i in range(1, 5)]  # conventional and proposed, 2 points each
