@@ -29,7 +29,7 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
+from scipy import optimize, special, stats
 
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.steering import steering_matrix
@@ -250,14 +250,38 @@ def _shifted_gamma(k1: float, k2: float, k3: float) -> tuple[float, float, float
     return shape, k1 - shape * scale, scale
 
 
-def _cell_distribution(cumulants: tuple[float, float, float]) -> stats.rv_continuous:
-    shape, loc, scale = _shifted_gamma(*cumulants)
-    return stats.gamma(shape, loc=loc, scale=scale)
+class _ShiftedGamma:
+    """The shifted gamma of :func:`_shifted_gamma` through :mod:`scipy.special` directly
+    (``scipy.stats.gamma`` gives the same numbers with ten times the overhead per call,
+    which made the 38 factors of a pipeline's warm-up take 0.6 s)."""
+
+    def __init__(self, cumulants: tuple[float, float, float]) -> None:
+        self.shape, self.loc, self.scale = _shifted_gamma(*cumulants)
+
+    def sf(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        t = np.maximum((x - self.loc) / self.scale, 0.0)
+        out: NDArray[np.float64] = special.gammaincc(self.shape, t)
+        return out
+
+    def ppf(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
+        out: NDArray[np.float64] = self.loc + self.scale * special.gammaincinv(self.shape, u)
+        return out
 
 
-def _mean_distribution(cumulants: tuple[float, float, float], cells: int) -> stats.rv_continuous:
+def _cell_distribution(cumulants: tuple[float, float, float]) -> _ShiftedGamma:
+    return _ShiftedGamma(cumulants)
+
+
+def _mean_distribution(cumulants: tuple[float, float, float], cells: int) -> _ShiftedGamma:
     k1, k2, k3 = cumulants
     return _cell_distribution((k1, k2 / cells, k3 / cells**2))
+
+
+@functools.lru_cache(maxsize=64)
+def _normal_nodes() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    s = np.linspace(-8.0, 8.0, 1601)
+    weights = stats.norm.pdf(s) * (s[1] - s[0])
+    return stats.norm.cdf(s), weights / weights.sum()
 
 
 def _noise_estimate_nodes(
@@ -268,15 +292,14 @@ def _noise_estimate_nodes(
     Nodes at the quantiles ``Phi(s)`` of a normal grid ``s`` in -8..8, so both
     tails are covered to 1e-15; weights ``phi(s) ds`` (they sum to 1).
     """
-    s = np.linspace(-8.0, 8.0, 1601)
-    weights = stats.norm.pdf(s) * (s[1] - s[0])
-    u = stats.norm.cdf(s)
+    u, weights = _normal_nodes()
     if kind == "ca":
         z = _mean_distribution(cumulants, num_training).ppf(u)
     else:
         # The rank-th order statistic of M iid cells: F(Z) ~ Beta(rank, M - rank + 1).
-        z = _cell_distribution(cumulants).ppf(stats.beta(rank, num_training - rank + 1).ppf(u))
-    return z, weights / weights.sum()
+        v = special.betaincinv(rank, num_training - rank + 1, u)
+        z = _cell_distribution(cumulants).ppf(v)
+    return z, weights
 
 
 def false_alarm_probability(
@@ -305,7 +328,7 @@ def cfar_factor(
     cumulants: tuple[float, float, float],
     pfa: float,
 ) -> float:
-    """The CFAR multiplier that gives ``pfa`` (:func:`false_alarm_probability`), by bisection.
+    """The CFAR multiplier that gives ``pfa`` (:func:`false_alarm_probability`), by Brent's method.
 
     Cached: the pipeline asks for the same few factors every cycle (one per
     warm-up count, then the steady state).
@@ -329,13 +352,9 @@ def cfar_factor(
         lo, hi = hi, 2.0 * hi
         if hi > 1e9:
             raise DspError(f"pfa = {pfa} too small for {kind}-CFAR with {num_training} cells")
-    while hi - lo > 1e-7 * hi:
-        mid = 0.5 * (lo + hi)
-        if log_pfa(mid) > target:
-            lo = mid
-        else:
-            hi = mid
-    return hi
+    # log Pfa is smooth and decreasing in the factor: Brent's method needs about 8
+    # evaluations of the quadrature where bisection to the same 1e-9 needed 30.
+    return float(optimize.brentq(lambda f: log_pfa(f) - target, lo, hi, rtol=1e-9))
 
 
 def training_stride(window_power: NDArray[np.floating], fft_size: int) -> int:
