@@ -1,0 +1,287 @@
+"""Grid-free direction finding over every range bin at once: unitary ESPRIT and root-MUSIC.
+
+Both take the covariance stack ``(bins, K, K)`` the pipelines already have,
+real ``Re{Q^H R Q}`` (unitary domain, paper eq. 22) or complex (element
+space), and a number of waves per bin, and return the azimuths without an
+angle grid (no grid bias, no peak search that merges two close waves).
+
+Unitary ESPRIT (Haardt & Nossek, IEEE Trans. SP 43(5), 1995), least-squares
+solution. With the phase reference at the array centre the two subarrays of
+K - 1 elements (``J1``: the first, ``J2``: the last) satisfy
+``J2 a(mu) = e^{-j mu} J1 a(mu)``. With ``G = Q_{K-1}^H J2 Q_K = K1 + j K2``
+(``K1``, ``K2`` real) and the real steering vector ``d = Q_K^H a`` this is
+
+    K2 d(mu) = -tan(mu / 2) K1 d(mu),
+
+so for the real signal subspace ``E_S`` (``K x L``, eigenvectors of the L
+largest eigenvalues of the real covariance) the real ``L x L`` matrix
+``Psi = (K1 E_S)^+ (K2 E_S)`` (least squares) has eigenvalues
+``-tan(mu_l / 2)``: every step is real. In element space the same invariance
+gives the standard LS-ESPRIT ``Phi = (J1 E_S)^+ (J2 E_S)`` with eigenvalues
+``e^{-j mu_l}``.
+
+Root-MUSIC (Barabell 1983): the MUSIC denominator
+``a^H E_N E_N^H a = t_0 + 2 Re sum_{m>0} t_m e^{j m mu}`` (``t_m``: sums of
+the subdiagonals of the noise projector in element space, see
+:mod:`radarcli.dsp.doa`) is, with ``z = e^{j mu}``, the polynomial
+``p(z) = sum_{m=-(K-1)}^{K-1} t_m z^{m + K - 1}`` (``t_{-m} = conj(t_m)``) of
+degree 2K - 2, whose roots come in pairs ``z, 1/conj(z)``. Of the K - 1 roots
+inside the unit circle the L closest to it are the waves, ``mu = arg z``.
+The roots are the eigenvalues of the companion matrices, batched over bins.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any, Literal, get_args
+
+import numpy as np
+from numpy.typing import NDArray
+
+from radarcli.dsp._validate import check_covariance, check_spacing, float_dtype
+from radarcli.dsp.covariance import unitary_matrix
+from radarcli.dsp.doa import _row_product
+from radarcli.errors import DspError
+
+GridFreeMethod = Literal["esprit", "root-music"]
+
+
+@lru_cache(maxsize=32)
+def _unitary_selection(K: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Real ``(K1, K2)``, each ``(K-1, K)``: ``Q_{K-1}^H J2 Q_K = K1 + j K2``."""
+    J2 = np.eye(K)[1:]
+    G = unitary_matrix(K - 1).conj().T @ J2 @ unitary_matrix(K)
+    k1, k2 = np.ascontiguousarray(G.real), np.ascontiguousarray(G.imag)
+    k1.setflags(write=False)
+    k2.setflags(write=False)
+    return k1, k2
+
+
+def _check_sources(num_sources: Any, bins: int, K: int) -> NDArray[np.int64]:
+    L = np.asarray(num_sources)
+    if not np.issubdtype(L.dtype, np.integer) or L.ndim > 1:
+        raise DspError(f"num_sources = {num_sources!r}: must be an int or int array (bins,)")
+    L = np.broadcast_to(L, (bins,)) if L.ndim == 0 else L
+    if L.shape != (bins,):
+        raise DspError(f"num_sources: shape {L.shape} does not match {bins} bins")
+    if L.size and (L.min() < 0 or L.max() > K - 1):
+        raise DspError(f"num_sources: values {L.min()}..{L.max()} outside 0..K-1 = {K - 1}")
+    return L.astype(np.int64)
+
+
+def _columns(L: NDArray[np.int64], max_sources: int | None) -> int:
+    if max_sources is None:
+        return max(int(L.max(initial=0)), 1)
+    if isinstance(max_sources, bool) or not isinstance(max_sources, int | np.integer):
+        raise DspError(f"max_sources = {max_sources!r}: must be an integer >= 1")
+    if max_sources < 1:
+        raise DspError(f"max_sources = {max_sources!r}: must be an integer >= 1")
+    return int(max_sources)
+
+
+def _to_azimuth(mu: NDArray[Any], spacing_wavelengths: float, dtype: Any) -> NDArray[Any]:
+    """Azimuths (deg) of electrical angles ``mu`` (rad), sorted per row, NaN last."""
+    arg = np.clip(mu / (2 * np.pi * spacing_wavelengths), -1.0, 1.0)
+    az = np.rad2deg(np.arcsin(arg))
+    return np.sort(az, axis=1).astype(dtype, copy=False)
+
+
+def esprit(
+    R: Any,
+    num_sources: Any,
+    spacing_wavelengths: float,
+    *,
+    max_sources: int | None = None,
+) -> NDArray[np.floating[Any]]:
+    """ESPRIT azimuths of every bin: unitary (real) or element-space LS-ESPRIT.
+
+    Parameters
+    ----------
+    R : array_like, shape (bins, K, K)
+        Real ``Re{Q^H R Q}`` (unitary ESPRIT, real arithmetic throughout) or
+        complex element-space covariances (LS-ESPRIT).
+    num_sources : int or array_like of int, shape (bins,)
+        Waves L per bin, 0..K-1.
+    spacing_wavelengths : float
+        Element spacing d / lambda (> 0).
+    max_sources : int, optional
+        Columns of the output (default: the largest L, at least 1); a bin's
+        waves beyond it are dropped (its largest-azimuth ones).
+
+    Returns
+    -------
+    azimuth_deg : ndarray, shape (bins, Lmax), float32 or float64 (follows ``R``)
+        Directions (deg, positive left), increasing, NaN-padded.
+
+    Notes
+    -----
+    ``mu = -2 arctan(Re psi)`` (unitary) or ``-arg(phi)`` (element space) for
+    each eigenvalue of ``Psi`` / ``Phi``; a complex pair of ``Psi`` (two
+    waves the data cannot separate) gives its real part twice.
+    """
+    Rc = check_covariance("R", R)
+    d = check_spacing(spacing_wavelengths)
+    B, K = Rc.shape[:2]
+    L = _check_sources(num_sources, B, K)
+    cols = _columns(L, max_sources)
+    fdt = float_dtype(Rc)
+    out = np.full((B, cols), np.nan, dtype=fdt)
+    if not B or not L.any():
+        return out
+    _, V = np.linalg.eigh(Rc)  # ascending: signal subspace in the last columns
+    unitary = not np.iscomplexobj(Rc)
+    if unitary:
+        k1, k2 = (m.astype(fdt) for m in _unitary_selection(K))
+    for count in np.unique(L[L > 0]).tolist():
+        rows = np.flatnonzero(L == count)
+        Es = V[rows][:, :, K - count :]  # (n, K, L)
+        if unitary:
+            A, Bm = k1 @ Es, k2 @ Es
+        else:
+            A, Bm = Es[:, :-1], Es[:, 1:]
+        ev = _eigenvalues(_lstsq(A, Bm))
+        mu = -2.0 * np.arctan(ev.real) if unitary else -np.angle(ev)
+        az = _to_azimuth(mu, d, fdt)
+        n = min(count, cols)
+        out[rows, :n] = az[:, :n]
+    return out
+
+
+def _lstsq(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
+    """Batched least squares ``A X = B`` for full-column-rank ``A`` (n, m, L): ``A^+ B``."""
+    AH = np.conj(np.swapaxes(A, 1, 2))
+    if A.shape[2] == 1:
+        return (AH @ B) / (AH @ A)
+    return np.linalg.solve(AH @ A, AH @ B)
+
+
+def _eigenvalues(psi: NDArray[Any]) -> NDArray[Any]:
+    """Eigenvalues of a stack ``(n, L, L)``; closed form for L = 1 (the common case)."""
+    if psi.shape[1] == 1:
+        return psi[:, :, 0]
+    return np.linalg.eigvals(psi)
+
+
+@lru_cache(maxsize=32)
+def _tan_half_map(K: int) -> NDArray[np.float64]:
+    """Real ``(2K-1, 2K-1)`` map from ``[t_0, Re t_m, Im t_m]`` to ``f (1 + u^2)^(K-1)`` in u.
+
+    With ``u = tan(mu / 2)``, ``e^{j m mu} = (1 + j u)^(2m) / (1 + u^2)^m``, so
+    ``f(mu) (1 + u^2)^(K-1)`` is a real polynomial of degree 2K - 2 in u;
+    columns are its coefficients, highest power first.
+    """
+    P = np.polynomial.polynomial
+    one_u2 = np.array([1.0, 0.0, 1.0])
+    M = np.zeros((2 * K - 1, 2 * K - 1))
+    M[0, : 2 * K - 1] = P.polypow(one_u2, K - 1)
+    for m in range(1, K):
+        e = P.polymul(P.polypow([1.0, 1j], 2 * m), P.polypow(one_u2, K - 1 - m))
+        M[m, : e.size] = 2 * e.real  # 2 Re(t_m e): Re t_m row ...
+        M[K - 1 + m, : e.size] = -2 * e.imag  # ... and Im t_m row
+    out = np.ascontiguousarray(M[:, ::-1])
+    out.setflags(write=False)
+    return out
+
+
+def root_music(
+    coefficients: Any,
+    num_sources: Any,
+    spacing_wavelengths: float,
+    *,
+    max_sources: int | None = None,
+) -> NDArray[np.floating[Any]]:
+    """Root-MUSIC azimuths of every bin from the noise projector's trigonometric coefficients.
+
+    Parameters
+    ----------
+    coefficients : array_like, shape (bins, 2K-1), real
+        ``[t_0, Re t_1 .. Re t_{K-1}, Im t_1 .. Im t_{K-1}]`` of the MUSIC
+        denominator ``a^H E_N E_N^H a`` (element space, phase reference at
+        the array centre): :meth:`radarcli.dsp.DoaPlan.analyse` of a MUSIC
+        plan returns them (third output), in either domain.
+    num_sources : int or array_like of int, shape (bins,)
+        Waves L per bin, 0..K-1 (the L used for the projector).
+    spacing_wavelengths : float
+        Element spacing d / lambda (> 0).
+    max_sources : int, optional
+        Columns of the output (default: the largest L, at least 1).
+
+    Returns
+    -------
+    azimuth_deg : ndarray, shape (bins, Lmax), float32 or float64 (follows ``coefficients``)
+        Directions (deg, positive left), increasing, NaN-padded (also for a
+        bin whose polynomial is degenerate: a root at ``mu = pi``, endfire).
+
+    Notes
+    -----
+    The roots are found in real arithmetic: with ``u = tan(mu / 2)`` the
+    polynomial ``p(z)`` becomes the real ``f(mu) (1 + u^2)^(K-1)`` of degree
+    2K - 2 in u (a fixed linear map of the coefficients), whose roots come in
+    conjugate pairs ``u, conj(u)`` (the pairs ``z, 1/conj(z)``, with
+    ``z = (1 + j u) / (1 - j u)``); the eigenvalues of its real companion
+    matrices are the roots.
+    """
+    c = np.asarray(coefficients)
+    if c.ndim != 2 or c.shape[1] < 3 or c.shape[1] % 2 == 0 or np.iscomplexobj(c):
+        raise DspError(f"coefficients: expected real shape (bins, 2K-1), got {c.shape} {c.dtype}")
+    if c.size and not np.all(np.isfinite(c)):
+        raise DspError("coefficients: non-finite values")
+    d = check_spacing(spacing_wavelengths)
+    B = c.shape[0]
+    K = (c.shape[1] + 1) // 2
+    L = _check_sources(num_sources, B, K)
+    cols = _columns(L, max_sources)
+    fdt = float_dtype(c)
+    out = np.full((B, cols), np.nan, dtype=fdt)
+    rows = np.flatnonzero(L > 0)
+    if not rows.size:
+        return out
+    # (r, 2K-1), highest power first; each row's product independent of the batch
+    poly = _row_product(np.ascontiguousarray(c[rows], dtype=np.float64), _tan_half_map(K))
+    ok = np.abs(poly[:, 0]) > 1e3 * np.finfo(np.float64).eps * np.abs(poly).max(axis=1)
+    if not np.any(ok):
+        return out
+    rows, poly = rows[ok], poly[ok]
+    n = 2 * K - 2
+    comp = np.zeros((rows.size, n, n))
+    comp[:, 0, :] = -poly[:, 1:] / poly[:, :1]
+    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    u = np.linalg.eigvals(comp)  # (r, 2K-2)
+    mu = _nearest_pairs(u, L[rows])
+    az = _to_azimuth(mu, d, fdt)[:, : min(cols, K - 1)]
+    out[rows, : az.shape[1]] = az
+    return out
+
+
+def _nearest_pairs(u: NDArray[Any], L: NDArray[np.int64]) -> NDArray[np.float64]:
+    """``mu`` (rad) of each row's L root pairs nearest the unit circle, NaN-padded to K - 1.
+
+    The roots of a real polynomial come in exact conjugate pairs ``u, conj(u)``
+    (``z, 1/conj(z)``); a pair on the unit circle (a double real root, since the
+    polynomial is >= 0 on the real axis) is split by round-off either way. So the
+    root nearest the circle is taken and its partner, the other root nearest its
+    conjugate, removed, L times.
+    """
+    r, n = u.shape
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dist = np.abs(1.0 - np.abs((1 + 1j * u) / (1 - 1j * u)))
+    dist = np.where(np.isfinite(dist), dist, np.inf)
+    active = np.ones((r, n), dtype=bool)
+    mu = np.full((r, n // 2), np.nan)
+    rows = np.arange(r)
+    for step in range(int(L.max(initial=0))):
+        i = np.argmin(np.where(active, dist, np.inf), axis=1)
+        best = u[rows, i]
+        active[rows, i] = False
+        j = np.argmin(np.where(active, np.abs(u - np.conj(best)[:, None]), np.inf), axis=1)
+        active[rows, j] = False
+        mu[:, step] = np.where(step < L, 2.0 * np.arctan(best.real), np.nan)
+    return mu
+
+
+def check_method(method: Any) -> GridFreeMethod:
+    """``method`` if it is one of :data:`GridFreeMethod`, else a :class:`DspError`."""
+    if method not in get_args(GridFreeMethod):
+        raise DspError(f"method = {method!r}: must be one of {get_args(GridFreeMethod)}")
+    out: GridFreeMethod = method
+    return out
