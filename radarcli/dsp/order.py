@@ -1,4 +1,8 @@
-"""Number of arriving waves from covariance eigenvalues: MDL and AIC (Wax & Kailath 1985)."""
+"""Number of arriving waves from covariance eigenvalues: MDL and AIC (Wax & Kailath 1985).
+
+Rank-aware (only the eigenvalues the snapshots support), in the complex or the real
+(unitary) form, with an optional floor for array model errors (coloured noise).
+"""
 
 from __future__ import annotations
 
@@ -14,50 +18,113 @@ OrderRule = Literal["mdl", "aic"]
 
 
 def estimate_num_sources(
-    eigenvalues: Any, snapshots_effective: Any, rule: OrderRule = "mdl"
+    eigenvalues: Any,
+    snapshots_effective: Any,
+    rule: OrderRule = "mdl",
+    *,
+    real: bool = False,
+    model_error_db: float | None = None,
 ) -> NDArray[np.int64]:
     """Estimate the number of waves L in every bin.
 
-    For each candidate ``k = 0..K-1`` the criterion compares the geometric and
-    arithmetic means of the ``K - k`` smallest eigenvalues,
+    With ``n >= K`` effective snapshots, for each candidate ``k = 0..K-1`` the
+    criterion compares the geometric and arithmetic means ``g_k``, ``a_k`` of
+    the ``m = K - k`` smallest eigenvalues,
 
-        MDL(k) = -N_eff (K-k) log(g_k / a_k) + k (2K - k) log(N_eff) / 2
-        AIC(k) = -2 N_eff (K-k) log(g_k / a_k) + 2 k (2K - k)
+        complex data:  MDL(k) = -n m log(g_k / a_k) + nu(k) log(n) / 2,
+                       AIC(k) = -2 n m log(g_k / a_k) + 2 nu(k),  nu = k (2K - k)
+        real data:     a real Gaussian's likelihood has half the weight (n / 2
+                       instead of n) and nu = k (2K - k + 1) / 2 free parameters
 
-    and returns the minimiser, so ``0 <= L <= K-1``. Eigenvalues below
-    ``K * eps * max`` (rank-deficient covariances) are raised to that floor.
+    (Wax & Kailath 1985; the real form for ``Re{Q^H R Q}``, a real Wishart
+    matrix of ``2N`` degrees of freedom for N complex snapshots: with the
+    complex form AIC over-counts there) and returns the minimiser.
+
+    Rank-aware: ``n < K`` snapshots support only ``p = floor(n)`` eigenvalues
+    (the others are zero, or for a time average early in its warm-up the
+    small weight of the first cycle), where MDL and AIC, built for ``n >> K``,
+    count the spread of the noise eigenvalues as waves (``L = K - 1``). There
+    the rule is the sample-eigenvalue estimator of Nadakuditi & Edelman (IEEE
+    Trans. SP 56(7), 2008), made for few snapshots from the moments of the
+    Marchenko-Pastur law,
+
+        t_k = K [(K - k) S2_k / S1_k^2 - (1 + K / n)] - (2 / beta - 1) K / n,
+        L = argmin_{k < p} beta / 4 (n / K)^2 t_k^2 + 2 (k + 1),
+
+    ``S1_k``, ``S2_k`` the sums of the ``K - k`` smallest eigenvalues and of
+    their squares, ``beta`` = 2 (complex) or 1 (real).
+
+    Coloured noise: with ``model_error_db`` a wave's eigenvalue must also exceed
+    ``10^(model_error_db / 10)`` times the sum of the larger ones. Array model
+    errors (calibration, coupling) leak about that fraction of every wave's
+    power into the other eigenvalues, noise that grows with the signal and
+    that MDL with many snapshots counts as waves.
 
     Parameters
     ----------
     eigenvalues : array_like, shape (bins, K) or (K,)
         Covariance eigenvalues of each bin, any order, real.
     snapshots_effective : float or array_like, shape (bins,)
-        Effective number of snapshots N_eff > 0 (see :func:`effective_snapshots`),
-        one for all bins or one per bin.
+        Effective number of snapshots n > 0 (see :func:`effective_snapshots`):
+        complex snapshots, or for ``real`` the real ones (2N for the unitary
+        covariance of N); one for all bins or one per bin.
     rule : {"mdl", "aic"}
+    real : bool
+        The eigenvalues are of a real covariance (the unitary domain).
+    model_error_db : float, optional
+        Relative power of the array model error (dB, e.g. -10); None: no floor.
 
     Returns
     -------
     num_sources : ndarray, shape (bins,) or (), int64
+        ``0 <= L <= min(K, floor(n)) - 1``.
     """
     if rule not in get_args(OrderRule):
         raise DspError(f"rule = {rule!r}: must be one of {get_args(OrderRule)}")
     ev = as_array("eigenvalues", eigenvalues, ndim=(1, 2))
     if np.iscomplexobj(ev):
         raise DspError(f"eigenvalues: expected real values, got dtype {ev.dtype}")
+    if model_error_db is not None and not np.isfinite(model_error_db):
+        raise DspError(f"model_error_db = {model_error_db!r}: must be finite (dB) or None")
     n_eff = _check_snapshots(snapshots_effective, 1 if ev.ndim == 1 else ev.shape[0])
     scalar = ev.ndim == 1
     lam = np.sort(np.atleast_2d(ev).astype(np.float64), axis=1)[:, ::-1]
-    K = lam.shape[1]
+    B, K = lam.shape
     if K < 2:
         raise DspError(f"eigenvalues: K = {K}, need K >= 2")
     top = np.maximum(lam[:, :1], np.finfo(np.float64).tiny)
     lam = np.maximum(lam, K * np.finfo(np.float64).eps * top)
-    # suffix sums over the K-k smallest eigenvalues, k = 0..K-1
+    n_col = np.broadcast_to(np.asarray(n_eff, dtype=np.float64).reshape(-1, 1), (B, 1))
     log_suffix = np.cumsum(np.log(lam)[:, ::-1], axis=1)[:, ::-1]
     lin_suffix = np.cumsum(lam[:, ::-1], axis=1)[:, ::-1]
-    L = _minimise(log_suffix, lin_suffix, K, n_eff, rule)
+    L = _minimise(log_suffix, lin_suffix, np.array([[K]]), n_col, rule, real)
+    few = n_col[:, 0] < K
+    if np.any(few):
+        L[few] = _few_snapshots(lam[few], n_col[few], real)
+    if model_error_db is not None:
+        before = np.concatenate((np.zeros((B, 1)), np.cumsum(lam, axis=1)[:, :-1]), axis=1)
+        leak = 10.0 ** (model_error_db / 10.0) * before  # (B, K): the waves larger than k
+        fails = (lam <= leak) & (np.arange(K) >= 1)
+        first = np.where(fails.any(axis=1), np.argmax(fails, axis=1), K)
+        L = np.minimum(L, first)
     return L[0] if scalar else L
+
+
+def _few_snapshots(
+    lam: NDArray[np.float64], n: NDArray[np.float64], real: bool
+) -> NDArray[np.int64]:
+    """Nadakuditi & Edelman's L for ``n < K``: ``lam`` (bins, K) decreasing, ``n`` (bins, 1)."""
+    K = lam.shape[1]
+    beta = 1.0 if real else 2.0
+    zeroed = np.where(np.arange(K) < np.floor(n + 1e-9), lam, 0.0)  # unsupported: 0
+    s1 = np.cumsum(zeroed[:, ::-1], axis=1)[:, ::-1]
+    s2 = np.cumsum((zeroed**2)[:, ::-1], axis=1)[:, ::-1]
+    k = np.arange(K)[None, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = K * ((K - k) * s2 / s1**2 - (1 + K / n)) - (2 / beta - 1) * K / n
+    crit = beta / 4 * (n / K) ** 2 * t**2 + 2 * (k + 1)
+    crit = np.where((k < np.floor(n + 1e-9)) & np.isfinite(crit), crit, np.inf)
+    return np.argmin(crit, axis=1).astype(np.int64)
 
 
 def estimate_num_sources_partial(
@@ -67,6 +134,8 @@ def estimate_num_sources_partial(
     num_channels: int,
     snapshots_effective: Any,
     rule: OrderRule = "mdl",
+    *,
+    real: bool = False,
 ) -> NDArray[np.int64]:
     """MDL/AIC from the r largest eigenvalues plus ``trace`` and ``log det`` (subspace tracking).
 
@@ -87,6 +156,12 @@ def estimate_num_sources_partial(
         K (> r).
     snapshots_effective : float or array_like, shape (bins,)
     rule : {"mdl", "aic"}
+    real : bool
+        Real covariance (criterion for real data, see :func:`estimate_num_sources`).
+
+    Notes
+    -----
+    Not rank-aware (all K eigenvalues are in ``trace`` and ``log det``).
 
     Returns
     -------
@@ -111,7 +186,7 @@ def estimate_num_sources_partial(
     cum_log = np.concatenate((zero, np.cumsum(np.log(lam), axis=1)), axis=1)
     lin_suffix = np.maximum(tr[:, None] - cum_lin, np.finfo(np.float64).tiny)
     log_suffix = ld[:, None] - cum_log
-    return _minimise(log_suffix, lin_suffix, K, n_eff, rule)
+    return _minimise(log_suffix, lin_suffix, np.array([[K]]), n_eff, rule, real)
 
 
 def _check_snapshots(snapshots_effective: Any, bins: int) -> float | NDArray[np.float64]:
@@ -132,19 +207,34 @@ def _check_snapshots(snapshots_effective: Any, bins: int) -> float | NDArray[np.
 def _minimise(
     log_suffix: NDArray[np.float64],
     lin_suffix: NDArray[np.float64],
-    K: int,
+    p: NDArray[np.int64],
     n_eff: float | NDArray[np.float64],
     rule: str,
+    real: bool,
 ) -> NDArray[np.int64]:
-    """argmin over candidates ``k = 0..C-1`` of MDL/AIC given the noise-tail sums.
+    """argmin over candidates ``k = 0..min(C, p)-1`` of MDL/AIC given the noise-tail sums.
 
-    ``n_eff``: a float, or a (bins, 1) column of per-bin values.
+    ``p``: the dimension, a (bins, 1) or (1, 1) column; ``n_eff``: a float, or a
+    (bins, 1) column of per-bin values.
     """
-    k = np.arange(log_suffix.shape[1])
-    m = K - k
-    log_ratio = np.minimum(log_suffix / m - np.log(lin_suffix / m), 0.0)  # log(g/a) <= 0
-    if rule == "mdl":
-        crit = -n_eff * m * log_ratio + 0.5 * k * (2 * K - k) * np.log(n_eff)
+    k = np.arange(log_suffix.shape[1])[None, :]
+    m = p - k
+    valid = m >= 1
+    ms = np.maximum(m, 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        log_ratio = np.minimum(
+            log_suffix / ms - np.log(np.maximum(lin_suffix, np.finfo(np.float64).tiny) / ms), 0.0
+        )  # log(g/a) <= 0
+    log_ratio = np.where(valid, log_ratio, 0.0)
+    if real:
+        data = -0.5 * n_eff * ms * log_ratio
+        params = 0.5 * k * (2 * p - k + 1)
     else:
-        crit = -2.0 * n_eff * m * log_ratio + 2.0 * k * (2 * K - k)
+        data = -n_eff * ms * log_ratio
+        params = k * (2 * p - k)
+    if rule == "mdl":
+        crit = data + 0.5 * params * np.log(n_eff)
+    else:
+        crit = 2.0 * data + 2.0 * params
+    crit = np.where(valid, crit, np.inf)
     return np.argmin(crit, axis=1).astype(np.int64)
