@@ -104,14 +104,25 @@ class DoaPlan:
         True: covariances are the real ``Re{Q^H R Q}``; False: complex element space.
     method : {"bf", "capon", "music"}
         Bartlett beamformer (power ``a^H R a / K^2``), Capon/MVDR
-        (``1 / a^H R^-1 a``, diagonally loaded) or MUSIC (eq. 18,
+        (``1 / a^H (R + delta I)^-1 a``, loaded relative to the noise) or MUSIC (eq. 18,
         ``a^H a / a^H E_N E_N^H a``).
     sources : int or {"mdl", "aic"}
-        Number of waves L (0..K-1), or the rule estimating it per bin.
+        Number of waves L (0..K-1), or the rule estimating it per bin
+        (:func:`radarcli.dsp.estimate_num_sources`: rank-aware, in its real
+        form for a unitary plan).
     snapshots_effective : float, optional
         Effective snapshots for the MDL/AIC rule (required for a rule).
+    model_error_db : float, optional
+        Array model error floor of the rule (dB, see ``estimate_num_sources``);
+        None: none.
     capon_loading : float
-        Capon diagonal loading relative to the mean eigenvalue (>= 0).
+        Capon diagonal loading relative to the noise (>= 0): the smallest
+        eigenvalue the snapshots support (``min(K, floor(n))`` of them for
+        ``n`` effective snapshots, else the numerically nonzero ones; about
+        0.2 sigma^2 for N = 15, K = 8). The default 0.01 keeps Capon's
+        resolution (a load of about the noise power, 1e-3 of the mean
+        eigenvalue at 30 dB, cancelled it) and makes a rank-deficient
+        covariance invertible.
 
     Notes
     -----
@@ -128,7 +139,8 @@ class DoaPlan:
         method: Method = "music",
         sources: int | OrderRule = "mdl",
         snapshots_effective: float | None = None,
-        capon_loading: float = 1e-3,
+        capon_loading: float = 0.01,
+        model_error_db: float | None = None,
     ) -> None:
         K = check_channels("num_channels", num_channels)
         az = check_azimuth("azimuth_deg", azimuth_deg)
@@ -153,6 +165,8 @@ class DoaPlan:
             raise DspError(f"sources = {sources}: must be in 0..K-1 = {K - 1} (L >= K)")
         if not (float(capon_loading) >= 0):
             raise DspError(f"capon_loading = {capon_loading!r}: must be >= 0")
+        if model_error_db is not None and not np.isfinite(model_error_db):
+            raise DspError(f"model_error_db = {model_error_db!r}: must be finite (dB) or None")
         self.num_channels = K
         self.azimuth_deg = az
         self.spacing_wavelengths = d
@@ -163,6 +177,7 @@ class DoaPlan:
             None if snapshots_effective is None else float(snapshots_effective)
         )
         self.capon_loading = float(capon_loading)
+        self.model_error_db = None if model_error_db is None else float(model_error_db)
         self.mu_rad = 2 * np.pi * d * np.sin(np.deg2rad(az))
         self._cmap = _coefficient_map(K, self.unitary)
         self._basis = _basis(self.mu_rad, K)
@@ -203,7 +218,9 @@ class DoaPlan:
             return np.full(eigenvalues.shape[0], self.sources, dtype=np.int64)
         n = self.snapshots_effective if snapshots_effective is None else snapshots_effective
         assert n is not None
-        return estimate_num_sources(eigenvalues, n, self.sources)
+        return estimate_num_sources(
+            eigenvalues, n, self.sources, real=self.unitary, model_error_db=self.model_error_db
+        )
 
     def _override(self, num_sources: Any, bins: int) -> NDArray[np.int64] | None:
         if num_sources is None:
@@ -269,13 +286,32 @@ class DoaPlan:
             noise = (np.arange(K) < (K - L)[:, None]).astype(w.dtype)
             Vn = V * noise[:, None, :]
             return np.matmul(Vn, np.ascontiguousarray(Vn.conj().transpose(0, 2, 1))), L, w
-        load = self.capon_loading * np.maximum(w.mean(axis=1, keepdims=True), 0)
         floor = np.finfo(w.dtype).tiny + np.finfo(w.dtype).eps * np.abs(w).max(
             axis=1, keepdims=True
         )
+        load = self.capon_loading * self._noise_floor(w, n_eff, floor)
         inv = 1.0 / np.maximum(w + load, floor)
         C = np.matmul(V * inv[:, None, :], np.ascontiguousarray(V.conj().transpose(0, 2, 1)))
         return C, L, w
+
+    def _noise_floor(
+        self, w: NDArray[Any], snapshots_effective: Any, floor: NDArray[Any]
+    ) -> NDArray[Any]:
+        """``(bins, 1)`` the smallest eigenvalue the snapshots support: Capon's noise reference.
+
+        ``n`` snapshots support ``min(K, floor(n))`` eigenvalues (the rest are
+        zero to round-off); without a count, those above ``100 K eps`` times the
+        largest. ``w``: ascending eigenvalues ``(bins, K)``.
+        """
+        K = self.num_channels
+        n = self.snapshots_effective if snapshots_effective is None else snapshots_effective
+        if n is None:
+            supported = np.sum(w > 100 * K * floor, axis=1)
+        else:
+            n_arr = np.broadcast_to(np.asarray(n, dtype=np.float64), (w.shape[0],))
+            supported = np.floor(n_arr + 1e-9).astype(np.int64)
+        idx = K - np.clip(supported, 1, K)  # ascending: the smallest supported one
+        return np.maximum(np.take_along_axis(w, idx[:, None], 1), floor)
 
     def _tracked_projector(
         self,
@@ -310,7 +346,13 @@ class DoaPlan:
             L = np.zeros(B, dtype=np.int64)
             if np.any(ok):
                 L[ok] = estimate_num_sources_partial(
-                    values[ok], trace[ok], logdet[ok], K, n if n.ndim == 0 else n[ok], self.sources
+                    values[ok],
+                    trace[ok],
+                    logdet[ok],
+                    K,
+                    n if n.ndim == 0 else n[ok],
+                    self.sources,
+                    real=self.unitary,
                 )
             if not np.all(ok):  # singular covariance: exact eigenvalues, clamped to r
                 n_bad = n if n.ndim == 0 else n[~ok]

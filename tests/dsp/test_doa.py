@@ -38,7 +38,10 @@ def _oracle_spectrum(plan: DoaPlan, R: np.ndarray, L: np.ndarray) -> np.ndarray:
             En = V[:, : K - L[b]]
             out[b] = K / np.sum(np.abs(En.conj().T @ A) ** 2, axis=0)
         else:
-            Ri = (V / (w + plan.capon_loading * w.mean())) @ V.conj().T
+            # loaded relative to the smallest eigenvalue the plan's 6 snapshots support
+            floor = np.finfo(float).tiny + np.finfo(float).eps * np.abs(w).max()
+            load = plan.capon_loading * max(w[K - 6], floor)
+            Ri = (V / np.maximum(w + load, floor)) @ V.conj().T
             out[b] = 1.0 / np.real(np.einsum("ka,kl,la->a", A.conj(), Ri, A))
     return out
 
@@ -241,3 +244,42 @@ def test_row_product_does_not_depend_on_the_batch(k: int, n: int, dtype: type) -
             _row_product(a[start : start + size], b), whole[start : start + size]
         )
     assert _row_product(a[:0], b).shape == (0, n)
+
+
+def test_capon_loading_is_relative_to_the_noise() -> None:
+    """Issue 13: 1e-3 of the mean eigenvalue (about 2 sigma^2 at 30 dB) resolved 0-0.2%.
+
+    0 and 2 deg, 30 dB, N = 15: loaded with 1% of the smallest eigenvalue (which is
+    about 0.2 sigma^2 here) Capon keeps its resolution (45.6% unloaded over 5000
+    trials, see the bench); loaded with 10 times it (about 2 sigma^2) it loses it.
+    """
+    rng = np.random.default_rng(31)
+    x = plane_waves(rng, K=8, azimuth_deg=[0.0, 2.0], snr_db=30, N=15, trials=2000)
+    R = sample_covariance(x)
+    grid = np.arange(-30.0, 30.05, 0.1)
+    rate = {}
+    for load in (0.0, 0.01, 10.0):
+        plan = DoaPlan(8, grid, 0.5, unitary=False, method="capon", sources=2, capon_loading=load)
+        az, _, _ = plan.estimate(R)
+        rate[load] = resolved(az, [0.0, 2.0]).mean()
+    assert DoaPlan(8, grid, 0.5, unitary=False, method="capon", sources=2).capon_loading == 0.01
+    assert rate[0.01] >= 0.45
+    assert rate[0.01] >= rate[0.0] - 0.01
+    assert rate[10.0] <= 0.05
+    # old rule: 1e-3 x mean eigenvalue
+    w = np.linalg.eigvalsh(R)
+    old = R + (1e-3 * w.mean(axis=1))[:, None, None] * np.eye(8)
+    az, _, _ = DoaPlan(8, grid, 0.5, unitary=False, method="capon", sources=2).estimate(old)
+    assert resolved(az, [0.0, 2.0]).mean() <= 0.02
+
+
+def test_capon_on_a_rank_deficient_covariance() -> None:
+    """N = 3 < K: the load from the smallest supported eigenvalue makes R invertible."""
+    rng = np.random.default_rng(32)
+    x = plane_waves(rng, K=8, azimuth_deg=[5.0], snr_db=20, N=3, trials=50)
+    plan = DoaPlan(
+        8, GRID, 0.5, unitary=False, method="capon", sources="mdl", snapshots_effective=3
+    )
+    az, power, _ = plan.estimate(sample_covariance(x))
+    assert np.all(np.isfinite(power[:, 0])) and np.all(power[:, 0] > 0)
+    assert np.sqrt(np.mean((az[:, 0] - 5.0) ** 2)) < 1.0
