@@ -23,7 +23,7 @@ from radarcli.dsp.cluster import cluster_labels, representatives
 from radarcli.dsp.detection import weight_power_sum
 from radarcli.dsp.steering import wave_steering
 from radarcli.errors import ConfigError, DspError, RecordingError
-from radarcli.pipeline_config import PipelineConfig
+from radarcli.pipeline_config import GRID_FREE_METHODS, PipelineConfig
 from radarcli.products import CycleResult, TargetList
 from radarcli.radar import RadarConfig
 from radarcli.velocity import VelocityBlock, VelocityEstimator, VelocityState
@@ -148,15 +148,20 @@ class Pipeline:
         self.snapshots_effective = subarrays * dsp.effective_snapshots(
             n, unitary=config.unitary, alpha=config.alpha
         )
+        # the image's spectrum: MUSIC for the grid-free methods (their targets: _directions)
+        spectrum: dsp.Method = "music"
+        if config.method == "bf" or config.method == "capon":
+            spectrum = config.method
         try:
             self.plan = dsp.DoaPlan(
                 self.array_size,
                 self.azimuth_deg,
                 radar.element_spacing_wavelengths,
                 unitary=config.unitary,
-                method=config.method,
+                method=spectrum,
                 sources=config.sources,
                 snapshots_effective=self.snapshots_effective,
+                model_error_db=config.model_error_db,
             )
         except DspError as err:
             raise ConfigError(f"pipeline {config.name!r}: {err}") from None
@@ -519,27 +524,52 @@ class Pipeline:
     ) -> tuple[NDArray[np.floating[Any]], NDArray[np.int64]]:
         """Wave azimuths (C, Lmax), NaN-padded, and waves per candidate bin (C,).
 
-        A detected bin holds at least one wave even when the order rule says 0.
+        The spectrum's refined peaks, or for ``esprit`` / ``root-music`` the
+        grid-free directions (inside the azimuth grid) with the same L. A
+        detected bin holds at least one wave even when the order rule says 0.
         """
         plan = self.plan
         lmax = max(plan.max_sources, 1)
         if analysed is not None:
             P, L, c, _ = analysed
-            az, _ = plan.peaks(P[cd.cand], c[cd.cand], L[cd.cand], lmax)
-            num_src = L[cd.cand]
+            P, c, num_src = P[cd.cand], c[cd.cand], L[cd.cand]
         else:
             n_cand = None if snaps is None else snaps[cd.cand_row]
             P, num_src, c, _ = plan.analyse(rc, snapshots_effective=n_cand)
-            az, _ = plan.peaks(P, c, num_src, lmax)
         num_src = np.asarray(num_src, dtype=np.int64)
+        az = self._directions(rc, P, c, num_src, lmax)
         need = cd.is_det & (np.isnan(az[:, 0]) if az.shape[1] else True)
         if np.any(need):
-            az1, _, _ = plan.estimate(rc[need], max_peaks=1, num_sources=1)
+            rn = rc[need]
+            P1, _, c1, _ = plan.analyse(rn, num_sources=1)
+            az1 = self._directions(rn, P1, c1, np.ones(len(rn), dtype=np.int64), 1)
             if az.shape[1] == 0:
                 az = np.full((cd.cand.size, 1), np.nan)
             az[need, 0] = az1[:, 0]
             num_src = np.where(need, 1, num_src)
         return az, num_src
+
+    def _directions(
+        self,
+        rc: NDArray[np.generic],
+        P: NDArray[Any],
+        c: NDArray[Any],
+        num_src: NDArray[np.int64],
+        lmax: int,
+    ) -> NDArray[np.floating[Any]]:
+        """(C, lmax) wave azimuths of bins with covariances ``rc`` and their plan analysis."""
+        method = self.config.method
+        if method not in GRID_FREE_METHODS:
+            return self.plan.peaks(P, c, num_src, lmax)[0]
+        d = self.plan.spacing_wavelengths
+        if method == "esprit":
+            az = dsp.esprit(rc, num_src, d, max_sources=lmax)
+        else:
+            az = dsp.root_music(c, num_src, d, max_sources=lmax)
+        grid = self.azimuth_deg
+        with np.errstate(invalid="ignore"):
+            outside = (az < grid[0]) | (az > grid[-1])
+        return np.where(outside, np.nan, az)
 
     def _sub_bin_ranges(
         self, cd: _Candidates, beam_maps: NDArray[np.float64]

@@ -18,6 +18,11 @@ A pipeline is one frozen :class:`PipelineConfig` (with a nested
     Bartlett beamforming on the eq. 5 covariance (the pre-MUSIC product).
 ``capon``
     Capon / MVDR on the eq. 5 covariance.
+``proposed-esprit``, ``proposed-root-music``
+    ``proposed`` with grid-free directions of the targets: unitary ESPRIT
+    (real-valued, least squares) or root-MUSIC on the same averaged real
+    covariance (:mod:`radarcli.dsp.gridfree`); the radar image is still the
+    MUSIC spectrum on the grid.
 
 A TOML file may set any field at top level (and detection fields in a
 ``[detection]`` table), optionally starting from another preset with
@@ -35,12 +40,14 @@ from typing import Any, Literal, get_args
 
 from radarcli.errors import ConfigError
 
-Method = Literal["music", "bf", "capon"]
+Method = Literal["music", "bf", "capon", "esprit", "root-music"]
+#: Methods whose targets take grid-free directions; their image is the MUSIC spectrum.
+GRID_FREE_METHODS = ("esprit", "root-music")
 SourceRule = Literal["mdl", "aic"]
 CfarKind = Literal["ca", "os"]
 DetectionProfile = Literal["both", "averaged", "cycle"]
 
-PRESETS = ("proposed", "conventional", "bf", "capon")
+PRESETS = ("proposed", "conventional", "bf", "capon", "proposed-esprit", "proposed-root-music")
 #: Largest azimuth grid (0.01 deg steps over +-50 deg); a finer grid only costs time,
 #: the peaks are refined off the grid anyway.
 MAX_AZIMUTHS = 10_001
@@ -224,6 +231,9 @@ class DetectionConfig:
 class PipelineConfig:
     """One processing pipeline, fully resolved.
 
+    ``method``: the spectrum of the image and the targets' directions,
+    ``music`` (eq. 18), ``bf``, ``capon``, or ``esprit`` / ``root-music``
+    (targets from grid-free directions, the image from MUSIC).
     ``alpha`` is the dimensionless forgetting factor of eq. 23 (0 = no time
     averaging). ``sources`` is the number of waves L per range bin: a fixed
     integer or a rule (``mdl``, ``aic``) on the effective number of
@@ -232,6 +242,13 @@ class PipelineConfig:
     and of detection; None (the default) takes the radar's field of view
     (``RadarConfig.azimuth_limit_deg``): :meth:`for_radar` fills them in, and
     outputs carry the resolved values.
+    ``model_error_db``: an optional floor of the order rule for array model
+    errors (dB, <= 0; None = off, the default): a wave's eigenvalue must
+    exceed this fraction of the sum of the larger ones
+    (:func:`radarcli.dsp.estimate_num_sources`). For an uncalibrated array
+    (the real TI frame: -10); it also drops the second of two waves closer
+    than about a third of a beamwidth (their eigenvalues are -12 dB apart at
+    4 deg, -18 dB at 2 deg, K = 8), so it is off in every preset.
     ``reset_gap_factor``: the time average restarts when two consecutive
     cycles are further apart than this many cycle periods (or their index
     jumps), since the old covariance no longer describes the scene.
@@ -249,6 +266,7 @@ class PipelineConfig:
     azimuth_step_deg: float = 0.1
     spatial_smoothing: int = 0
     reset_gap_factor: float = 2.5
+    model_error_db: float | None = None
     detection: DetectionConfig = field(default_factory=DetectionConfig)
 
     def __post_init__(self) -> None:
@@ -312,6 +330,18 @@ class PipelineConfig:
         )
         _check(
             self.reset_gap_factor > 1, s, "reset_gap_factor", self.reset_gap_factor, "must be > 1"
+        )
+        _check(
+            self.model_error_db is None
+            or (
+                isinstance(self.model_error_db, int | float)
+                and not isinstance(self.model_error_db, bool)
+                and -300 <= self.model_error_db <= 0
+            ),
+            s,
+            "model_error_db",
+            self.model_error_db,
+            "a number in -300..0 dB (omit it for no floor)",
         )
         _check(
             isinstance(self.window, str) and _valid_window(self.window),
@@ -400,6 +430,10 @@ def preset(name: str) -> PipelineConfig:
         return PipelineConfig(name="bf", method="bf", unitary=False, alpha=0.0)
     if name == "capon":
         return PipelineConfig(name="capon", method="capon", unitary=False, alpha=0.0)
+    if name == "proposed-esprit":
+        return PipelineConfig(name=name, method="esprit")
+    if name == "proposed-root-music":
+        return PipelineConfig(name=name, method="root-music")
     raise ConfigError(f"unknown pipeline preset {name!r} (known: {', '.join(PRESETS)})")
 
 
@@ -410,9 +444,10 @@ _DET_FIELDS = {f.name for f in dataclasses.fields(DetectionConfig)}
 def _coerce(base: Any, key: str, value: Any, source: str) -> Any:
     """Check a TOML/CLI value against the type of the field it replaces."""
     current = getattr(base, key)
-    if key in ("azimuth_min_deg", "azimuth_max_deg"):
+    if key in ("azimuth_min_deg", "azimuth_max_deg", "model_error_db"):
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{source}: {key} = {value!r} must be a number (deg)")
+            unit = "dB" if key == "model_error_db" else "deg"
+            raise ConfigError(f"{source}: {key} = {value!r} must be a number ({unit})")
         return float(value)
     if isinstance(current, bool):
         if not isinstance(value, bool):

@@ -17,7 +17,19 @@ def test_presets() -> None:
     assert (c.method, c.unitary, c.alpha) == ("music", False, 0.0)
     assert preset("bf").method == "bf"
     assert preset("capon").method == "capon"
-    assert set(PRESETS) == {"proposed", "conventional", "bf", "capon"}
+    assert preset("proposed-esprit").method == "esprit"
+    assert preset("proposed-root-music").method == "root-music"
+    for name in ("proposed-esprit", "proposed-root-music"):
+        q = preset(name)
+        assert (q.unitary, q.alpha, q.sources, q.name) == (True, 0.9, "mdl", name)
+    assert set(PRESETS) == {
+        "proposed",
+        "conventional",
+        "bf",
+        "capon",
+        "proposed-esprit",
+        "proposed-root-music",
+    }
 
 
 def test_grid_size() -> None:
@@ -61,7 +73,7 @@ def test_toml_file(tmp_path: Path) -> None:
         ('sources = "many"\n', "sources"),
         ('preset = "nope"\n', "preset = 'nope'"),
         ("alpha = \n", "malformed TOML"),
-        ('method = "esprit"\n', "method"),
+        ('method = "sage"\n', "method = 'sage' is invalid: one of"),
         ('window = "nosuchwindow"\n', "window = 'nosuchwindow'"),
     ],
 )

@@ -14,6 +14,7 @@ The DSP facade of radarcli, in the order of the paper's processing chain:
   :func:`should_reset`, :func:`effective_snapshots`;
 - direction finding: :func:`steering_matrix`, :class:`DoaPlan` (BF, Capon,
   MUSIC spectra over an azimuth grid, batched over bins, with off-grid peaks),
+  the grid-free :func:`esprit` (unitary ESPRIT, real-valued) and :func:`root_music`,
   :func:`estimate_num_sources` (MDL/AIC);
 - detection in range x azimuth (:mod:`radarcli.dsp.detection`: beam maps, their
   time average, CFAR thresholds from the looks; :mod:`radarcli.dsp.detection_theory`:
@@ -45,6 +46,7 @@ from radarcli.dsp.covariance import (
 )
 from radarcli.dsp.crb import crb_stochastic_deg
 from radarcli.dsp.doa import DoaPlan, Method
+from radarcli.dsp.gridfree import GridFreeMethod, esprit, root_music
 from radarcli.dsp.order import OrderRule, estimate_num_sources, estimate_num_sources_partial
 from radarcli.dsp.rangefft import range_axis_m, range_fft
 from radarcli.dsp.steering import electrical_angle_rad, steering_matrix
@@ -52,16 +54,19 @@ from radarcli.dsp.tracking import subspace_angle_deg, track_subspace
 
 __all__ = [
     "DoaPlan",
+    "GridFreeMethod",
     "Method",
     "OrderRule",
     "crb_stochastic_deg",
     "effective_snapshots",
     "electrical_angle_rad",
+    "esprit",
     "estimate_num_sources",
     "estimate_num_sources_partial",
     "forward_backward",
     "range_axis_m",
     "range_fft",
+    "root_music",
     "sample_covariance",
     "should_reset",
     "snapshots",

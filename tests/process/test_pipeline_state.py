@@ -129,7 +129,11 @@ def test_block_size_does_not_change_results(
         runs[size] = out
     one = [r for r, _, _ in runs[1]]
     assert sum(r.reset for r in one) == (1 if name == "proposed" else 0)
-    assert sum(len(r.targets) for r in one) > len(one)  # the scene has targets
+    # the scene has targets: two cars for the proposed pipeline; one per cycle for the
+    # conventional one (issue 13: its 3 complex snapshots of one signal per cycle support one
+    # wave; the old order rule counted the zero eigenvalues as waves and gave it a second)
+    targets = sum(len(r.targets) for r in one)
+    assert targets > len(one) if name == "proposed" else targets >= len(one)
     for size in (5, 64):
         _same_results(one, [r for r, _, _ in runs[size]])
         for (_, _, s1), (_, _, s2) in zip(runs[1], runs[size], strict=True):

@@ -1,0 +1,140 @@
+"""Issue 13 in the pipeline: grid-free directions, the order rule in cycle 0, the real TI frame."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from radarcli.cli import main
+from radarcli.compare.run import Comparison, compare_recording
+from radarcli.io.recording import open_recording
+from radarcli.pipeline import Pipeline
+from radarcli.pipeline_config import apply_overrides, preset
+from radarcli.sim.run import simulate_to_file
+from radarcli.sim.scenario import load_scenario
+
+OPENRADAR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "openradar-frames"
+
+
+@pytest.fixture(scope="module")
+def side_by_side(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The built-in scene with its own length and seed (40 cycles, seed 0), as in the issue."""
+    scen = load_scenario("side-by-side")
+    out = tmp_path_factory.mktemp("gridfree") / "side-by-side.mcap"
+    simulate_to_file(scen, out, cycles=scen.cycles, seed=scen.seed)
+    return out
+
+
+@pytest.fixture(scope="module")
+def compared(side_by_side: Path) -> Comparison:
+    names = ("proposed", "proposed-esprit", "proposed-root-music")
+    return compare_recording(side_by_side, [preset(n) for n in names])
+
+
+def _truth(cmp: Comparison, name: str):  # type: ignore[no-untyped-def]
+    run = next(r for r in cmp.runs if r.name == name)
+    assert run.truth is not None
+    return run.truth
+
+
+def test_side_by_side_pairs_with_grid_free_directions(compared: Comparison) -> None:
+    """Paper Fig. 7: both cars in every cycle, from cycle 0 on, and closer to the truth."""
+    music = _truth(compared, "proposed")
+    for name in ("proposed-esprit", "proposed-root-music"):
+        t = _truth(compared, name)
+        assert t.pair_resolution_rate is not None and t.pair_resolution_rate >= 0.98
+        assert t.false_targets_per_cycle <= 0.05
+    assert music.pair_resolution_rate is not None and music.pair_resolution_rate < 0.98
+    # the issue's reference: proposed 0.27 deg before the rank-aware order rule
+    assert _truth(compared, "proposed-esprit").azimuth_rmse_deg < 0.27
+    assert _truth(compared, "proposed-root-music").azimuth_rmse_deg < music.azimuth_rmse_deg
+
+
+def test_cycle_zero_after_a_reset_has_the_supported_number_of_waves(side_by_side: Path) -> None:
+    """6 real snapshots < K = 8 in cycle 0: two waves (MDL on all eigenvalues said 7)."""
+    with open_recording(side_by_side) as rec:
+        cycles = list(rec.cycles(stop=3))
+        for name in ("proposed", "proposed-esprit"):
+            pipe = Pipeline(rec.config, preset(name), image=False)
+            state = pipe.initial_state()
+            for c in cycles:
+                result, state = pipe.step(c.index, c.time_s, c.adc, state)
+                assert result.num_sources.tolist() == [2]
+        esprit_az = np.sort(result.targets.azimuth)
+    np.testing.assert_allclose(esprit_az, [-4.0, 0.0], atol=0.7)
+
+
+def test_image_stays_the_music_spectrum(side_by_side: Path) -> None:
+    with open_recording(side_by_side) as rec:
+        cycles = list(rec.cycles(stop=4))
+        images = {}
+        for name in ("proposed", "proposed-esprit", "proposed-root-music"):
+            pipe = Pipeline(rec.config, preset(name), image=True)
+            state = pipe.initial_state()
+            for c in cycles:
+                result, state = pipe.step(c.index, c.time_s, c.adc, state)
+            images[name] = result.image_db
+    np.testing.assert_array_equal(images["proposed-esprit"], images["proposed"])
+    np.testing.assert_array_equal(images["proposed-root-music"], images["proposed"])
+
+
+def _ti_recording(tmp_path: Path) -> Path:
+    from radarcli.capture.arrays import ArrayOptions
+    from radarcli.capture.convert import record_capture
+
+    src = OPENRADAR / "tdm_mimo_2tx4rx_frame.npy"
+    if not src.is_file():
+        pytest.skip(f"real test data {src} not present (see ../shared/data/README.md)")
+    toml = tmp_path / "ti.toml"
+    toml.write_text(
+        "carrier_hz = 77.42e9\nbandwidth_hz = 3.72e9\nchirp_duration_s = 62e-6\n"
+        "chirp_period_s = 184e-6\nsample_rate_hz = 2.5e6\nsamples_per_chirp = 128\n"
+        "chirps_per_cycle = 128\ncycle_period_s = 0.04\nnum_channels = 8\n"
+        "field_of_view_deg = 60.0\n"
+    )
+    out = tmp_path / "ti.mcap"
+    opts = ArrayOptions(axes="chirp,channel,sample", uint16_wrapped=True)
+    record_capture([src], out, config_path=toml, array_options=opts)
+    return out
+
+
+def test_real_ti_frame_waves_at_bins_59_to_61(tmp_path: Path) -> None:
+    """The uncalibrated TI array: MDL said 5-7 waves at range bins 59-61 (Capon shows two).
+
+    The proposed preset reports at most 2 targets there. The order rule itself keeps
+    counting the model-error eigenvalues unless ``model_error_db`` is set (off in
+    the presets: it would also drop the second of two close waves); with -10 dB it
+    finds at most 2 waves in each of the three bins and one at the strong single
+    reflector of bin 107, whose second unitary-domain eigenvalue (-15.5 dB) is the
+    forward-backward mirror of the miscalibrated array.
+    """
+    path = _ti_recording(tmp_path)
+    with open_recording(path) as rec:
+        cyc = next(iter(rec.cycles()))
+        res_m = rec.config.range_resolution_m
+        pipe = Pipeline(rec.config, preset("proposed"), image=True)
+        result, _ = pipe.step(cyc.index, cyc.time_s, cyc.adc, pipe.initial_state())
+        bins = np.rint(result.targets.range / res_m)
+        assert int(np.sum((bins >= 59) & (bins <= 61))) <= 2
+        calibrated = apply_overrides(preset("proposed"), {"model_error_db": -10.0}, "test")
+        pipe_me = Pipeline(rec.config, calibrated, image=True)
+        _, r = pipe_me.covariance(cyc.adc)
+        n0 = pipe_me.snapshots_for(np.array([1]))
+        n = pipe_me.snapshots_effective if n0 is None else float(n0[0])
+        L = pipe_me.plan.num_sources(np.linalg.eigvalsh(r), n)
+    assert L[59:62].max() <= 2 and L[107] == 1
+
+
+def test_bad_method_in_a_pipeline_toml_is_one_line_exit_2(tmp_path: Path) -> None:
+    bad = tmp_path / "mine.toml"
+    bad.write_text('preset = "proposed"\nmethod = "sage"\n')
+    r = CliRunner().invoke(
+        main, ["process", "x.mcap", "-o", str(tmp_path / "o.h5"), "--pipeline", str(bad)]
+    )
+    assert r.exit_code == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert str(bad) in lines[0] and "method = 'sage'" in lines[0] and "esprit" in lines[0]
