@@ -74,6 +74,7 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
         azimuth_deg=_floats("angles", opts["angles"]) or base.azimuth_deg,
         snr_db=opts["snr_db"],
         coherent=opts["coherent"],
+        method=opts["method"],
     )
     cycles = opts["cycles"]
     if study == "snapshots":
@@ -101,7 +102,8 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
     "--pipeline",
     "pipelines",
     multiple=True,
-    help="Preset (proposed, conventional, bf, capon) or pipeline TOML file; repeat to compare. "
+    help="Preset (proposed, conventional, bf, capon, proposed-esprit, proposed-root-music) or "
+    "pipeline TOML file; repeat to compare. "
     "Default: conventional and proposed.",
 )
 @click.option(
@@ -189,6 +191,13 @@ def run_study(study: str, opts: dict[str, Any]) -> tuple[str, dict[str, Any], An
 )
 @click.option("--coherent", is_flag=True, help="Study: the waves are fully coherent (same signal).")
 @click.option(
+    "--method",
+    type=click.Choice(["music", "esprit", "root-music"]),
+    default="music",
+    show_default=True,
+    help="Snapshot/SNR study: the DOA estimator (spectral MUSIC, unitary ESPRIT, root-MUSIC).",
+)
+@click.option(
     "--swerling",
     type=click.Choice(["0", "1"]),
     default=None,
@@ -237,6 +246,8 @@ def command(
 
     from radarcli.errors import UsageError
 
+    if study_opts["method"] != "music" and study not in ("snapshots", "snr"):
+        raise UsageError("compare --method is for --study snapshots|snr (a pipeline sets its own)")
     if study is not None:
         if recording is not None:
             raise UsageError("compare --study takes no RECORDING")

@@ -310,12 +310,17 @@ def _study_config(cfg: StudyConfig) -> dict[str, Any]:
         "coherent": cfg.coherent,
         "tolerance_deg": cfg.tolerance_deg,
         "grid_deg": [cfg.grid_min_deg, cfg.grid_max_deg, cfg.grid_step_deg],
+        "method": cfg.method,
     }
+
+
+_METHOD_NAMES = {"music": "MUSIC", "esprit": "ESPRIT", "root-music": "root-MUSIC"}
 
 
 def _study_head(cfg: StudyConfig, what: str) -> str:
     return (
-        f"{what}: K={cfg.num_channels}, d={cfg.spacing_wavelengths:g} lambda, waves at "
+        f"{what}: {_METHOD_NAMES[cfg.method]}, K={cfg.num_channels}, "
+        f"d={cfg.spacing_wavelengths:g} lambda, waves at "
         f"{', '.join(f'{a:g}' for a in cfg.azimuth_deg)} deg"
         + (" (coherent)" if cfg.coherent else "")
         + f", {cfg.trials} trials, seed {cfg.seed}; resolved = every wave has a peak within "
@@ -327,7 +332,7 @@ def format_snapshot_study(s: SnapshotStudy) -> str:
     c = s.config
     head = _study_head(c, f"snapshot study ({c.snr_db:g} dB per element)")
     conv = table(
-        ["snapshots N", "conventional MUSIC P(resolved)"],
+        ["snapshots N", f"conventional {_METHOD_NAMES[c.method]} P(resolved)"],
         [(f"{n}", [p], ".3f", "none") for n, p in zip(s.snapshots, s.conventional, strict=True)],
     )
     header = ["method", "P(resolved)"]

@@ -16,19 +16,25 @@ azimuth theta has phase ``-k mu``; waves are complex Gaussian of power
 ``10^(snr_db/10)`` per element, unit-power white noise; ``coherent`` makes
 all waves carry the same signal (fully correlated). "Resolved" means two
 (or L) spectrum peaks, each within ``tolerance_deg`` of a different true direction.
+The estimator is ``StudyConfig.method``: spectral MUSIC (refined peaks of eq. 18
+on the grid), unitary ESPRIT or root-MUSIC (grid-free, :mod:`radarcli.dsp.gridfree`;
+on the proposed method's real covariance both are real-valued), always with the
+true number of waves; "conventional" is the same estimator on the eq. 5 covariance.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 
 from radarcli import dsp
 from radarcli.errors import UsageError
+
+StudyMethod = Literal["music", "esprit", "root-music"]
 
 
 def _bad(name: str, value: Any, limit: str) -> UsageError:
@@ -59,6 +65,8 @@ class StudyConfig:
         A peak within this of a true direction counts (deg, > 0).
     grid_min_deg, grid_max_deg, grid_step_deg : float
         Azimuth grid of the spectra (deg), as in the pipelines.
+    method : {"music", "esprit", "root-music"}
+        The DOA estimator of both methods (see the module docstring).
     """
 
     trials: int = 500
@@ -72,8 +80,11 @@ class StudyConfig:
     grid_min_deg: float = -30.0
     grid_max_deg: float = 30.0
     grid_step_deg: float = 0.1
+    method: StudyMethod = "music"
 
     def __post_init__(self) -> None:
+        if self.method not in get_args(StudyMethod):
+            raise _bad("method", self.method, f"one of {', '.join(get_args(StudyMethod))}")
         if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
             raise _bad("trials", self.trials, "must be an integer >= 1")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -131,6 +142,19 @@ def _plan(cfg: StudyConfig, unitary: bool) -> dsp.DoaPlan:
     )
 
 
+def estimate(cfg: StudyConfig, R: NDArray[Any], unitary: bool) -> NDArray[np.floating[Any]]:
+    """Azimuths (trials, L) of ``cfg.method`` with the true L from covariances (trials, K, K)."""
+    L = len(cfg.azimuth_deg)
+    if cfg.method == "esprit":
+        return dsp.esprit(R, L, cfg.spacing_wavelengths)
+    plan = _plan(cfg, unitary)
+    if cfg.method == "root-music":
+        _, Ls, c, _ = plan.analyse(R)
+        return dsp.root_music(c, Ls, cfg.spacing_wavelengths)
+    az, _, _ = plan.estimate(R)
+    return az
+
+
 def _errors(cfg: StudyConfig, az: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
     """(trials, L) sorted-peak minus sorted-truth errors (deg), NaN for missing peaks."""
     truth = np.sort(np.asarray(cfg.azimuth_deg, dtype=np.float64))
@@ -146,10 +170,9 @@ def _resolved(cfg: StudyConfig, err: NDArray[np.float64]) -> NDArray[np.bool_]:
 def conventional_trials(
     cfg: StudyConfig, rng: np.random.Generator, num_snapshots: int, snr_db: float
 ) -> NDArray[np.float64]:
-    """Conventional MUSIC (eq. 5, 18) on one cycle of N snapshots: errors (trials, L), deg."""
+    """``cfg.method`` on the eq. 5 covariance of one cycle of N snapshots: errors (trials, L)."""
     x = draw_snapshots(cfg, rng, num_snapshots, snr_db)
-    az, _, _ = _plan(cfg, unitary=False).estimate(dsp.sample_covariance(x))
-    return _errors(cfg, az)
+    return _errors(cfg, estimate(cfg, dsp.sample_covariance(x), unitary=False))
 
 
 def proposed_trials(
@@ -169,8 +192,8 @@ def proposed_trials(
     for _ in range(cycles):
         r = dsp.unitary_sample_covariance(draw_snapshots(cfg, rng, num_snapshots, snr_db))
         state = dsp.time_average(state, r, alpha)
-    az, _, _ = _plan(cfg, unitary=True).estimate(state)
-    return _errors(cfg, az)
+    assert state is not None
+    return _errors(cfg, estimate(cfg, state, unitary=True))
 
 
 def _check_alphas(alphas: tuple[float, ...]) -> None:
