@@ -90,10 +90,14 @@ def test_json_without_truth_has_null_truth_and_agreement(no_truth: Path) -> None
 
 @pytest.mark.parametrize("study", ["snapshots", "snr"])
 def test_study_json_is_documented(study: str) -> None:
-    r = _run("compare", "--study", study, "--trials", "20", "--cycles", "5", "--json")
+    r = _run(
+        "compare", "--study", study, "--trials", "20", "--cycles", "5", "--method", "esprit",
+        "--json",
+    )  # fmt: skip
     assert r.exit_code == 0, r.output
     obj = json.loads(r.output)
     assert obj["schema_version"] == 1 and obj["study"] == study and obj["config"]["trials"] == 20
+    assert obj["config"]["method"] == "esprit"
     missing = _keys(obj, set()) - _documented()
     assert not missing, sorted(missing)
 
@@ -166,6 +170,8 @@ def test_bad_pipeline_file_and_unprocessable_recording(side_by_side: Path, tmp_p
     assert r.exit_code == 2 and "--study" in r.output
     r = _run("compare", "--study", "snr", "--alpha", "1.5")
     assert r.exit_code == 2 and "alpha" in r.output
+    r = _run("compare", "--study", "detection", "--method", "esprit")
+    assert r.exit_code == 2 and "--method" in r.output
 
 
 def test_plot_without_matplotlib(

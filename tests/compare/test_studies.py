@@ -67,3 +67,23 @@ def test_snapshot_study_at_the_default_trial_count_matches_the_summary() -> None
     conv = dict(zip(s.snapshots, s.conventional, strict=True))
     assert conv[3] < 0.12 and 0.8 < conv[15] < 0.95 and conv[30] > 0.97
     assert s.proposed[0] > 0.8 and s.proposed[2] > 0.98
+
+
+def test_grid_free_estimators_resolve_the_coherent_pair() -> None:
+    """Issue 13: --coherent, proposed N = 3, 30 cycles: ESPRIT / root-MUSIC >= 98% at 0.9."""
+    for method in ("esprit", "root-music"):
+        cfg = StudyConfig(trials=200, seed=5, coherent=True, method=method)
+        s = snapshot_study(cfg, (3,), alphas=(0.8, 0.9))
+        assert s.proposed[1] >= 0.98 and s.proposed[0] >= 0.95, method
+        assert s.conventional[0] <= 0.1, method  # one coherent signal: rank one, no FB
+    music = snapshot_study(StudyConfig(trials=200, seed=5, coherent=True), (3,), alphas=(0.9,))
+    assert music.proposed[0] <= 0.9  # the spectral search merges the peaks
+
+
+def test_one_cycle_root_music_study() -> None:
+    """alpha = 0, one cycle of N = 3 (uncorrelated): unitary root-MUSIC resolves >= 85%."""
+    cfg = StudyConfig(trials=300, seed=6, method="root-music")
+    s = snapshot_study(cfg, (3,), alphas=(0.0,), cycles=1)
+    assert s.proposed[0] >= 0.85
+    with pytest.raises(UsageError, match="--method"):
+        StudyConfig(method="capon")  # type: ignore[arg-type]
