@@ -138,3 +138,20 @@ def test_bad_method_in_a_pipeline_toml_is_one_line_exit_2(tmp_path: Path) -> Non
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1
     assert str(bad) in lines[0] and "method = 'sage'" in lines[0] and "esprit" in lines[0]
+
+
+@pytest.mark.parametrize("name", ["proposed-esprit", "proposed-root-music"])
+def test_blocks_give_the_same_targets(side_by_side: Path, name: str) -> None:
+    """Every bin on its own: blocks of 1 or 16 cycles (a gap inside) give the same bits."""
+    from radarcli.process import run_pipeline
+
+    with open_recording(side_by_side) as rec:
+        cycles = [c for c in rec.cycles(stop=24) if not 9 <= c.index < 11]
+        pipe = Pipeline(rec.config, preset(name), image=False)
+    one = [r for r, _, _ in run_pipeline(pipe, iter(cycles), block_cycles=1)]
+    many = [r for r, _, _ in run_pipeline(pipe, iter(cycles), block_cycles=16)]
+    assert sum(len(r.targets) for r in one) >= 2 * len(one) - 2
+    for a, b in zip(one, many, strict=True):
+        np.testing.assert_array_equal(a.num_sources, b.num_sources)
+        for field in ("range", "azimuth", "power", "snr", "radial_velocity"):
+            np.testing.assert_array_equal(getattr(a.targets, field), getattr(b.targets, field))
