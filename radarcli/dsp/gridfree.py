@@ -266,10 +266,14 @@ def _nearest_pairs(u: NDArray[Any], L: NDArray[np.int64]) -> NDArray[np.float64]
     with np.errstate(divide="ignore", invalid="ignore"):
         dist = np.abs(1.0 - np.abs((1 + 1j * u) / (1 - 1j * u)))
     dist = np.where(np.isfinite(dist), dist, np.inf)
-    active = np.ones((r, n), dtype=bool)
     mu = np.full((r, n // 2), np.nan)
     rows = np.arange(r)
-    for step in range(int(L.max(initial=0))):
+    steps = int(L.max(initial=0))
+    if steps == 1:  # the common case: no partner to remove
+        mu[:, 0] = 2.0 * np.arctan(u[rows, np.argmin(dist, axis=1)].real)
+        return mu
+    active = np.ones((r, n), dtype=bool)
+    for step in range(steps):
         i = np.argmin(np.where(active, dist, np.inf), axis=1)
         best = u[rows, i]
         active[rows, i] = False

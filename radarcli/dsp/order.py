@@ -94,13 +94,16 @@ def estimate_num_sources(
         raise DspError(f"eigenvalues: K = {K}, need K >= 2")
     top = np.maximum(lam[:, :1], np.finfo(np.float64).tiny)
     lam = np.maximum(lam, K * np.finfo(np.float64).eps * top)
-    n_col = np.broadcast_to(np.asarray(n_eff, dtype=np.float64).reshape(-1, 1), (B, 1))
     log_suffix = np.cumsum(np.log(lam)[:, ::-1], axis=1)[:, ::-1]
     lin_suffix = np.cumsum(lam[:, ::-1], axis=1)[:, ::-1]
-    L = _minimise(log_suffix, lin_suffix, np.array([[K]]), n_col, rule, real)
-    few = n_col[:, 0] < K
-    if np.any(few):
-        L[few] = _few_snapshots(lam[few], n_col[few], real)
+    L = _minimise(log_suffix, lin_suffix, K, n_eff, rule, real)
+    if isinstance(n_eff, float):
+        if n_eff < K:
+            L = _few_snapshots(lam, np.full((B, 1), n_eff), real)
+    else:
+        few = n_eff[:, 0] < K
+        if np.any(few):
+            L[few] = _few_snapshots(lam[few], n_eff[few], real)
     if model_error_db is not None:
         before = np.concatenate((np.zeros((B, 1)), np.cumsum(lam, axis=1)[:, :-1]), axis=1)
         leak = 10.0 ** (model_error_db / 10.0) * before  # (B, K): the waves larger than k
@@ -186,7 +189,7 @@ def estimate_num_sources_partial(
     cum_log = np.concatenate((zero, np.cumsum(np.log(lam), axis=1)), axis=1)
     lin_suffix = np.maximum(tr[:, None] - cum_lin, np.finfo(np.float64).tiny)
     log_suffix = ld[:, None] - cum_log
-    return _minimise(log_suffix, lin_suffix, np.array([[K]]), n_eff, rule, real)
+    return _minimise(log_suffix, lin_suffix, K, n_eff, rule, real)
 
 
 def _check_snapshots(snapshots_effective: Any, bins: int) -> float | NDArray[np.float64]:
@@ -207,34 +210,26 @@ def _check_snapshots(snapshots_effective: Any, bins: int) -> float | NDArray[np.
 def _minimise(
     log_suffix: NDArray[np.float64],
     lin_suffix: NDArray[np.float64],
-    p: NDArray[np.int64],
+    K: int,
     n_eff: float | NDArray[np.float64],
     rule: str,
     real: bool,
 ) -> NDArray[np.int64]:
-    """argmin over candidates ``k = 0..min(C, p)-1`` of MDL/AIC given the noise-tail sums.
+    """argmin over candidates ``k = 0..C-1`` of MDL/AIC given the noise-tail sums.
 
-    ``p``: the dimension, a (bins, 1) or (1, 1) column; ``n_eff``: a float, or a
-    (bins, 1) column of per-bin values.
+    ``n_eff``: a float, or a (bins, 1) column of per-bin values.
     """
-    k = np.arange(log_suffix.shape[1])[None, :]
-    m = p - k
-    valid = m >= 1
-    ms = np.maximum(m, 1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        log_ratio = np.minimum(
-            log_suffix / ms - np.log(np.maximum(lin_suffix, np.finfo(np.float64).tiny) / ms), 0.0
-        )  # log(g/a) <= 0
-    log_ratio = np.where(valid, log_ratio, 0.0)
+    k = np.arange(log_suffix.shape[1])
+    m = K - k
+    log_ratio = np.minimum(log_suffix / m - np.log(lin_suffix / m), 0.0)  # log(g/a) <= 0
     if real:
-        data = -0.5 * n_eff * ms * log_ratio
-        params = 0.5 * k * (2 * p - k + 1)
+        data = -0.5 * n_eff * m * log_ratio
+        params = 0.5 * k * (2 * K - k + 1)
     else:
-        data = -n_eff * ms * log_ratio
-        params = k * (2 * p - k)
+        data = -n_eff * m * log_ratio
+        params = k * (2 * K - k)
     if rule == "mdl":
         crit = data + 0.5 * params * np.log(n_eff)
     else:
         crit = 2.0 * data + 2.0 * params
-    crit = np.where(valid, crit, np.inf)
     return np.argmin(crit, axis=1).astype(np.int64)
