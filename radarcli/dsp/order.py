@@ -222,12 +222,13 @@ def _minimise(
     k = np.arange(log_suffix.shape[1])
     m = K - k
     log_ratio = np.minimum(log_suffix / m - np.log(lin_suffix / m), 0.0)  # log(g/a) <= 0
+    kf = k.astype(np.float64)
     if real:
         data = -0.5 * n_eff * m * log_ratio
-        params = 0.5 * k * (2 * K - k + 1)
+        params = 0.5 * kf * (2 * K - kf + 1)
     else:
         data = -n_eff * m * log_ratio
-        params = k * (2 * K - k)
+        params = kf * (2 * K - kf)
     if rule == "mdl":
         crit = data + 0.5 * params * np.log(n_eff)
     else:
