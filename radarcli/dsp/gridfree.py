@@ -148,18 +148,35 @@ def esprit(
 
 
 def _lstsq(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
-    """Batched least squares ``A X = B`` for full-column-rank ``A`` (n, m, L): ``A^+ B``."""
+    """Batched least squares ``A X = B``, ``A`` (n, m, L): ``(A^H A)^-1 A^H B``.
+
+    A bin whose ``A^H A`` is singular (a degenerate covariance, e.g. all zero)
+    gets NaN; each bin is solved on its own, so rows do not depend on the batch.
+    """
     AH = np.conj(np.swapaxes(A, 1, 2))
+    G, H = AH @ A, AH @ B
     if A.shape[2] == 1:
-        return (AH @ B) / (AH @ A)
-    return np.linalg.solve(AH @ A, AH @ B)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(G != 0, H / np.where(G != 0, G, 1), np.nan)
+    try:
+        return np.linalg.solve(G, H)
+    except np.linalg.LinAlgError:  # rare: solve bin by bin, NaN where singular
+        out = np.full(H.shape, np.nan, dtype=np.result_type(G, H))
+        for i in range(G.shape[0]):
+            try:
+                out[i] = np.linalg.solve(G[i : i + 1], H[i : i + 1])[0]
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _eigenvalues(psi: NDArray[Any]) -> NDArray[Any]:
-    """Eigenvalues of a stack ``(n, L, L)``; closed form for L = 1 (the common case)."""
+    """Eigenvalues of a stack ``(n, L, L)`` (NaN for a NaN matrix); closed form for L = 1."""
     if psi.shape[1] == 1:
         return psi[:, :, 0]
-    return np.linalg.eigvals(psi)
+    bad = ~np.all(np.isfinite(psi), axis=(1, 2))
+    ev = np.linalg.eigvals(np.where(bad[:, None, None], 0, psi))
+    return np.where(bad[:, None], np.nan, ev)
 
 
 @lru_cache(maxsize=32)

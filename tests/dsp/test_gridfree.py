@@ -145,3 +145,13 @@ def test_bad_arguments() -> None:
     with pytest.raises(DspError, match="coefficients"):
         root_music(np.ones((2, 7), dtype=complex), 1, 0.5)
     assert np.all(np.isnan(esprit(R, 0, 0.5)))
+
+
+@pytest.mark.parametrize("method", ["esprit", "root-music"])
+def test_degenerate_covariances_give_nan_not_an_error(method: str) -> None:
+    """An all-zero bin (a dead capture) or a white one: finite or NaN azimuths, no exception."""
+    R = np.stack([np.zeros((8, 8)), np.eye(8), np.ones((8, 8))])
+    for L in (1, 2, 7):
+        az = _estimate(method, R, L)
+        assert az.shape == (3, L)
+        assert np.all(np.isnan(az) | (np.abs(az) <= 90))
