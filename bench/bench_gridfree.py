@@ -182,6 +182,59 @@ def _scene_rows() -> list[dict[str, Any]]:
     return rows
 
 
+TI_FRAME = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "openradar-frames"
+TI_TOML = (
+    "carrier_hz = 77.42e9\nbandwidth_hz = 3.72e9\nchirp_duration_s = 62e-6\n"
+    "chirp_period_s = 184e-6\nsample_rate_hz = 2.5e6\nsamples_per_chirp = 128\n"
+    "chirps_per_cycle = 128\ncycle_period_s = 0.04\nnum_channels = 8\nfield_of_view_deg = 60.0\n"
+)
+
+
+def _ti_rows() -> list[dict[str, Any]]:
+    """The real TI frame: the order rule's L at range bins 59-61 and 107, targets at 59-61."""
+    from radarcli.capture.arrays import ArrayOptions
+    from radarcli.capture.convert import record_capture
+    from radarcli.io.recording import open_recording
+    from radarcli.pipeline import Pipeline
+    from radarcli.pipeline_config import apply_overrides, preset
+
+    src = TI_FRAME / "tdm_mimo_2tx4rx_frame.npy"
+    if not src.is_file():
+        print(f"(real TI frame {src} not present: skipped)")
+        return []
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        toml, path = Path(tmp) / "ti.toml", Path(tmp) / "ti.mcap"
+        toml.write_text(TI_TOML)
+        opts = ArrayOptions(axes="chirp,channel,sample", uint16_wrapped=True)
+        record_capture([src], path, config_path=toml, array_options=opts)
+        with open_recording(path) as rec:
+            cyc = next(iter(rec.cycles()))
+            res = rec.config.range_resolution_m
+            me = apply_overrides(preset("proposed"), {"model_error_db": -10.0}, "bench")
+            for label, cfg in (("proposed", preset("proposed")), ("model_error_db -10", me)):
+                pipe = Pipeline(rec.config, cfg, image=False)
+                out, _ = pipe.step(cyc.index, cyc.time_s, cyc.adc, pipe.initial_state())
+                _, r = pipe.covariance(cyc.adc)
+                n0 = pipe.snapshots_for(np.array([1]))
+                n = pipe.snapshots_effective if n0 is None else float(n0[0])
+                L = pipe.plan.num_sources(np.linalg.eigvalsh(r), n)
+                b = np.rint(out.targets.range / res)
+                rows.append(
+                    {
+                        "metric": f"real TI frame, {label}: L at bins 59/60/61, L at 107, "
+                        "targets at 59-61",
+                        "value": [
+                            *L[59:62].tolist(),
+                            int(L[107]),
+                            int(np.sum((b >= 59) & (b <= 61))),
+                        ],
+                        "target": "<= 2 waves at bins 59-61",
+                    }
+                )
+    return rows
+
+
 def main() -> list[dict[str, Any]]:
     """Run everything, print one line per row, return the rows."""
     from bench.bench_dsp import machine_description
@@ -190,7 +243,7 @@ def main() -> list[dict[str, Any]]:
     rows = _speed_rows()
     for r in rows:
         print(f"{r['stage']:52s} {r['cycles_per_s']:10.0f} /s   (target {r['target']})")
-    more = _study_rows() + _capon_rows() + _order_rows() + _scene_rows()
+    more = _study_rows() + _capon_rows() + _order_rows() + _scene_rows() + _ti_rows()
     for r in more:
         v = r["value"]
         text = (
