@@ -74,6 +74,8 @@ def test_toml_file(tmp_path: Path) -> None:
         ('preset = "nope"\n', "preset = 'nope'"),
         ("alpha = \n", "malformed TOML"),
         ('method = "sage"\n', "method = 'sage' is invalid: one of"),
+        ("model_error_db = 5.0\n", "model_error_db = 5.0 is invalid"),
+        ('model_error_db = "low"\n', "must be a number \\(dB\\)"),
         ('window = "nosuchwindow"\n', "window = 'nosuchwindow'"),
     ],
 )
@@ -118,3 +120,11 @@ def test_load_pipeline_bogus_detection_profile(tmp_path: Path) -> None:
     bogus.write_text('[detection]\nprofile = "bogus"\n')
     with pytest.raises(ConfigError, match=r"bogus\.toml: .*profile = 'bogus' is invalid"):
         load_pipeline(str(bogus))
+
+
+def test_model_error_floor_from_toml(tmp_path: Path) -> None:
+    f = tmp_path / "uncalibrated.toml"
+    f.write_text('preset = "proposed-esprit"\nmodel_error_db = -10\n')
+    cfg = load_pipeline(str(f))
+    assert (cfg.method, cfg.model_error_db) == ("esprit", -10.0)
+    assert preset("proposed").model_error_db is None
