@@ -216,7 +216,7 @@ class Tracker:
             z_pred, H = kalman.measure(x)
             if z.shape[0]:
                 S = kalman.innovation_covariance(P, H, self.noise_std)
-                s_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)  # typed float64 (numpy 2.4)
+                s_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
                 d2 = kalman.gate_distances(z, z_pred, S, s_inv)
                 gate = np.where(np.isfinite(z[:, 2]), self.gate3, self.gate2)
                 cost = np.minimum(d2 - gate[None, :], 0.0)

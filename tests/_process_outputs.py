@@ -6,10 +6,13 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 from mcap.writer import Writer
 
+from radarcli.io.mcap_tracks import track_list_message
 from radarcli.pipeline_config import preset
 from radarcli.process import process_recording
+from radarcli.products import TrackList
 from radarcli.sim.run import simulate_to_file
 from radarcli.sim.scenario import load_scenario
 
@@ -50,8 +53,13 @@ TRACKS = {  # two cycles: track 0 confirmed then coasting, track 1 tentative
 }
 
 
-def write_mcap_tracks(path: Path) -> None:
-    """A minimal MCAP process output with /radar/tracks messages (radarcli.TrackList)."""
+def write_mcap_tracks(path: Path, style: str = "schema") -> None:
+    """A minimal MCAP process output with /radar/tracks messages (radarcli.TrackList).
+
+    ``style = "schema"``: the messages of :func:`radarcli.io.mcap_tracks.track_list_message`
+    (a list of track objects, status by name); ``"arrays"``: per-cycle arrays named as the
+    columns (the layout the tracking issue first described).
+    """
     with open(path, "wb") as stream:
         w = Writer(stream)
         w.start()
@@ -65,8 +73,18 @@ def write_mcap_tracks(path: Path) -> None:
             empty = {"cycle_index": cycle, "targets": []}
             w.add_message(ids["/radar/targets"], ns, json.dumps(empty).encode(), ns)
             rows = [i for i, c in enumerate(TRACKS["cycle"]) if c == cycle]
-            msg = {"cycle_index": cycle} | {
-                k: [v[i] for i in rows] for k, v in TRACKS.items() if k not in ("cycle", "time")
-            }
+            cols = {k: [v[i] for i in rows] for k, v in TRACKS.items()}
+            if style == "arrays":
+                msg = {"cycle_index": cycle} | {
+                    k: v for k, v in cols.items() if k not in ("cycle", "time")
+                }
+            else:
+                n = len(rows)
+                tracks = TrackList(
+                    **{k: np.asarray(v) for k, v in cols.items()},
+                    target_index=np.full(n, -1, dtype=np.int64),
+                )
+                stamp = {"sec": 0, "nsec": ns}
+                msg = track_list_message(cycle, stamp, "radar", tracks)
             w.add_message(ids["/radar/tracks"], ns, json.dumps(msg).encode(), ns)
         w.finish()

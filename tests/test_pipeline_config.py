@@ -17,7 +17,19 @@ def test_presets() -> None:
     assert (c.method, c.unitary, c.alpha) == ("music", False, 0.0)
     assert preset("bf").method == "bf"
     assert preset("capon").method == "capon"
-    assert set(PRESETS) == {"proposed", "conventional", "bf", "capon"}
+    assert preset("proposed-esprit").method == "esprit"
+    assert preset("proposed-root-music").method == "root-music"
+    for name in ("proposed-esprit", "proposed-root-music"):
+        q = preset(name)
+        assert (q.unitary, q.alpha, q.sources, q.name) == (True, 0.9, "mdl", name)
+    assert set(PRESETS) == {
+        "proposed",
+        "conventional",
+        "bf",
+        "capon",
+        "proposed-esprit",
+        "proposed-root-music",
+    }
 
 
 def test_grid_size() -> None:
@@ -61,7 +73,9 @@ def test_toml_file(tmp_path: Path) -> None:
         ('sources = "many"\n', "sources"),
         ('preset = "nope"\n', "preset = 'nope'"),
         ("alpha = \n", "malformed TOML"),
-        ('method = "esprit"\n', "method"),
+        ('method = "sage"\n', "method = 'sage' is invalid: one of"),
+        ("model_error_db = 5.0\n", "model_error_db = 5.0 is invalid"),
+        ('model_error_db = "low"\n', "must be a number \\(dB\\)"),
         ('window = "nosuchwindow"\n', "window = 'nosuchwindow'"),
     ],
 )
@@ -106,3 +120,11 @@ def test_load_pipeline_bogus_detection_profile(tmp_path: Path) -> None:
     bogus.write_text('[detection]\nprofile = "bogus"\n')
     with pytest.raises(ConfigError, match=r"bogus\.toml: .*profile = 'bogus' is invalid"):
         load_pipeline(str(bogus))
+
+
+def test_model_error_floor_from_toml(tmp_path: Path) -> None:
+    f = tmp_path / "uncalibrated.toml"
+    f.write_text('preset = "proposed-esprit"\nmodel_error_db = -10\n')
+    cfg = load_pipeline(str(f))
+    assert (cfg.method, cfg.model_error_db) == ("esprit", -10.0)
+    assert preset("proposed").model_error_db is None

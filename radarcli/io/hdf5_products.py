@@ -140,9 +140,13 @@ def time_units(first_time_s: float | None) -> tuple[str, float]:
     return f"seconds since {text}Z", us / 1e6
 
 
+#: Methods whose image is the MUSIC pseudo-spectrum (the grid-free ones draw it too).
+MUSIC_IMAGE_METHODS = ("music", "esprit", "root-music")
+
+
 def image_reference(method: str) -> tuple[str, str]:
-    """UDUNITS units and the reference of 0 dB of a pipeline's image (method music, bf, capon)."""
-    if method == "music":
+    """UDUNITS units and the reference of 0 dB of a pipeline's image (its ``method``)."""
+    if method in MUSIC_IMAGE_METHODS:
         return DB_RE_1, (
             "1: MUSIC pseudo-spectrum a^H a / (a^H E_N E_N^H a), 1 (0 dB) in a bin with no "
             "wave, which is stored as NaN (_FillValue)"
@@ -583,7 +587,7 @@ class Hdf5ProductWriter(ProductWriter):
                 f"(range bins, azimuths) = {self._image_shape}"
             )
         rounded = round_mantissa(result.image_db)
-        if self._method == "music" and result.image_waves is not None:
+        if self._method in MUSIC_IMAGE_METHODS and result.image_waves is not None:
             empty = np.asarray(result.image_waves) == 0
             if empty.any():
                 rounded = np.array(rounded, dtype=np.float32)

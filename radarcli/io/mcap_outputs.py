@@ -22,6 +22,7 @@ from radarcli.errors import RecordingError, UsageError
 from radarcli.io.hdf5_products import image_reference
 from radarcli.io.process_outputs import (
     TRACK_COLUMNS,
+    TRACK_STATUS,
     Columns,
     CycleImage,
     CycleSelection,
@@ -195,16 +196,19 @@ def tracks(path: Path, select: CycleSelection) -> Iterator[Columns]:
 
 
 def _track_rows(path: Path, obj: dict[str, Any]) -> Columns:
-    """Columns of one ``radarcli.TrackList`` message: per-cycle arrays named as the columns.
+    """Columns of one ``radarcli.TrackList`` message.
 
-    Also accepts a list of track objects under ``tracks`` (the TargetList style).
+    The schema's form (:mod:`radarcli.io.mcap_tracks`): a ``tracks`` list of objects
+    with unit-suffixed keys and ``status`` by name. Also accepted: per-cycle arrays
+    named as the columns (``track_id: [...]``, ``status: [0, 1]``, ...).
     """
     if isinstance(obj.get("tracks"), list):
+        items = [_status_code(path, it) for it in obj["tracks"]]
         fields = {name: name for name in TRACK_COLUMNS if name not in ("cycle", "time")}
         fields.update({f"{n}_m": n for n in ("x", "y", "range")})
         fields.update({"azimuth_deg": "azimuth", "radial_velocity_mps": "radial_velocity"})
         fields.update({"vx_mps": "vx", "vy_mps": "vy"})
-        return _rows(path, TRACKS_TOPIC, obj, "tracks", fields)
+        return _rows(path, TRACKS_TOPIC, {"tracks": items}, "tracks", fields)
     out: Columns = {}
     for name in TRACK_COLUMNS:
         if name in ("cycle", "time") or name not in obj:
@@ -218,6 +222,18 @@ def _track_rows(path: Path, obj: dict[str, Any]) -> Columns:
     if len(sizes) > 1:
         raise RecordingError(f"{path}: {TRACKS_TOPIC}: arrays of different lengths {sorted(sizes)}")
     return out
+
+
+def _status_code(path: Path, item: Any) -> Any:
+    """A track object with its ``status`` name (tentative, confirmed, coasting) as the code."""
+    if not isinstance(item, dict) or not isinstance(item.get("status"), str):
+        return item
+    codes = {name: code for code, name in TRACK_STATUS.items()}
+    if item["status"] not in codes:
+        raise RecordingError(
+            f"{path}: {TRACKS_TOPIC}: status {item['status']!r} is not one of {', '.join(codes)}"
+        )
+    return {**item, "status": codes[item["status"]]}
 
 
 def image(p: Path, cycle: int | None) -> CycleImage:

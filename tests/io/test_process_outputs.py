@@ -117,9 +117,10 @@ def test_tracks_of_a_real_hdf5_output(sbs_outputs):
     np.testing.assert_allclose(t["time"], 0.05 * (OUTPUT_CYCLES - 1), atol=1e-9)
 
 
-def test_tracks_of_an_mcap_file_in_the_issue_14_layout(tmp_path):
+@pytest.mark.parametrize("style", ["schema", "arrays"])
+def test_tracks_of_an_mcap_file_in_the_issue_14_layout(tmp_path, style):
     mc = tmp_path / "tracked.mcap"
-    write_mcap_tracks(mc)
+    write_mcap_tracks(mc, style)
     assert po.has_tracks(mc)
     t = po.concat(po.read_tracks(mc, ALL))
     assert t["track_id"].tolist() == TRACKS["track_id"]
