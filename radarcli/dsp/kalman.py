@@ -27,6 +27,8 @@ Mahalanobis distance of range and azimuth.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -53,22 +55,22 @@ def cv_process_noise(dt: float, accel_std_mps2: float) -> F64:
     return np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]], dtype=np.float64)
 
 
-def predict(x: F64, P: F64, dt: float, accel_std_mps2: float) -> tuple[F64, F64]:
-    """States ``(T, 4)`` and covariances ``(T, 4, 4)`` ``dt`` seconds later.
+@functools.lru_cache(maxsize=64)
+def _motion(dt: float, accel_std_mps2: float) -> tuple[F64, F64, F64]:
+    """``F``, ``F^T`` and ``Q`` of one step (cached: ``dt`` is the cycle period, the same
+    nearly every cycle)."""
+    f = cv_transition(dt)
+    for a in (f, q := cv_process_noise(dt, accel_std_mps2)):
+        a.flags.writeable = False
+    ft = f.T
+    return f, ft, q
 
-    ``F P F^T + Q`` in 2 x 2 blocks (position A, cross B, velocity C):
-    ``A + dt (B + B^T) + dt^2 C``, ``B + dt C``, ``C`` (the same numbers as
-    the matrix products, in a third of the operations).
-    """
-    xp = x.copy()
-    xp[:, :2] += dt * x[:, 2:]
-    a, b, c = P[:, :2, :2], P[:, :2, 2:], P[:, 2:, 2:]
-    pp = P.copy()
-    bc = b + dt * c
-    pp[:, :2, 2:] = bc
-    pp[:, 2:, :2] = np.swapaxes(bc, 1, 2)
-    pp[:, :2, :2] = a + dt * (b + np.swapaxes(b, 1, 2)) + (dt * dt) * c
-    pp += cv_process_noise(dt, accel_std_mps2)
+
+def predict(x: F64, P: F64, dt: float, accel_std_mps2: float) -> tuple[F64, F64]:
+    """States ``(T, 4)`` and covariances ``(T, 4, 4)`` ``dt`` seconds later."""
+    f, ft, q = _motion(float(dt), float(accel_std_mps2))
+    xp: F64 = x @ ft
+    pp: F64 = f @ P @ ft + q
     return xp, pp
 
 
