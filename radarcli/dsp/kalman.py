@@ -59,11 +59,9 @@ def cv_process_noise(dt: float, accel_std_mps2: float) -> F64:
 def _motion(dt: float, accel_std_mps2: float) -> tuple[F64, F64, F64]:
     """``F``, ``F^T`` and ``Q`` of one step (cached: ``dt`` is the cycle period, the same
     nearly every cycle)."""
-    f = cv_transition(dt)
-    for a in (f, q := cv_process_noise(dt, accel_std_mps2)):
-        a.flags.writeable = False
-    ft = f.T
-    return f, ft, q
+    f, q = cv_transition(dt), cv_process_noise(dt, accel_std_mps2)
+    f.flags.writeable = q.flags.writeable = False
+    return f, f.T, q
 
 
 def predict(x: F64, P: F64, dt: float, accel_std_mps2: float) -> tuple[F64, F64]:
