@@ -469,11 +469,9 @@ class Pipeline:
             ]
         cd = self._candidates(dets)
         rc = r[cd.cand]
-        az, num_src = self._candidate_doa(rc, cd, snaps, analysed)
+        az, num_src, ev = self._candidate_doa(rc, cd, snaps, analysed)
         cand_range = self._sub_bin_ranges(cd, beam_maps)
-        # Noise level from float64 eigenvalues of the covariances (they are float32
-        # for a recording's complex64 samples; the DOA's own eigenvalues keep that).
-        powers = self._source_powers(rc, az)
+        powers = self._source_powers(rc, az, ev)
         noise = cd.det_noise[cd.parent]
         rows, cols = self._select_waves(rc, cd, az, powers, noise)
         vel = self.velocity.velocities(
@@ -543,8 +541,9 @@ class Pipeline:
         cd: _Candidates,
         snaps: NDArray[np.float64] | None,
         analysed: tuple[Any, ...] | None,
-    ) -> tuple[NDArray[np.floating[Any]], NDArray[np.int64]]:
-        """Wave azimuths (C, Lmax), NaN-padded, and waves per candidate bin (C,).
+    ) -> tuple[NDArray[np.floating[Any]], NDArray[np.int64], NDArray[np.float64] | None]:
+        """Wave azimuths (C, Lmax), NaN-padded, waves per candidate bin (C,), and the
+        bins' ascending float64 eigenvalues (C, M) when the DOA computed them.
 
         The spectrum's refined peaks, or for ``esprit`` / ``root-music`` the
         grid-free directions (inside the azimuth grid) with the same L. A
@@ -553,11 +552,12 @@ class Pipeline:
         plan = self.plan
         lmax = max(plan.max_sources, 1)
         if analysed is not None:
-            P, L, c, _ = analysed
+            P, L, c, ev = analysed
             P, c, num_src = P[cd.cand], c[cd.cand], L[cd.cand]
+            ev = None if ev is None else ev[cd.cand]
         else:
             n_cand = None if snaps is None else snaps[cd.cand_row]
-            P, num_src, c, _ = plan.analyse(rc, snapshots_effective=n_cand)
+            P, num_src, c, ev = plan.analyse(rc, snapshots_effective=n_cand)
         num_src = np.asarray(num_src, dtype=np.int64)
         az = self._directions(rc, P, c, num_src, lmax)
         need = cd.is_det & (np.isnan(az[:, 0]) if az.shape[1] else True)
@@ -569,7 +569,9 @@ class Pipeline:
                 az = np.full((cd.cand.size, 1), np.nan)
             az[need, 0] = az1[:, 0]
             num_src = np.where(need, 1, num_src)
-        return az, num_src
+        if ev is not None and ev.dtype != np.float64:
+            ev = None  # only double-precision eigenvalues give the noise level
+        return az, num_src, ev
 
     def _directions(
         self,
@@ -793,13 +795,17 @@ class Pipeline:
         return out.tolist()
 
     def _source_powers(
-        self, r: NDArray[np.generic], az: NDArray[np.floating[Any]]
+        self,
+        r: NDArray[np.generic],
+        az: NDArray[np.floating[Any]],
+        eigenvalues: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Least-squares power of each wave: diag(A+ (R - s2 I) A+^H), (D, L), linear.
 
         ``s2`` is the mean of the K - L smallest eigenvalues of each bin's
-        covariance (the noise level), in float64. Batched over the bins with the
-        same number L of waves; waves whose direction is NaN get NaN.
+        covariance (the noise level), in float64: ``eigenvalues`` (D, M)
+        ascending when the DOA has them, else computed here. Batched over the
+        bins with the same number L of waves; waves whose direction is NaN get NaN.
         """
         d, m, _ = r.shape
         out = np.full(az.shape, np.nan)
@@ -807,7 +813,7 @@ class Pipeline:
             return out
         dtype = np.complex128 if np.iscomplexobj(r) else np.float64
         rr = np.asarray(r, dtype=dtype)
-        ev = np.linalg.eigvalsh(rr)  # ascending, (D, M)
+        ev = np.linalg.eigvalsh(rr) if eigenvalues is None else eigenvalues  # ascending, (D, M)
         valid = np.isfinite(az)
         nl = valid.sum(axis=1)
         eye = np.eye(m)

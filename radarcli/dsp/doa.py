@@ -280,17 +280,20 @@ class DoaPlan:
         if subspace is not None:
             C, L = self._tracked_projector(Rc, fixed, subspace, n_eff)
             return C, L, None
-        w, V = np.linalg.eigh(Rc)  # ascending
+        # In double precision whatever R's (as fast for K x K this small), so the
+        # eigenvalues returned are accurate where a caller needs the noise level.
+        w, V = np.linalg.eigh(Rc.astype(np.promote_types(Rc.dtype, np.float64), copy=False))
+        V = V.astype(Rc.dtype, copy=False)
+        rdt = V.real.dtype
         L = self.num_sources(w, n_eff) if fixed is None else fixed
         if self.method == "music":
-            noise = (np.arange(K) < (K - L)[:, None]).astype(w.dtype)
+            noise = (np.arange(K) < (K - L)[:, None]).astype(rdt)
             Vn = V * noise[:, None, :]
             return np.matmul(Vn, np.ascontiguousarray(Vn.conj().transpose(0, 2, 1))), L, w
-        floor = np.finfo(w.dtype).tiny + np.finfo(w.dtype).eps * np.abs(w).max(
-            axis=1, keepdims=True
-        )
-        load = self.capon_loading * self._noise_floor(w, n_eff, floor)
-        inv = 1.0 / np.maximum(w + load, floor)
+        wr = w.astype(rdt)
+        floor = np.finfo(rdt).tiny + np.finfo(rdt).eps * np.abs(wr).max(axis=1, keepdims=True)
+        load = self.capon_loading * self._noise_floor(wr, n_eff, floor)
+        inv = 1.0 / np.maximum(wr + load, floor)
         C = np.matmul(V * inv[:, None, :], np.ascontiguousarray(V.conj().transpose(0, 2, 1)))
         return C, L, w
 
