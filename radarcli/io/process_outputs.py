@@ -7,7 +7,8 @@ the output's length. Columns use the HDF5 variable names (units in
 in seconds since the output's first cycle in both formats.
 
 The kind of file follows its signature (:func:`radarcli.io.hdf5_info.is_hdf5`),
-not its extension.
+not its extension; :mod:`radarcli.io.hdf5_outputs` and :mod:`radarcli.io.mcap_outputs`
+read each kind, this module holds the shared types and picks one.
 """
 
 from __future__ import annotations
