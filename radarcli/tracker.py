@@ -134,6 +134,37 @@ def _assign(cost: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.int
     return rows[keep], cols[keep]
 
 
+@dataclass(frozen=True)
+class _Tracks:
+    """The tracks being worked on in one cycle, parallel arrays as in :class:`TrackerState`,
+    and ``assigned``: each one's target this cycle (-1 none)."""
+
+    ids: NDArray[np.int64]
+    status: NDArray[np.int64]
+    x: NDArray[np.float64]
+    P: NDArray[np.float64]
+    hits: NDArray[np.int64]
+    age: NDArray[np.int64]
+    misses: NDArray[np.int64]
+    assigned: NDArray[np.intp]
+
+    @staticmethod
+    def none() -> _Tracks:
+        i = np.zeros(0, np.int64)
+        return _Tracks(i, i, np.zeros((0, 4)), np.zeros((0, 4, 4)), i, i, i, np.zeros(0, np.intp))
+
+    def take(self, keep: NDArray[np.bool_]) -> _Tracks:
+        return _Tracks(*(getattr(self, f)[keep] for f in _TRACKS_FIELDS))
+
+    def concat(self, other: _Tracks) -> _Tracks:
+        return _Tracks(
+            *(np.concatenate([getattr(self, f), getattr(other, f)]) for f in _TRACKS_FIELDS)
+        )
+
+
+_TRACKS_FIELDS = ("ids", "status", "x", "P", "hits", "age", "misses", "assigned")
+
+
 class Tracker:
     """Multi-target tracker (see the module docstring).
 
@@ -208,103 +239,109 @@ class Tracker:
         z[:, 0] = targets.range
         z[:, 1] = np.radians(targets.azimuth)
         z[:, 2] = targets.radial_velocity
-        n_t = 0 if restart else len(state)
-        assigned = np.full(n_t, -1, np.intp)
         free = np.ones(z.shape[0], bool)
-        if n_t:
-            x, P = kalman.predict(state.x, state.P, dt, cfg.accel_std_mps2)
-            z_pred, H = kalman.measure(x)
-            if z.shape[0]:
-                S = kalman.innovation_covariance(P, H, self.noise_std)
-                s_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
-                d2 = kalman.gate_distances(z, z_pred, S, s_inv)
-                gate = np.where(np.isfinite(z[:, 2]), self.gate3, self.gate2)
-                cost = np.minimum(d2 - gate[None, :], 0.0)
-                tent0 = state.status == TRACK_TENTATIVE
-                if tent0.any():
-                    established, tentative = np.nonzero(~tent0)[0], np.nonzero(tent0)[0]
-                    r, c = _assign(cost[established])
-                    assigned[established[r]] = c
-                    free[c] = False
-                    left = np.nonzero(free)[0]
-                    r, c = _assign(cost[tentative][:, left])
-                    assigned[tentative[r]] = left[c]
-                    free[left[c]] = False
-                else:
-                    r, c = _assign(cost)
-                    assigned[r] = c
-                    free[c] = False
-                hit_rows = np.nonzero(assigned >= 0)[0]
-                if hit_rows.size == n_t:
-                    x, P = kalman.update(x, P, z[assigned], z_pred, H, self.noise_std, S, s_inv)
-                elif hit_rows.size:
-                    xu, pu = kalman.update(
-                        x[hit_rows],
-                        P[hit_rows],
-                        z[assigned[hit_rows]],
-                        z_pred[hit_rows],
-                        H[hit_rows],
-                        self.noise_std,
-                        S[hit_rows],
-                        s_inv[hit_rows],
-                    )
-                    x[hit_rows], P[hit_rows] = xu, pu
-            hit = assigned >= 0
-            hits = state.hits + (hit & self._counts(z, assigned))
-            age = state.age + 1
-            misses = np.where(hit, 0, state.misses + 1)
-            tent = state.status == TRACK_TENTATIVE
-            confirm = tent & (hits >= cfg.confirm_hits)
-            status = np.where(
-                tent,
-                np.where(confirm, TRACK_CONFIRMED, TRACK_TENTATIVE),
-                np.where(hit, TRACK_CONFIRMED, TRACK_COASTING),
-            )
-            hopeless = (
-                tent
-                & ~confirm
-                & (hits + np.maximum(cfg.confirm_window - age, 0) < cfg.confirm_hits)
-            )
-            lost = ~tent & (misses > cfg.max_coast_cycles)
-            ids = state.ids
-            drop = hopeless | lost
-            if drop.any():
-                keep = ~drop
-                ids, status = ids[keep], status[keep]
-                x, P, hits, age, misses = x[keep], P[keep], hits[keep], age[keep], misses[keep]
-                assigned = assigned[keep]
+        if restart or not len(state):
+            live = _Tracks.none()
         else:
-            ids = status = hits = age = misses = np.zeros(0, np.int64)
-            x, P = np.zeros((0, 4)), np.zeros((0, 4, 4))
-        born = np.nonzero(free)[0]
-        next_id = state.next_id
-        if born.size:
-            xb, pb = kalman.initial_state(z[born], self.noise_std, cfg.initial_velocity_std_mps)
-            nb = born.size
-            ids = np.concatenate([ids, np.arange(next_id, next_id + nb, dtype=np.int64)])
-            next_id += nb
-            status = np.concatenate([status, np.full(nb, TRACK_TENTATIVE, np.int64)])
-            x, P = np.concatenate([x, xb]), np.concatenate([P, pb])
-            hits = np.concatenate([hits, self._counts(z, born).astype(np.int64)])
-            age = np.concatenate([age, np.ones(nb, np.int64)])
-            misses = np.concatenate([misses, np.zeros(nb, np.int64)])
-            assigned = np.concatenate([assigned, born])
-            if cfg.confirm_hits == 1:
-                status[-nb:] = np.where(hits[-nb:] >= 1, TRACK_CONFIRMED, TRACK_TENTATIVE)
+            live = self._manage(self._associate(state, z, dt, free), state, z)
+        live, next_id = self._births(live, z, np.nonzero(free)[0], state.next_id)
         new = TrackerState(
-            ids=_frozen(ids),
-            status=_frozen(status),
-            x=_frozen(x),
-            P=_frozen(P),
-            hits=_frozen(hits),
-            age=_frozen(age),
-            misses=_frozen(misses),
+            ids=_frozen(live.ids),
+            status=_frozen(live.status),
+            x=_frozen(live.x),
+            P=_frozen(live.P),
+            hits=_frozen(live.hits),
+            age=_frozen(live.age),
+            misses=_frozen(live.misses),
             next_id=next_id,
             cycles=state.cycles + 1,
             time_s=t,
             period_s=dt if math.isfinite(dt) and dt > 0 else math.nan,
         )
-        return self._track_list(new, assigned, cycle, t), new
+        return self._track_list(new, live.assigned, cycle, t), new
+
+    def _associate(
+        self, state: TrackerState, z: NDArray[np.float64], dt: float, free: NDArray[np.bool_]
+    ) -> _Tracks:
+        """Predict, gate, assign (GNN) and update; ``free`` loses the targets taken.
+
+        Returns the tracks with their predicted-and-updated state, their
+        bookkeeping still that of ``state`` (``_manage`` advances it).
+        """
+        cfg = self.config
+        x, P = kalman.predict(state.x, state.P, dt, cfg.accel_std_mps2)
+        assigned = np.full(len(state), -1, np.intp)
+        if z.shape[0]:
+            z_pred, H = kalman.measure(x)
+            S = kalman.innovation_covariance(P, H, self.noise_std)
+            s_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
+            d2 = kalman.gate_distances(z, z_pred, S, s_inv)
+            gate = np.where(np.isfinite(z[:, 2]), self.gate3, self.gate2)
+            cost = np.minimum(d2 - gate[None, :], 0.0)
+            tent = state.status == TRACK_TENTATIVE
+            # Established tracks first; tentative ones get the targets left over.
+            for rows in (np.nonzero(~tent)[0], np.nonzero(tent)[0]) if tent.any() else (None,):
+                left = np.nonzero(free)[0]
+                sub = cost[:, left] if rows is None else cost[rows][:, left]
+                r, c = _assign(sub)
+                assigned[r if rows is None else rows[r]] = left[c]
+                free[left[c]] = False
+            hit = np.nonzero(assigned >= 0)[0]
+            if hit.size:
+                sel = slice(None) if hit.size == len(state) else hit
+                xu, pu = kalman.update(
+                    x[sel], P[sel], z[assigned[sel]], z_pred[sel], H[sel], self.noise_std,
+                    S[sel], s_inv[sel],
+                )  # fmt: skip
+                x[sel], P[sel] = xu, pu
+        return _Tracks(state.ids, state.status, x, P, state.hits, state.age, state.misses, assigned)
+
+    def _manage(self, tr: _Tracks, state: TrackerState, z: NDArray[np.float64]) -> _Tracks:
+        """M-of-N confirmation, coasting, deletion of this cycle's hits and misses."""
+        cfg = self.config
+        hit = tr.assigned >= 0
+        hits = tr.hits + (hit & self._counts(z, tr.assigned))
+        age = tr.age + 1
+        misses = np.where(hit, 0, tr.misses + 1)
+        tent = tr.status == TRACK_TENTATIVE
+        confirm = tent & (hits >= cfg.confirm_hits)
+        status = np.where(
+            tent,
+            np.where(confirm, TRACK_CONFIRMED, TRACK_TENTATIVE),
+            np.where(hit, TRACK_CONFIRMED, TRACK_COASTING),
+        )
+        hopeless = (
+            tent & ~confirm & (hits + np.maximum(cfg.confirm_window - age, 0) < cfg.confirm_hits)
+        )
+        lost = ~tent & (misses > cfg.max_coast_cycles)
+        out = _Tracks(tr.ids, status, tr.x, tr.P, hits, age, misses, tr.assigned)
+        drop = hopeless | lost
+        return out.take(~drop) if drop.any() else out
+
+    def _births(
+        self, tr: _Tracks, z: NDArray[np.float64], born: NDArray[np.intp], next_id: int
+    ) -> tuple[_Tracks, int]:
+        """A tentative track for every target left over; the next free id."""
+        nb = born.size
+        if not nb:
+            return tr, next_id
+        cfg = self.config
+        xb, pb = kalman.initial_state(z[born], self.noise_std, cfg.initial_velocity_std_mps)
+        hits = self._counts(z, born).astype(np.int64)
+        status = np.full(nb, TRACK_TENTATIVE, np.int64)
+        if cfg.confirm_hits == 1:
+            status = np.where(hits >= 1, TRACK_CONFIRMED, TRACK_TENTATIVE)
+        new = _Tracks(
+            np.arange(next_id, next_id + nb, dtype=np.int64),
+            status,
+            xb,
+            pb,
+            hits,
+            np.ones(nb, np.int64),
+            np.zeros(nb, np.int64),
+            born,
+        )
+        return tr.concat(new), next_id + nb
 
     def _counts(self, z: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.bool_]:
         """Whether the targets ``z[rows]`` (-1: none) count as hits toward confirmation.
