@@ -5,12 +5,18 @@ any MCAP reader decode them without radarcli):
 
 ``/radar/pipeline`` (radarcli.Pipeline)
     One message: resolved configuration and the image axes.
-``/radar/image`` (foxglove.RawImage, 32FC1)
-    One per cycle: the spectrum in dB, rows = range (far at the top), columns
-    = azimuth (left first), so Foxglove's Image panel shows a bird's-eye view;
-    values keep 12 mantissa bits (:mod:`radarcli.io.precision`).
-    This is the only copy of the bulk image: the axes live once in
-    ``/radar/pipeline`` instead of a second, radarcli-specific image message.
+``/radar/image`` (foxglove.CompressedImage, PNG)
+    One per cycle: the spectrum in dB as a colour image that Foxglove's Image panel shows
+    as it is: rows = range (far at the top, so range increases upwards as in the paper's
+    Fig. 6), columns = azimuth (left, positive, first); an 8-bit indexed PNG whose colours
+    are the turbo map over the fixed dB range of ``image_colour_scale`` in
+    ``/radar/pipeline`` (:mod:`radarcli.io.foxglove_image`). The exact float values are
+    in the HDF5 output; here a colour level is the dB value within half a step
+    (``step_db / 2``, 0.1 dB by default).
+``/radar/grid`` (foxglove.Grid)
+    One per cycle: the same image resampled to square Cartesian cells in frame
+    ``radar`` for Foxglove's 3D panel, a bird's-eye view (:mod:`radarcli.io.foxglove_grid`;
+    geometry in ``grid`` of ``/radar/pipeline``).
 ``/radar/targets`` (radarcli.TargetList)
     One per cycle: range, azimuth, x, y, power, SNR, radial velocity and
     cluster size of every target. JSON has no NaN, so a radial velocity that
@@ -23,6 +29,18 @@ any MCAP reader decode them without radarcli):
     understands Foxglove's schemas.
 ``/ground_truth/targets`` (radarcli.GroundTruth)
     Copied through from a simulated input.
+``/ground_truth/scene`` (foxglove.SceneUpdate)
+    The same ground truth for the 3D panel: per object a translucent green box of a car's
+    size (:data:`TRUTH_BOX_M`) on the ground at its x, y and a label with its id and range
+    (:mod:`radarcli.io.foxglove_scene`). Each entity lives 1.5 cycle periods, so an object
+    that leaves the field of view disappears.
+
+Why JSON (measured on 200 highway cycles, 256 x 401 images, issue 15): the two bulk
+channels are small already, a PNG (about 13 kB a cycle, deflated: base64 then zstd costs
+2 %) and a grid of uint8 cells (12 kB a cycle through zstd as raw bytes in protobuf,
+18 kB as base64 in JSON); the whole output is a third of the HDF5 of the same cycles either
+way, and JSON needs no runtime package beyond ``mcap``, keeps every channel readable with
+``json`` and a JSON Schema validator, and keeps one encoding in the file.
 
 Chunks are zstd level 1 (:mod:`radarcli.io.mcap_writer`): about 10 % bigger
 than the ``mcap`` library's level 3 and 2.5 times faster, which is most of
@@ -39,11 +57,12 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from radarcli import __version__
+from radarcli.io import foxglove_scene as scene
+from radarcli.io.foxglove_grid import GridPlan, grid_message_head, grid_plan
+from radarcli.io.foxglove_image import ColourScale, db_to_levels, indexed_png
 from radarcli.io.mcap_writer import McapWriter
-from radarcli.io.precision import round_mantissa
 from radarcli.io.products import ProductWriter
 from radarcli.io.schemas import schema_bytes
 from radarcli.products import CycleResult
@@ -57,11 +76,25 @@ _POINT_FIELDS = [
     {"name": name, "offset": 4 * i, "type": _FLOAT32} for i, name in enumerate(_POINT_NAMES)
 ]
 POINT_STRIDE = 4 * len(_POINT_NAMES)
+#: Ground-truth box: length (x), width (y), height (z) in m, a car's size.
+TRUTH_BOX_M = (4.5, 1.8, 1.5)
+#: Ground-truth colour (RGBA, 0..1): translucent green (the tracks have their own colour).
+TRUTH_RGBA = (0.2, 0.9, 0.3, 0.5)
+#: Lifetime of a ground-truth entity, in cycle periods.
+TRUTH_LIFETIME_CYCLES = 1.5
+
+_TOPICS = {
+    "/radar/pipeline": "radarcli.Pipeline",
+    "/radar/targets": "radarcli.TargetList",
+    "/radar/targets/points": "foxglove.PointCloud",
+    "/ground_truth/targets": "radarcli.GroundTruth",
+    "/ground_truth/scene": "foxglove.SceneUpdate",
+}
+_IMAGE_TOPICS = {"/radar/image": "foxglove.CompressedImage", "/radar/grid": "foxglove.Grid"}
 
 
 def _stamp(time_s: float) -> dict[str, int]:
-    ns = round(time_s * 1e9)
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+    return scene.stamp_ns(round(time_s * 1e9))
 
 
 def _truth_fields(obj: Any) -> dict[str, Any]:
@@ -78,57 +111,92 @@ def _dumps(obj: Any) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
 
 
-def image_message(stamp: dict[str, int], image: NDArray[np.float32]) -> tuple[bytes, ...]:
-    """The foxglove.RawImage JSON of one (rows, cols) little-endian float32 ``image``,
-    in pieces to concatenate (:meth:`McapWriter.add_message` takes them as they are).
+def with_data(message: dict[str, Any], data: bytes | memoryview) -> tuple[bytes, ...]:
+    """The JSON of ``message`` plus a last field ``"data"`` (base64 of ``data``), in pieces
+    to concatenate (:meth:`McapWriter.add_message` takes them as they are).
 
-    The same bytes as ``_dumps`` of the message dict, built without passing the
-    ~550 kB base64 string through ``json``: base64's alphabet (``A-Z a-z 0-9 + /
-    =``) needs no escaping in a JSON string, so the encoded bytes go in as they
-    are, and neither json nor a concatenation scans or copies them.
+    The same bytes as ``_dumps`` of the message with ``data`` added, built without
+    passing the base64 string through ``json``: base64's alphabet (``A-Z a-z 0-9 + / =``)
+    needs no escaping in a JSON string, so neither json nor a concatenation scans it.
     """
-    if image.dtype != np.dtype("<f4") or image.ndim != 2 or not image.flags.c_contiguous:
-        raise ValueError(
-            f"image must be a C-contiguous 2-D little-endian float32 array, "
-            f"got {image.dtype} {image.shape}"
-        )
-    h, w = image.shape
-    head = _dumps(
-        {
-            "timestamp": stamp,
-            "frame_id": FRAME_ID,
-            "width": w,
-            "height": h,
-            "encoding": "32FC1",
-            "step": 4 * w,
-        }
+    head = _dumps(message)
+    sep = b',"data":"' if message else b'"data":"'
+    return (head[:-1] + sep, base64.b64encode(data), b'"}')
+
+
+def image_message(stamp: dict[str, int], png: bytes) -> tuple[bytes, ...]:
+    """The foxglove.CompressedImage JSON of one PNG, in pieces (see :func:`with_data`)."""
+    return with_data({"timestamp": stamp, "frame_id": FRAME_ID, "format": "png"}, png)
+
+
+def truth_scene(stamp: dict[str, int], truth: Any, lifetime_ns: int) -> dict[str, Any]:
+    """The foxglove.SceneUpdate of one cycle's ground truth: a box and a label per object."""
+    length, width, height = TRUTH_BOX_M
+    return scene.scene_update(
+        [
+            scene.entity(
+                stamp,
+                FRAME_ID,
+                f"truth/{o.object_id}",
+                lifetime_ns=lifetime_ns,
+                cubes=[
+                    scene.cube(
+                        o.x_m,
+                        o.y_m,
+                        length_m=length,
+                        width_m=width,
+                        height_m=height,
+                        rgba=TRUTH_RGBA,
+                    )
+                ],
+                texts=[
+                    scene.text(
+                        o.x_m,
+                        o.y_m,
+                        height + 0.5,
+                        f"{o.object_id} {o.range_m:.1f} m",
+                        rgba=(*TRUTH_RGBA[:3], 1.0),
+                    )
+                ],
+                metadata={
+                    "range_m": f"{o.range_m:.3f}",
+                    "azimuth_deg": f"{o.azimuth_deg:.3f}",
+                    "radial_velocity_mps": f"{o.radial_velocity_mps:.3f}",
+                },
+            )
+            for o in truth
+        ]
     )
-    return (head[:-1] + b',"data":"', base64.b64encode(image.data), b'"}')
 
 
 class McapProductWriter(ProductWriter):
-    """Streams one ``process`` output to MCAP, atomically (see ProductWriter)."""
+    """Streams one ``process`` output to MCAP, atomically (see ProductWriter).
 
-    def __init__(self, path: str | Path, **kwargs: Any) -> None:
+    ``colour_scale``: the dB range of the colour image and the grid (default
+    :class:`ColourScale`'s 0..50 dB); the other arguments are ProductWriter's.
+    """
+
+    def __init__(
+        self, path: str | Path, *, colour_scale: ColourScale | None = None, **kwargs: Any
+    ) -> None:
         super().__init__(path, **kwargs)
+        self.colour_scale = ColourScale() if colour_scale is None else colour_scale
         self._stream: IO[bytes] | None = None
         self._writer: McapWriter | None = None
         self._channels: dict[str, int] = {}
         self._seq: dict[str, int] = {}
         self._wrote_pipeline = False
+        self._grid: GridPlan | None = None
+        period_s = self.radar_config.get("cycle_period_s")
+        self._truth_lifetime_ns = 0  # no known period: until replaced
+        if isinstance(period_s, int | float) and math.isfinite(period_s) and period_s > 0:
+            self._truth_lifetime_ns = round(TRUTH_LIFETIME_CYCLES * period_s * 1e9)
 
     def _open(self, tmp: Path) -> None:
         self._stream = open(tmp, "wb")  # closed in _close
         w = McapWriter(self._stream, chunk_size_bytes=CHUNK_SIZE_BYTES, zstd_level=ZSTD_LEVEL)
         w.start(profile="", library=f"radarcli {__version__}")
-        topics = {
-            "/radar/pipeline": "radarcli.Pipeline",
-            "/radar/targets": "radarcli.TargetList",
-            "/radar/targets/points": "foxglove.PointCloud",
-            "/ground_truth/targets": "radarcli.GroundTruth",
-        }
-        if self.image:
-            topics["/radar/image"] = "foxglove.RawImage"
+        topics = {**_TOPICS, **(_IMAGE_TOPICS if self.image else {})}
         for topic, schema in topics.items():
             sid = w.register_schema(name=schema, encoding="jsonschema", data=schema_bytes(schema))
             self._channels[topic] = w.register_channel(
@@ -139,6 +207,8 @@ class McapProductWriter(ProductWriter):
             "radarcli",
             {"radarcli_version": __version__, "source": self.source, "kind": "process"},
         )
+        if self.image:
+            self._grid = grid_plan(self.range_m, self.azimuth_deg)
         self._writer = w
 
     def _close(self, ok: bool) -> None:
@@ -163,31 +233,54 @@ class McapProductWriter(ProductWriter):
         )
         self._seq[topic] += 1
 
+    def _pipeline_message(self) -> dict[str, Any]:
+        return {
+            "source": self.source,
+            "radarcli_version": __version__,
+            "pipeline": self.pipeline_config,
+            "radar": self.radar_config,
+            "image_rows_range_m": self.range_m[::-1].tolist(),
+            "image_cols_azimuth_deg": self.azimuth_deg[::-1].tolist(),
+            "image_topic": "/radar/image" if self.image else None,
+            "image_units": "dB",
+            "image_colour_scale": self.colour_scale.to_dict(),
+            "grid_topic": "/radar/grid" if self.image else None,
+            "grid": None if self._grid is None else self._grid.to_dict(),
+        }
+
+    def _write_image(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
+        if result.image_db is None:
+            raise ValueError("image output requested but the result has no image")
+        assert self._grid is not None
+        levels = db_to_levels(result.image_db, self.colour_scale)
+        self._add("/radar/image", t, image_message(stamp, indexed_png(levels[::-1, ::-1])))
+        cells = self._grid.cells(levels)
+        head = grid_message_head(stamp, FRAME_ID, self._grid)
+        self._add("/radar/grid", t, with_data(head, cells.data))
+
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle; ``truth`` is the input's ground truth (TruthObjects) or None."""
         t = result.time_s
         stamp = _stamp(t)
         if not self._wrote_pipeline:
-            self._add(
-                "/radar/pipeline",
-                t,
-                {
-                    "source": self.source,
-                    "radarcli_version": __version__,
-                    "pipeline": self.pipeline_config,
-                    "radar": self.radar_config,
-                    "image_rows_range_m": self.range_m[::-1].tolist(),
-                    "image_cols_azimuth_deg": self.azimuth_deg[::-1].tolist(),
-                    "image_topic": "/radar/image" if self.image else None,
-                    "image_units": "dB",
-                },
-            )
+            self._add("/radar/pipeline", t, self._pipeline_message())
             self._wrote_pipeline = True
         if self.image:
-            if result.image_db is None:
-                raise ValueError("image output requested but the result has no image")
-            img = round_mantissa(result.image_db[::-1, ::-1]).astype("<f4", copy=False)
-            self._add("/radar/image", t, image_message(stamp, img))
+            self._write_image(result, t, stamp)
+        self._write_targets(result, t, stamp)
+        if truth is not None:
+            self._add(
+                "/ground_truth/targets",
+                t,
+                {
+                    "cycle_index": int(result.index),
+                    "timestamp": stamp,
+                    "objects": [_truth_fields(o) for o in truth],
+                },
+            )
+            self._add("/ground_truth/scene", t, truth_scene(stamp, truth, self._truth_lifetime_ns))
+
+    def _write_targets(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
         tg = result.targets
         self._add(
             "/radar/targets",
@@ -214,28 +307,11 @@ class McapProductWriter(ProductWriter):
         pts = np.zeros((len(tg), len(_POINT_NAMES)), dtype="<f4")
         pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
         pts[:, 5] = tg.radial_velocity
-        self._add(
-            "/radar/targets/points",
-            t,
-            {
-                "timestamp": stamp,
-                "frame_id": FRAME_ID,
-                "pose": {
-                    "position": {"x": 0.0, "y": 0.0, "z": 0.0},
-                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-                },
-                "point_stride": POINT_STRIDE,
-                "fields": _POINT_FIELDS,
-                "data": base64.b64encode(pts.tobytes()).decode("ascii"),
-            },
-        )
-        if truth is not None:
-            self._add(
-                "/ground_truth/targets",
-                t,
-                {
-                    "cycle_index": int(result.index),
-                    "timestamp": stamp,
-                    "objects": [_truth_fields(o) for o in truth],
-                },
-            )
+        message = {
+            "timestamp": stamp,
+            "frame_id": FRAME_ID,
+            "pose": scene.pose(0.0, 0.0),
+            "point_stride": POINT_STRIDE,
+            "fields": _POINT_FIELDS,
+        }
+        self._add("/radar/targets/points", t, with_data(message, pts.data))

@@ -1,77 +1,77 @@
-"""The MCAP product writer's image message: valid foxglove.RawImage JSON, built without json."""
+"""The MCAP product writer: every channel decodes with Foxglove's official schema package,
+the colour image is the float image through the documented colour map, the grid is its
+bird's-eye resampling."""
 
 from __future__ import annotations
 
 import base64
+import io
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import jsonschema
 import numpy as np
 import pytest
+from _foxglove_official import official_decode
 from mcap.reader import NonSeekingReader, make_reader
+from PIL import Image
 
-from radarcli.io.mcap_products import FRAME_ID, McapProductWriter, image_message
-from radarcli.io.precision import round_mantissa
+from radarcli.io.foxglove_image import TURBO_PALETTE, ColourScale, db_to_levels, levels_to_db
+from radarcli.io.mcap_products import FRAME_ID, McapProductWriter, with_data
 from radarcli.io.schemas import schema_bytes
 from radarcli.products import CycleResult, TargetList
 
 BINS, ANGLES = 16, 9
+RANGE_M = np.linspace(0.0, 75.0, BINS)
+AZIMUTH_DEG = np.linspace(-20.0, 20.0, ANGLES)
+SCALE = ColourScale(-10.0, 40.0)
 
 
 def _image(seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     img = (rng.normal(size=(BINS, ANGLES)) * 20.0).astype(np.float32)
-    img[0, 0], img[1, 1] = -np.inf, np.inf  # carried bit for bit, not through json
+    img[0, 0], img[1, 1] = -np.inf, np.inf  # clipped to the first and last level
     return img
 
 
-def _json_way(stamp: dict[str, int], image: np.ndarray) -> bytes:
-    """The message as the writer used to build it: the whole dict through json."""
-    h, w = image.shape
-    payload = {
-        "timestamp": stamp,
-        "frame_id": FRAME_ID,
-        "width": w,
-        "height": h,
-        "encoding": "32FC1",
-        "step": 4 * w,
-        "data": base64.b64encode(image.tobytes()).decode("ascii"),
-    }
-    return json.dumps(payload, separators=(",", ":"), allow_nan=False).encode()
+@pytest.mark.parametrize("data", [b"", b"\x00\xff" * 7, bytes(range(256))])
+def test_with_data_is_the_json_encoding(data: bytes) -> None:
+    head = {"timestamp": {"sec": 12, "nsec": 5}, "frame_id": FRAME_ID, "format": "png"}
+    got = b"".join(with_data(head, data))
+    want = {**head, "data": base64.b64encode(data).decode()}
+    assert got == json.dumps(want, separators=(",", ":")).encode()
 
 
-@pytest.mark.parametrize("shape", [(BINS, ANGLES), (256, 401), (1, 1), (3, 0)])
-def test_image_message_is_the_json_encoding(shape: tuple[int, int]) -> None:
-    rng = np.random.default_rng(1)
-    image = rng.normal(size=shape).astype("<f4")
-    stamp = {"sec": 12, "nsec": 50_000_000}
-    data = b"".join(image_message(stamp, image))
-    assert data == _json_way(stamp, image)
-    payload = json.loads(data)
-    jsonschema.validate(payload, json.loads(schema_bytes("foxglove.RawImage")))
-    decoded = np.frombuffer(base64.b64decode(payload["data"]), "<f4").reshape(shape)
-    np.testing.assert_array_equal(decoded, image)
+def _messages(path: Path) -> list[tuple[Any, Any, dict[str, Any]]]:
+    """Every message of ``path``, decoded from the file alone and checked: radarcli's
+    schemas with jsonschema, Foxglove's with the official schema package."""
+    out = []
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f, validate_crcs=True).iter_messages():
+            assert schema is not None and schema.encoding == "jsonschema"
+            assert channel.message_encoding == "json"
+            assert schema.data == schema_bytes(schema.name)
+            payload = json.loads(message.data)
+            jsonschema.Draft202012Validator(json.loads(schema.data)).validate(payload)
+            if schema.name.startswith("foxglove."):
+                official_decode(schema.name, payload)
+            out.append((schema, channel, payload))
+    return out
 
 
-def test_image_message_refuses_other_layouts() -> None:
-    image = np.zeros((4, 6), dtype="<f4")
-    for bad in (image[:, ::2], image.astype("<f8"), image.astype(">f4"), image.ravel()):
-        with pytest.raises(ValueError, match="C-contiguous 2-D little-endian float32"):
-            image_message({"sec": 0, "nsec": 0}, bad)
-
-
-def _write(path: Path, cycles: int) -> list[np.ndarray]:
+def _write(path: Path, cycles: int, truth: Any = None) -> list[np.ndarray]:
     images = [_image(i) for i in range(cycles)]
     with McapProductWriter(
         path,
-        range_m=np.linspace(0.0, 75.0, BINS),
-        azimuth_deg=np.linspace(-20.0, 20.0, ANGLES),
-        radar_config={"num_channels": 8},
+        range_m=RANGE_M,
+        azimuth_deg=AZIMUTH_DEG,
+        radar_config={"num_channels": 8, "cycle_period_s": 0.05},
         pipeline_config={"name": "proposed"},
         source="in.mcap",
         image=True,
+        colour_scale=SCALE,
     ) as w:
         for i, img in enumerate(images):
             result = CycleResult(
@@ -83,41 +83,111 @@ def _write(path: Path, cycles: int) -> list[np.ndarray]:
                 num_sources=np.zeros(0, dtype=np.int64),
                 reset=False,
             )
-            w.write(result, None)
+            w.write(result, truth)
     return images
 
 
-def test_written_images_decode_to_the_rounded_image(tmp_path: Path) -> None:
-    """Through a real file: schema-valid, flipped as documented, 12 mantissa bits kept."""
+def test_colour_image_is_the_float_image_through_the_colour_map(tmp_path: Path) -> None:
+    """Pillow decodes the PNG; its palette index is the documented level of each pixel of
+    the flipped float image (range up, left first), and its RGB is the turbo palette."""
     path = tmp_path / "out.mcap"
-    images = _write(path, 5)
-    got = []
-    with open(path, "rb") as f:
-        for schema, _, message in make_reader(f, validate_crcs=True).iter_messages(
-            topics=["/radar/image"]
-        ):
-            assert schema is not None and schema.name == "foxglove.RawImage"
-            payload = json.loads(message.data)
-            jsonschema.validate(payload, json.loads(schema.data))
-            assert (payload["width"], payload["height"]) == (ANGLES, BINS)
-            assert message.data == _json_way(payload["timestamp"], _rounded(images[len(got)]))
-            got.append(np.frombuffer(base64.b64decode(payload["data"]), "<f4").reshape(BINS, -1))
-    assert len(got) == 5
-    for img, back in zip(images, got, strict=True):
-        np.testing.assert_array_equal(back, _rounded(img))
-    with open(path, "rb") as f:
-        topics = [c.topic for _, c, _ in NonSeekingReader(f, validate_crcs=True).iter_messages()]
-    assert topics.count("/radar/image") == 5 and topics[0] == "/radar/pipeline"
+    images = _write(path, 4)
+    pngs = [p for s, _, p in _messages(path) if s.name == "foxglove.CompressedImage"]
+    assert len(pngs) == 4
+    for img, msg in zip(images, pngs, strict=True):
+        assert msg["format"] == "png" and msg["frame_id"] == "radar"
+        png = Image.open(io.BytesIO(base64.b64decode(msg["data"])))
+        assert png.mode == "P" and png.size == (ANGLES, BINS)
+        index = np.asarray(png)
+        flipped = img[::-1, ::-1]
+        # the documented formula, written out here
+        want = np.clip(np.rint((flipped - SCALE.low_db) / SCALE.step_db), 0, 255)
+        np.testing.assert_array_equal(index, want.astype(np.uint8))
+        assert index[-1, -1] == 0 and index[-2, -2] == 255  # -inf and +inf
+        finite = np.isfinite(flipped) & (flipped > SCALE.low_db) & (flipped < SCALE.high_db)
+        err = np.abs(levels_to_db(index, SCALE) - flipped)[finite]
+        assert err.max() <= SCALE.step_db / 2 + 1e-5
+        np.testing.assert_array_equal(np.asarray(png.convert("RGB")), TURBO_PALETTE[index])
+    # turbo's ends: near black at low_db, dark red at high_db, green in the middle
+    assert TURBO_PALETTE[0].tolist() == [35, 23, 27]
+    assert TURBO_PALETTE[255].tolist() == [144, 13, 0]
+    assert TURBO_PALETTE[128].argmax() == 1
 
 
-def _rounded(img: np.ndarray) -> np.ndarray:
-    return round_mantissa(img[::-1, ::-1])
+def test_pipeline_message_documents_the_colour_scale_and_grid(tmp_path: Path) -> None:
+    path = tmp_path / "out.mcap"
+    _write(path, 2)
+    (pipe,) = [p for s, _, p in _messages(path) if s.name == "radarcli.Pipeline"]
+    assert pipe["image_colour_scale"] == {
+        "low_db": -10.0,
+        "high_db": 40.0,
+        "levels": 256,
+        "step_db": 50.0 / 255,
+        "colour_map": "turbo",
+    }
+    grid = pipe["grid"]
+    assert grid["cell_m"] == pytest.approx(5.0)  # the range bin spacing
+    assert grid["y_min_m"] == pytest.approx(-75.0 * math.sin(math.radians(20.0)))
+    assert (grid["columns"], grid["rows"]) == (15, 11)
+
+
+def test_grid_cells_are_the_image_levels(tmp_path: Path) -> None:
+    """Every cell in the field of view holds the level of a pixel of the image; the
+    cell of each pixel holds at least that pixel's level (the maximum of its pixels)."""
+    path = tmp_path / "out.mcap"
+    images = _write(path, 2)
+    grids = [p for s, _, p in _messages(path) if s.name == "foxglove.Grid"]
+    assert len(grids) == 2
+    for img, g in zip(images, grids, strict=True):
+        assert g["frame_id"] == "radar" and g["cell_stride"] == 5
+        assert [f["name"] for f in g["fields"]] == ["red", "green", "blue", "alpha", "level"]
+        cols, cell = g["column_count"], g["cell_size"]["x"]
+        cells = np.frombuffer(base64.b64decode(g["data"]), np.uint8).reshape(-1, cols, 5)
+        levels = db_to_levels(img, SCALE)
+        y0 = g["pose"]["position"]["y"]
+        az = np.radians(AZIMUTH_DEG)
+        for i, r in enumerate(RANGE_M):
+            for j in range(ANGLES):
+                x, y = r * math.cos(az[j]), r * math.sin(az[j])
+                cx, cy = int(x // cell), int((y - y0) // cell)
+                if cx < cols and cy < cells.shape[0]:
+                    assert cells[cy, cx, 4] >= levels[i, j]
+        lit = cells[..., 3] == 255
+        assert set(np.unique(cells[lit, 4])) <= set(np.unique(levels))
+        np.testing.assert_array_equal(cells[..., :3], TURBO_PALETTE[cells[..., 4]])
+        assert not lit[0, 0]  # the corner (0, y_min) lies outside the +-20 deg wedge
+        assert lit[cells.shape[0] // 2, cols // 2]  # boresight, mid range
 
 
 def test_same_bytes_run_to_run(tmp_path: Path) -> None:
     _write(tmp_path / "a.mcap", 3)
     _write(tmp_path / "b.mcap", 3)
     assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
+
+
+def test_truth_scene_has_a_box_and_a_label_per_object(tmp_path: Path) -> None:
+    from radarcli.io.mcap_codec import TruthObject
+
+    truth = (
+        TruthObject("car", 40.0, 2.0, math.hypot(40.0, 2.0), math.degrees(math.atan2(2, 40)), 0.5),
+        TruthObject("truck", 20.0, -3.0, math.hypot(20.0, 3.0), -8.53, -1.0),
+    )
+    path = tmp_path / "out.mcap"
+    _write(path, 2, truth)
+    scenes = [p for s, _, p in _messages(path) if s.name == "foxglove.SceneUpdate"]
+    assert len(scenes) == 2
+    for msg in scenes:
+        ents = {e["id"]: e for e in msg["entities"]}
+        assert set(ents) == {"truth/car", "truth/truck"}
+        for o in truth:
+            e = ents[f"truth/{o.object_id}"]
+            (box,) = e["cubes"]
+            assert (box["pose"]["position"]["x"], box["pose"]["position"]["y"]) == (o.x_m, o.y_m)
+            assert e["texts"][0]["text"].startswith(o.object_id)
+            assert e["lifetime"] == {"sec": 0, "nsec": 75_000_000}  # 1.5 cycles of 50 ms
+    with open(path, "rb") as f:
+        topics = [c.topic for _, c, _ in NonSeekingReader(f, validate_crcs=True).iter_messages()]
+    assert topics.count("/ground_truth/scene") == 2 and topics[0] == "/radar/pipeline"
 
 
 def _targets(cycle: int, velocity: list[float], cluster: list[int]) -> TargetList:

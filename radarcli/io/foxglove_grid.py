@@ -1,0 +1,176 @@
+"""Bird's-eye view of the radar image: polar pixels resampled to Cartesian cells (foxglove.Grid).
+
+Geometry (frame ``radar``, x forward, y left, ROS REP 103): square cells of ``cell_m`` (by
+default the range bin spacing, made coarser if a side would exceed
+:data:`MAX_CELLS_PER_SIDE` cells) covering x in ``0 .. max range`` and y from
+``max range * sin(min azimuth)`` to ``max range * sin(max azimuth)`` (azimuths clipped to
++-90 deg). The grid's corner (``pose``) is at ``(0, y_min)``; column ``i`` is
+``x = (i + 1/2) cell_m``, row ``j`` is ``y = y_min + (j + 1/2) cell_m`` (Foxglove's
+row-major, y-major order).
+
+Each cell holds the **largest** colour level of the image pixels whose centre
+``(r cos az, r sin az)`` falls into it (so a car's peak pixel survives however many pixels
+share its cell), and a cell of the field of view that no pixel centre falls into (near
+range, where cells are finer than the azimuth grid) takes its nearest pixel. Cells outside
+the field of view or the range are transparent.
+
+Cell layout, 5 bytes (``cell_stride``): ``red``, ``green``, ``blue``, ``alpha`` (uint8, the
+colour of :data:`radarcli.io.foxglove_image.TURBO_PALETTE`, alpha 0 outside the field of
+view, so Foxglove's 3D panel shows the same colours as the Image panel without settings:
+its ``rgba-fields`` colour mode) and ``level`` (uint8, the colour level: dB through
+:class:`~radarcli.io.foxglove_image.ColourScale`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from radarcli.io.foxglove_image import TURBO_PALETTE
+
+MAX_CELLS_PER_SIDE = 1024
+_UINT8 = 1  # foxglove.NumericType.UINT8
+GRID_FIELDS = [
+    {"name": name, "offset": i, "type": _UINT8}
+    for i, name in enumerate(("red", "green", "blue", "alpha", "level"))
+]
+CELL_STRIDE = len(GRID_FIELDS)
+
+
+@dataclass(frozen=True)
+class GridPlan:
+    """Precomputed resampling of (bins, A) images onto a (rows, columns) grid.
+
+    ``y_min_m``: y of the grid's corner; ``pixel_order``: flat pixel indices grouped by
+    cell; ``group_starts``: where each cell's group starts; ``group_cells``: the flat
+    cell of each group; ``fill_cells``/``fill_pixels``: cells without a pixel centre and
+    their nearest pixel; ``inside``: (rows, columns) bool, the cells of the field of view.
+    """
+
+    cell_m: float
+    y_min_m: float
+    rows: int
+    columns: int
+    image_shape: tuple[int, int]
+    pixel_order: NDArray[np.intp]
+    group_starts: NDArray[np.intp]
+    group_cells: NDArray[np.intp]
+    fill_cells: NDArray[np.intp]
+    fill_pixels: NDArray[np.intp]
+    inside: NDArray[np.bool_]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The geometry as written into ``/radar/pipeline`` (``grid``)."""
+        return {
+            "cell_m": self.cell_m,
+            "x_min_m": 0.0,
+            "y_min_m": self.y_min_m,
+            "rows": self.rows,
+            "columns": self.columns,
+            "fields": [f["name"] for f in GRID_FIELDS],
+        }
+
+    def levels(self, image_levels: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """(rows, columns) uint8 levels of one (bins, A) level image (unflipped axes)."""
+        if image_levels.shape != self.image_shape:
+            raise ValueError(f"image shape {image_levels.shape} != plan's {self.image_shape}")
+        flat = image_levels.reshape(-1)
+        grid = np.zeros(self.rows * self.columns, dtype=np.uint8)
+        if len(self.group_starts):
+            grid[self.group_cells] = np.maximum.reduceat(flat[self.pixel_order], self.group_starts)
+        grid[self.fill_cells] = flat[self.fill_pixels]
+        return grid.reshape(self.rows, self.columns)
+
+    def cells(self, image_levels: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """(rows, columns, 5) uint8 cell data (red, green, blue, alpha, level)."""
+        grid = self.levels(image_levels)
+        out = np.empty((self.rows, self.columns, CELL_STRIDE), dtype=np.uint8)
+        out[..., :3] = TURBO_PALETTE[grid]
+        out[..., 3] = self.inside * np.uint8(255)
+        out[..., 4] = grid
+        return out
+
+
+def _extent(range_m: NDArray[np.float64], azimuth_deg: NDArray[np.float64]) -> tuple[float, ...]:
+    r_max = float(range_m.max()) if range_m.size else 0.0
+    lo, hi = np.radians(np.clip([azimuth_deg.min(), azimuth_deg.max()], -90.0, 90.0))
+    return r_max, r_max * min(math.sin(lo), 0.0), r_max * max(math.sin(hi), 0.0)
+
+
+def grid_plan(
+    range_m: NDArray[np.float64], azimuth_deg: NDArray[np.float64], cell_m: float | None = None
+) -> GridPlan:
+    """The plan of the image axes ``range_m`` (bins,) m and ``azimuth_deg`` (A,) deg, both
+    increasing; ``cell_m`` defaults to the range bin spacing (see the module docstring)."""
+    range_m, azimuth_deg = np.asarray(range_m, float), np.asarray(azimuth_deg, float)
+    x_max, y_min, y_max = _extent(range_m, azimuth_deg)
+    spacing = float(np.median(np.diff(range_m))) if range_m.size > 1 else 1.0
+    side = max(x_max, y_max - y_min, 1e-9)
+    cell = max(spacing if cell_m is None else float(cell_m), side / MAX_CELLS_PER_SIDE)
+    columns, rows = max(1, math.ceil(x_max / cell)), max(1, math.ceil((y_max - y_min) / cell))
+    # every pixel's cell, by its centre
+    az = np.radians(azimuth_deg)
+    px = (range_m[:, None] * np.cos(az)[None, :]).ravel()
+    py = (range_m[:, None] * np.sin(az)[None, :]).ravel()
+    ix, iy = np.floor(px / cell).astype(np.intp), np.floor((py - y_min) / cell).astype(np.intp)
+    ok = (ix >= 0) & (ix < columns) & (iy >= 0) & (iy < rows)
+    pixels = np.flatnonzero(ok)
+    cell_of = iy[ok] * columns + ix[ok]
+    order = np.argsort(cell_of, kind="stable")
+    sorted_cells = cell_of[order]
+    starts = (
+        np.flatnonzero(np.r_[True, sorted_cells[1:] != sorted_cells[:-1]]) if order.size else order
+    )
+    # the field of view, by cell centre
+    cx = (np.arange(columns) + 0.5) * cell
+    cy = y_min + (np.arange(rows) + 0.5) * cell
+    cr = np.hypot(cx[None, :], cy[:, None])
+    caz = np.degrees(np.arctan2(cy[:, None], cx[None, :]))
+    inside = (cr <= x_max) & (caz >= azimuth_deg.min()) & (caz <= azimuth_deg.max())
+    has_pixel = np.zeros(rows * columns, dtype=bool)
+    has_pixel[sorted_cells] = True
+    fill = np.flatnonzero(inside.ravel() & ~has_pixel)
+    ri = _nearer(range_m, cr.ravel()[fill], np.searchsorted(range_m, cr.ravel()[fill]))
+    ai = _nearer(azimuth_deg, caz.ravel()[fill], np.searchsorted(azimuth_deg, caz.ravel()[fill]))
+    return GridPlan(
+        cell_m=cell,
+        y_min_m=y_min,
+        rows=rows,
+        columns=columns,
+        image_shape=(len(range_m), len(azimuth_deg)),
+        pixel_order=pixels[order],
+        group_starts=starts,
+        group_cells=sorted_cells[starts],
+        fill_cells=fill,
+        fill_pixels=ri * len(azimuth_deg) + ai,
+        inside=inside,
+    )
+
+
+def _nearer(axis: NDArray[np.float64], values: NDArray[np.float64], upper: Any) -> Any:
+    """Index of the nearest ``axis`` value, from ``searchsorted``'s insertion points."""
+    hi = np.clip(upper, 0, len(axis) - 1)
+    lo = np.clip(hi - 1, 0, len(axis) - 1)
+    return np.where(np.abs(axis[lo] - values) <= np.abs(axis[hi] - values), lo, hi)
+
+
+def grid_message_head(stamp: dict[str, int], frame_id: str, plan: GridPlan) -> dict[str, Any]:
+    """The foxglove.Grid JSON message of ``plan`` but its last field, ``data`` (base64 of
+    one cycle's :meth:`GridPlan.cells`, which the writer appends)."""
+    return {
+        "timestamp": stamp,
+        "frame_id": frame_id,
+        "pose": {
+            "position": {"x": 0.0, "y": plan.y_min_m, "z": 0.0},
+            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        },
+        "column_count": plan.columns,
+        "cell_size": {"x": plan.cell_m, "y": plan.cell_m},
+        "row_stride": plan.columns * CELL_STRIDE,
+        "cell_stride": CELL_STRIDE,
+        "fields": GRID_FIELDS,
+    }
