@@ -71,6 +71,8 @@ class BatchOptions:
     image: bool = True
     force: bool = False
     strict: bool = False
+    #: (low, high) dB of the MCAP colour image (None: the default scale)
+    image_db_range: tuple[float, float] | None = None
 
 
 def _tune_malloc() -> None:
@@ -119,6 +121,7 @@ def run_one(
                 force=options.force,
                 strict=options.strict,
                 on_cycle=on_cycle,
+                image_db_range=options.image_db_range,
             )
         except Exception as err:
             if reraise:

@@ -121,6 +121,7 @@ def process_recording(
     force: bool = False,
     strict: bool = False,
     on_cycle: Callable[[int, int | None], None] | None = None,
+    image_db_range: tuple[float, float] | None = None,
 ) -> ProcessSummary:
     """Process one recording into one output file (written atomically).
 
@@ -132,6 +133,9 @@ def process_recording(
     image : write the radar image (spectrum of every range bin) per cycle.
     strict : a truncated recording is an error instead of a warning.
     on_cycle : called as ``on_cycle(done, total)`` after each cycle (progress).
+    image_db_range : (low, high) dB of the MCAP output's colour image and grid
+        (:class:`radarcli.io.foxglove_image.ColourScale`; None: its default). HDF5 keeps
+        the float image and ignores it.
     """
     from radarcli import interrupts
     from radarcli.io.atomic import check_not_input
@@ -146,10 +150,15 @@ def process_recording(
         except RadarcliError as err:
             raise type(err)(f"{input_path}: {err}") from None
         writer_cls: Any
+        extra: dict[str, Any] = {}
         if kind == "h5":
             from radarcli.io.hdf5_products import Hdf5ProductWriter as writer_cls
         else:
+            from radarcli.io.foxglove_image import ColourScale
             from radarcli.io.mcap_products import McapProductWriter as writer_cls
+
+            scale = ColourScale() if image_db_range is None else ColourScale(*image_db_range)
+            extra["colour_scale"] = scale
         n_cycles = n_targets = 0
         state: PipelineState | None = None
         with writer_cls(
@@ -161,6 +170,7 @@ def process_recording(
             source=Path(input_path).name,
             image=image,
             force=force,
+            **extra,
         ) as out:
             with interrupts.deferred():
                 # HDF5 outputs do not carry the ground truth: leave it unread.

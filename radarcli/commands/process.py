@@ -57,6 +57,23 @@ def resolve_config(spec: str, alpha: float | None, sources: str | None) -> Any:
     return apply_overrides(cfg, over, "command line (--alpha/--sources)") if over else cfg
 
 
+def _db_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
+    """``--image-db-range`` checked: two finite dB values, low < high (UsageError otherwise)."""
+    if value is None:
+        return None
+    from radarcli.errors import ConfigError, UsageError
+    from radarcli.io.foxglove_image import ColourScale
+
+    try:
+        ColourScale(*value)
+    except ConfigError:
+        raise UsageError(
+            f"--image-db-range = {value[0]:g} {value[1]:g} is invalid: needs two finite dB "
+            "values, LOW < HIGH"
+        ) from None
+    return value
+
+
 @click.command("process")
 @click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False, readable=False, path_type=Path))
 @click.option(
@@ -90,6 +107,15 @@ def resolve_config(spec: str, alpha: float | None, sources: str | None) -> Any:
     is_flag=True,
     help="Skip the radar image (the spectrum in dB of every range bin, float32 with 12 "
     "mantissa bits); DOA on detected bins only, same targets.",
+)
+@click.option(
+    "--image-db-range",
+    type=float,
+    nargs=2,
+    default=None,
+    metavar="LOW HIGH",
+    help="dB range of the MCAP colour image and grid (turbo colour map, fixed for the "
+    "file)  [default: 0 50]",
 )
 @click.option(
     "--format",
@@ -145,6 +171,7 @@ def command(
     alpha: float | None,
     sources: str | None,
     no_image: bool,
+    image_db_range: tuple[float, float] | None,
     fmt: str,
     force: bool,
     strict: bool,
@@ -271,7 +298,13 @@ def command(
     try:
         results = run_batch(
             items,
-            BatchOptions(config=cfg, image=not no_image, force=force, strict=strict),
+            BatchOptions(
+                config=cfg,
+                image=not no_image,
+                force=force,
+                strict=strict,
+                image_db_range=_db_range(image_db_range),
+            ),
             jobs=jobs,
             skip_existing=skip_existing,
             dask_scheduler=dask_scheduler,

@@ -11,8 +11,9 @@ row-major, y-major order).
 Each cell holds the **largest** colour level of the image pixels whose centre
 ``(r cos az, r sin az)`` falls into it (so a car's peak pixel survives however many pixels
 share its cell), and a cell of the field of view that no pixel centre falls into (near
-range, where cells are finer than the azimuth grid) takes its nearest pixel. Cells outside
-the field of view or the range are transparent.
+range, where cells are finer than the azimuth grid) takes its nearest pixel. The other
+cells (centre outside the field of view or the range, and no pixel centre) are
+transparent.
 
 Cell layout, 5 bytes (``cell_stride``): ``red``, ``green``, ``blue``, ``alpha`` (uint8, the
 colour of :data:`radarcli.io.foxglove_image.TURBO_PALETTE`, alpha 0 outside the field of
@@ -134,6 +135,7 @@ def grid_plan(
     has_pixel = np.zeros(rows * columns, dtype=bool)
     has_pixel[sorted_cells] = True
     fill = np.flatnonzero(inside.ravel() & ~has_pixel)
+    inside |= has_pixel.reshape(rows, columns)  # edge cells with a pixel centre show too
     ri = _nearer(range_m, cr.ravel()[fill], np.searchsorted(range_m, cr.ravel()[fill]))
     ai = _nearer(azimuth_deg, caz.ravel()[fill], np.searchsorted(azimuth_deg, caz.ravel()[fill]))
     return GridPlan(

@@ -24,6 +24,7 @@ def test_help_lists_options_and_exit_codes() -> None:
         "--alpha",
         "--sources",
         "--no-image",
+        "--image-db-range",
         "--jobs",
         "--report",
         "--skip-existing",
@@ -66,6 +67,9 @@ def test_show_config(tmp_path: Path) -> None:
         (["--alpha", "1.5"], 2, "alpha = 1.5"),
         (["--sources", "8"], 2, "sources = 8"),
         (["--sources", "lots"], 2, "sources = 'lots'"),
+        (["--image-db-range", "50", "10"], 2, "--image-db-range = 50 10 is invalid"),
+        (["--image-db-range", "0", "inf"], 2, "--image-db-range = 0 inf is invalid"),
+        (["--image-db-range", "0"], 2, "requires 2 arguments"),
     ],
 )
 def test_bad_pipeline_options(

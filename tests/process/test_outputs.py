@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import base64
+import io
 import json
 from pathlib import Path
+from typing import Any
 
 import h5py
 import jsonschema
 import numpy as np
 import pytest
 import xarray as xr
+from _foxglove_official import official_decode
 from mcap.reader import NonSeekingReader, make_reader
+from PIL import Image
 
+from radarcli.io.foxglove_image import TURBO_PALETTE, ColourScale
 from radarcli.pipeline_config import preset
 from radarcli.process import process_recording
 
@@ -80,61 +85,117 @@ def test_hdf5_without_image(outputs: dict[str, Path]) -> None:
         np.testing.assert_array_equal(a["azimuth"].values, b["azimuth"].values)
 
 
-def test_mcap_validates_and_streams(outputs: dict[str, Path]) -> None:
-    counts: dict[str, int] = {}
-    with open(outputs["mcap"], "rb") as f:
-        # Decode with the embedded schemas alone, as any MCAP reader would.
+def _mcap_messages(path: Path) -> list[tuple[str, str, dict[str, Any]]]:
+    """(topic, schema name, payload) of every message, decoded from the file alone: each
+    validated against its embedded schema, Foxglove's also parsed by the official package."""
+    out = []
+    with open(path, "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages():
             assert schema is not None
             assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
             payload = json.loads(message.data)
             jsonschema.validate(payload, json.loads(schema.data))
-            counts[channel.topic] = counts.get(channel.topic, 0) + 1
-            if channel.topic == "/radar/image":
-                assert schema.name == "foxglove.RawImage"
-                assert payload["encoding"] == "32FC1"
-                assert payload["step"] == 4 * payload["width"]
-                img = np.frombuffer(base64.b64decode(payload["data"]), "<f4")
-                assert img.size == payload["width"] * payload["height"] == 256 * 1201
-            if channel.topic == "/radar/targets/points":
-                assert schema.name == "foxglove.PointCloud"
-                n = len(base64.b64decode(payload["data"])) // payload["point_stride"]
-                assert {fl["name"] for fl in payload["fields"]} >= {"x", "y", "z"}
-                assert n >= 0
-            if channel.topic == "/radar/pipeline":
-                assert len(payload["image_rows_range_m"]) == 256
-                assert payload["image_cols_azimuth_deg"][0] == pytest.approx(60.0)
+            if schema.name.startswith("foxglove."):
+                official_decode(schema.name, payload)
+            out.append((channel.topic, schema.name, payload))
+    return out
+
+
+def test_mcap_validates_and_streams(outputs: dict[str, Path]) -> None:
+    messages = _mcap_messages(outputs["mcap"])
+    counts: dict[str, int] = {}
+    for topic, _, _ in messages:
+        counts[topic] = counts.get(topic, 0) + 1
     assert counts == {
         "/radar/pipeline": 1,
         "/radar/image": 60,
+        "/radar/grid": 60,
         "/radar/targets": 60,
         "/radar/targets/points": 60,
         "/ground_truth/targets": 60,
+        "/ground_truth/scene": 60,
     }
+    schemas = {topic: name for topic, name, _ in messages}
+    assert schemas["/radar/image"] == "foxglove.CompressedImage"
+    assert schemas["/radar/grid"] == "foxglove.Grid"
+    assert schemas["/ground_truth/scene"] == "foxglove.SceneUpdate"
+    assert schemas["/radar/targets/points"] == "foxglove.PointCloud"
+    pipe = messages[0][2]
+    assert len(pipe["image_rows_range_m"]) == 256
+    assert pipe["image_cols_azimuth_deg"][0] == pytest.approx(60.0)
     with open(outputs["mcap"], "rb") as f:
         n = sum(1 for _ in NonSeekingReader(f).iter_messages())
     assert n == sum(counts.values())
 
 
-def test_mcap_image_orientation(outputs: dict[str, Path]) -> None:
-    """Row 0 is the farthest range, column 0 the leftmost azimuth: the peak pixel maps
-    back to 50 m and one of the vehicles' azimuths through /radar/pipeline's axes."""
-    rows = cols = None
-    last = None
-    with open(outputs["mcap"], "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(
-            topics=["/radar/pipeline", "/radar/image"]
-        ):
-            d = json.loads(message.data)
-            if channel.topic == "/radar/pipeline":
-                rows, cols = d["image_rows_range_m"], d["image_cols_azimuth_deg"]
-            else:
-                last = d
-    assert rows is not None and cols is not None and last is not None
-    img = np.frombuffer(base64.b64decode(last["data"]), "<f4").reshape(last["height"], -1)
-    r, c = np.unravel_index(np.argmax(img), img.shape)
+def _last(messages: list[tuple[str, str, dict[str, Any]]], topic: str) -> dict[str, Any]:
+    return [p for t, _, p in messages if t == topic][-1]
+
+
+def test_mcap_colour_image_is_the_hdf5_image_through_the_colour_map(
+    outputs: dict[str, Path],
+) -> None:
+    """Row 0 is the farthest range, column 0 the leftmost azimuth: the brightest pixel of
+    the last PNG (Pillow decodes it) is at 50 m and one of the cars' azimuths, and every
+    pixel's palette index is the documented level of the HDF5 float image."""
+    messages = _mcap_messages(outputs["mcap"])
+    pipe = messages[0][2]
+    rows, cols = pipe["image_rows_range_m"], pipe["image_cols_azimuth_deg"]
+    scale = ColourScale(pipe["image_colour_scale"]["low_db"], pipe["image_colour_scale"]["high_db"])
+    assert (scale.low_db, scale.high_db) == (0.0, 50.0)  # the documented default
+    png = Image.open(io.BytesIO(base64.b64decode(_last(messages, "/radar/image")["data"])))
+    assert png.mode == "P" and png.size == (1201, 256)
+    index = np.asarray(png)
+    r, c = np.unravel_index(np.argmax(index), index.shape)
     assert abs(rows[r] - 50.0) < 1.0
     assert min(abs(cols[c] - 0.0), abs(cols[c] + 4.0)) < 0.6
+    with h5py.File(outputs["h5"]) as f:
+        float_db = f["image"][-1][::-1, ::-1]  # the same orientation
+    want = np.clip(np.rint((float_db - scale.low_db) / scale.step_db), 0, 255)
+    # HDF5 keeps 12 mantissa bits: a pixel on a level boundary may round the other way
+    diff = np.abs(index.astype(int) - want)
+    assert diff.max() <= 1 and (diff == 0).mean() > 0.999
+    np.testing.assert_array_equal(np.asarray(png.convert("RGB")), TURBO_PALETTE[index])
+
+
+def test_mcap_grid_is_hot_at_the_cars(outputs: dict[str, Path]) -> None:
+    """The grid cell at each simulated car's x, y (within one cell) holds the image's peak
+    level over the car's range bin and azimuth; the empty road between the cars' range and
+    the radar is cold."""
+    messages = _mcap_messages(outputs["mcap"])
+    pipe = messages[0][2]
+    rows = np.asarray(pipe["image_rows_range_m"])
+    cols = np.asarray(pipe["image_cols_azimuth_deg"])
+    png = Image.open(io.BytesIO(base64.b64decode(_last(messages, "/radar/image")["data"])))
+    index = np.asarray(png)
+    grid = _last(messages, "/radar/grid")
+    cell, y0 = grid["cell_size"]["x"], grid["pose"]["position"]["y"]
+    assert cell == pytest.approx(rows[0] - rows[1])  # the range bin spacing
+    assert (grid["frame_id"], grid["pose"]["position"]["x"]) == ("radar", 0.0)
+    assert y0 == pytest.approx(-rows.max() * np.sin(np.radians(60.0)))
+    cells = np.frombuffer(base64.b64decode(grid["data"]), np.uint8)
+    level = cells.reshape(-1, grid["column_count"], 5)[..., 4]
+    truth = _last(messages, "/ground_truth/targets")["objects"]
+    assert {o["object_id"] for o in truth} == {"vehicle1", "vehicle2"}
+    for o in truth:
+        ri = np.abs(rows - o["range_m"]).argmin()
+        ci = np.abs(cols - o["azimuth_deg"]) < 1.0
+        peak = index[ri - 1 : ri + 2][:, ci].max()
+        assert peak > 150  # a car: well above the noise (level 0-40)
+        cx, cy = int(o["x_m"] // cell), int((o["y_m"] - y0) // cell)
+        assert level[cy - 1 : cy + 2, cx - 1 : cx + 2].max() == peak
+    road = level[int(-y0 // cell) - 1 : int(-y0 // cell) + 2, int(20 // cell) : int(40 // cell)]
+    assert road.max() < 100  # 20-40 m ahead in the host lane: nothing there
+
+
+def test_mcap_truth_scene_at_the_cars(outputs: dict[str, Path]) -> None:
+    messages = _mcap_messages(outputs["mcap"])
+    scene = _last(messages, "/ground_truth/scene")
+    truth = _last(messages, "/ground_truth/targets")["objects"]
+    boxes = {e["id"]: e["cubes"][0]["pose"]["position"] for e in scene["entities"]}
+    assert boxes == {
+        f"truth/{o['object_id']}": {"x": o["x_m"], "y": o["y_m"], "z": 0.75} for o in truth
+    }
 
 
 @pytest.mark.parametrize("ext", ["h5", "mcap"])
