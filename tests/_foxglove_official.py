@@ -50,3 +50,52 @@ def official_decode(schema_name: str, message: dict[str, Any]) -> Message:
     short = schema_name.removeprefix("foxglove.")
     cls = getattr(importlib.import_module(f"foxglove_schemas_protobuf.{short}_pb2"), short)
     return json_format.ParseDict(_convert(message, cls.DESCRIPTOR), cls())
+
+
+def decode_file(path: Any) -> list[tuple[str, str, dict[str, Any]]]:
+    """``(topic, schema name, message)`` of every message of an MCAP file, decoded from the
+    file alone by readers that are not radarcli's, each checked against its schema:
+
+    - ``protobuf`` channels: ``mcap-protobuf-support`` builds the classes from the
+      embedded ``FileDescriptorSet``; the message must also parse, byte for byte, as the
+      official ``foxglove_schemas_protobuf`` class of its name;
+    - ``json`` channels: validated against the embedded JSON Schema, and a ``foxglove.*``
+      one parsed by :func:`official_decode` too.
+
+    Protobuf messages are returned as JSON-like dicts (``MessageToDict``, field names kept:
+    bytes as base64, times as RFC 3339 strings).
+    """
+    import json
+
+    import jsonschema
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    out = []
+    decoders = DecoderFactory()
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f, validate_crcs=True).iter_messages():
+            assert schema is not None
+            if channel.message_encoding == "protobuf":
+                assert schema.encoding == "protobuf"
+                decoder = decoders.decoder_for(channel.message_encoding, schema)
+                assert decoder is not None
+                decoded = decoder(message.data)
+                assert decoded.DESCRIPTOR.full_name == schema.name
+                short = schema.name.removeprefix("foxglove.")
+                module = importlib.import_module(f"foxglove_schemas_protobuf.{short}_pb2")
+                official = getattr(module, short).FromString(message.data)
+                assert official.SerializeToString() == message.data  # no unknown fields
+                payload = json_format.MessageToDict(
+                    official,
+                    preserving_proto_field_name=True,
+                    always_print_fields_with_no_presence=True,
+                )
+            else:
+                assert (channel.message_encoding, schema.encoding) == ("json", "jsonschema")
+                payload = json.loads(message.data)
+                jsonschema.Draft202012Validator(json.loads(schema.data)).validate(payload)
+                if schema.name.startswith("foxglove."):
+                    official_decode(schema.name, payload)
+            out.append((channel.topic, schema.name, payload))
+    return out

@@ -40,6 +40,11 @@ GRID_FIELDS = [
     for i, name in enumerate(("red", "green", "blue", "alpha", "level"))
 ]
 CELL_STRIDE = len(GRID_FIELDS)
+#: (256, 5) the cell bytes of each level: its colour, opaque, and the level itself.
+_CELL_OF_LEVEL = np.concatenate(
+    [TURBO_PALETTE, np.full((256, 1), 255, np.uint8), np.arange(256, dtype=np.uint8)[:, None]],
+    axis=1,
+)
 
 
 @dataclass(frozen=True)
@@ -49,7 +54,8 @@ class GridPlan:
     ``y_min_m``: y of the grid's corner; ``pixel_order``: flat pixel indices grouped by
     cell; ``group_starts``: where each cell's group starts; ``group_cells``: the flat
     cell of each group; ``fill_cells``/``fill_pixels``: cells without a pixel centre and
-    their nearest pixel; ``inside``: (rows, columns) bool, the cells of the field of view.
+    their nearest pixel; ``inside``: (rows, columns) bool, the cells shown (of the field of
+    view, or with a pixel centre); ``hidden_cells``: the flat indices of the others.
     """
 
     cell_m: float
@@ -63,6 +69,7 @@ class GridPlan:
     fill_cells: NDArray[np.intp]
     fill_pixels: NDArray[np.intp]
     inside: NDArray[np.bool_]
+    hidden_cells: NDArray[np.intp]
 
     def to_dict(self) -> dict[str, Any]:
         """The geometry as written into ``/radar/pipeline`` (``grid``)."""
@@ -88,12 +95,9 @@ class GridPlan:
 
     def cells(self, image_levels: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """(rows, columns, 5) uint8 cell data (red, green, blue, alpha, level)."""
-        grid = self.levels(image_levels)
-        out = np.empty((self.rows, self.columns, CELL_STRIDE), dtype=np.uint8)
-        out[..., :3] = TURBO_PALETTE[grid]
-        out[..., 3] = self.inside * np.uint8(255)
-        out[..., 4] = grid
-        return out
+        out = np.take(_CELL_OF_LEVEL, self.levels(image_levels).reshape(-1), axis=0)
+        out[self.hidden_cells, 3] = 0
+        return out.reshape(self.rows, self.columns, CELL_STRIDE)
 
 
 def _extent(range_m: NDArray[np.float64], azimuth_deg: NDArray[np.float64]) -> tuple[float, ...]:
@@ -150,6 +154,7 @@ def grid_plan(
         fill_cells=fill,
         fill_pixels=ri * len(azimuth_deg) + ai,
         inside=inside,
+        hidden_cells=np.flatnonzero(~inside.ravel()),
     )
 
 
@@ -158,21 +163,3 @@ def _nearer(axis: NDArray[np.float64], values: NDArray[np.float64], upper: Any) 
     hi = np.clip(upper, 0, len(axis) - 1)
     lo = np.clip(hi - 1, 0, len(axis) - 1)
     return np.where(np.abs(axis[lo] - values) <= np.abs(axis[hi] - values), lo, hi)
-
-
-def grid_message_head(stamp: dict[str, int], frame_id: str, plan: GridPlan) -> dict[str, Any]:
-    """The foxglove.Grid JSON message of ``plan`` but its last field, ``data`` (base64 of
-    one cycle's :meth:`GridPlan.cells`, which the writer appends)."""
-    return {
-        "timestamp": stamp,
-        "frame_id": frame_id,
-        "pose": {
-            "position": {"x": 0.0, "y": plan.y_min_m, "z": 0.0},
-            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-        },
-        "column_count": plan.columns,
-        "cell_size": {"x": plan.cell_m, "y": plan.cell_m},
-        "row_stride": plan.columns * CELL_STRIDE,
-        "cell_stride": CELL_STRIDE,
-        "fields": GRID_FIELDS,
-    }

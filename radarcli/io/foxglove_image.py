@@ -3,7 +3,7 @@
 The colour scale (:class:`ColourScale`) is fixed for a whole file, so a colour means the
 same dB in every frame: a pixel of ``p`` dB gets the level
 
-    ``level = clip(round((p - low_db) * 255 / (high_db - low_db)), 0, 255)``  (uint8)
+    ``level = clip(floor((p - low_db) * 255 / (high_db - low_db) + 1/2), 0, 255)``  (uint8)
 
 and the colour ``TURBO_PALETTE[level]``: Google's turbo colour map (its published
 polynomial approximation, the one Foxglove's 3D panel uses for ``colormap``/``turbo``):
@@ -13,8 +13,7 @@ level 255. A level back in dB is
 ``low_db + level * (high_db - low_db) / 255`` (within half a step, ``step_db / 2``).
 
 The image is written as an 8-bit indexed PNG (colour type 3) with this palette: one byte
-per pixel before compression, which any PNG decoder (browsers, Foxglove, Pillow) turns
-into RGB.
+per pixel, which any PNG decoder (browsers, Foxglove, Pillow) turns into RGB.
 """
 
 from __future__ import annotations
@@ -37,9 +36,10 @@ LEVELS = 256
 #: without saturating the noise floor (docs/process.md, "Colour scale").
 DEFAULT_LOW_DB = 0.0
 DEFAULT_HIGH_DB = 50.0
-#: zlib level of the PNG: level 1 is 2.5x faster than 6 for 20 % more bytes (radarcli's
-#: MCAP chunks are zstd level 1 for the same reason).
-PNG_ZLIB_LEVEL = 1
+#: zlib level of the PNG: 0, "stored" (deflate blocks without compression): in radarcli's
+#: MCAP output the chunk's zstd compresses the PNG better and 5x faster than deflate
+#: would (:mod:`radarcli.io.foxglove_proto`); any PNG decoder reads it.
+PNG_ZLIB_LEVEL = 0
 _PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 # Turbo, polynomial approximation (A. Mikhailov, Google, 2019): colour channel c at x in
@@ -98,13 +98,14 @@ class ColourScale:
 
 
 def db_to_levels(image_db: NDArray[np.floating], scale: ColourScale) -> NDArray[np.uint8]:
-    """Colour levels (same shape, uint8) of an image in dB; NaN becomes level 0."""
+    """Colour levels (same shape, uint8) of an image in dB: ``floor((p - low_db) / step_db
+    + 1/2)`` (rounded half up) clipped to 0..255, in float32; NaN becomes level 0."""
     gain = np.float32((LEVELS - 1) / (scale.high_db - scale.low_db))
-    x = np.subtract(image_db, np.float32(scale.low_db), dtype=np.float32)
-    x *= gain
-    np.clip(x, 0.0, LEVELS - 1, out=x)
-    np.nan_to_num(x, copy=False, nan=0.0)
-    return np.rint(x, out=x).astype(np.uint8)
+    x = np.multiply(image_db, gain, dtype=np.float32)
+    x += np.float32(0.5) - np.float32(scale.low_db) * gain
+    np.fmax(x, np.float32(0.0), out=x)  # fmax: NaN -> 0
+    np.fmin(x, np.float32(LEVELS - 1), out=x)
+    return x.astype(np.uint8)  # x >= 0: truncation is floor
 
 
 def levels_to_db(levels: NDArray[np.integer], scale: ColourScale) -> NDArray[np.float64]:
@@ -116,11 +117,16 @@ def _chunk(kind: bytes, body: bytes) -> bytes:
     return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
 
 
-def indexed_png(levels: NDArray[np.uint8], palette: NDArray[np.uint8] = TURBO_PALETTE) -> bytes:
+def indexed_png(
+    levels: NDArray[np.uint8],
+    palette: NDArray[np.uint8] = TURBO_PALETTE,
+    zlib_level: int = PNG_ZLIB_LEVEL,
+) -> bytes:
     """PNG bytes (8-bit indexed colour, ``palette`` rows as RGB) of a (rows, cols) uint8 image.
 
     Every row uses PNG filter 1 (Sub: each byte minus its left neighbour), which makes
-    the smooth spectrum about 20 % smaller than no filter.
+    the smooth spectrum about 20 % smaller once compressed than no filter;
+    ``zlib_level`` 0 (the default) stores the rows uncompressed.
     """
     if levels.dtype != np.uint8 or levels.ndim != 2:
         raise ValueError(f"levels must be a 2-D uint8 array, got {levels.dtype} {levels.shape}")
@@ -136,7 +142,7 @@ def indexed_png(levels: NDArray[np.uint8], palette: NDArray[np.uint8] = TURBO_PA
             _PNG_MAGIC,
             _chunk(b"IHDR", header),
             _chunk(b"PLTE", np.ascontiguousarray(palette, dtype=np.uint8).tobytes()),
-            _chunk(b"IDAT", zlib.compress(rows.data, PNG_ZLIB_LEVEL)),
+            _chunk(b"IDAT", zlib.compress(rows.data, zlib_level)),
             _chunk(b"IEND", b""),
         )
     )

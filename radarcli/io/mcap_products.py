@@ -1,11 +1,12 @@
 """MCAP output of ``radarcli process``.
 
-Channels (all JSON messages with their JSON Schema embedded, so Foxglove and
-any MCAP reader decode them without radarcli):
+Channels (JSON messages with their JSON Schema embedded, and two protobuf channels with
+their ``FileDescriptorSet`` embedded, so Foxglove and any MCAP reader decode them without
+radarcli):
 
 ``/radar/pipeline`` (radarcli.Pipeline)
     One message: resolved configuration and the image axes.
-``/radar/image`` (foxglove.CompressedImage, PNG)
+``/radar/image`` (foxglove.CompressedImage, protobuf, PNG)
     One per cycle: the spectrum in dB as a colour image that Foxglove's Image panel shows
     as it is: rows = range (far at the top, so range increases upwards as in the paper's
     Fig. 6), columns = azimuth (left, positive, first); an 8-bit indexed PNG whose colours
@@ -13,7 +14,7 @@ any MCAP reader decode them without radarcli):
     ``/radar/pipeline`` (:mod:`radarcli.io.foxglove_image`). The exact float values are
     in the HDF5 output; here a colour level is the dB value within half a step
     (``step_db / 2``, 0.1 dB by default).
-``/radar/grid`` (foxglove.Grid)
+``/radar/grid`` (foxglove.Grid, protobuf)
     One per cycle: the same image resampled to square Cartesian cells in frame
     ``radar`` for Foxglove's 3D panel, a bird's-eye view (:mod:`radarcli.io.foxglove_grid`;
     geometry in ``grid`` of ``/radar/pipeline``).
@@ -35,12 +36,9 @@ any MCAP reader decode them without radarcli):
     (:mod:`radarcli.io.foxglove_scene`). Each entity lives 1.5 cycle periods, so an object
     that leaves the field of view disappears.
 
-Why JSON (measured on 200 highway cycles, 256 x 401 images, issue 15): the two bulk
-channels are small already, a PNG (about 13 kB a cycle, deflated: base64 then zstd costs
-2 %) and a grid of uint8 cells (12 kB a cycle through zstd as raw bytes in protobuf,
-18 kB as base64 in JSON); the whole output is a third of the HDF5 of the same cycles either
-way, and JSON needs no runtime package beyond ``mcap``, keeps every channel readable with
-``json`` and a JSON Schema validator, and keeps one encoding in the file.
+Why protobuf for the image and the grid, JSON for the rest: see
+:mod:`radarcli.io.foxglove_proto` (base64 in JSON costs a third more bytes and time on the
+bulk; the small channels stay readable with ``json`` alone).
 
 Chunks are zstd level 1 (:mod:`radarcli.io.mcap_writer`): about 10 % bigger
 than the ``mcap`` library's level 3 and 2.5 times faster, which is most of
@@ -60,7 +58,7 @@ import numpy as np
 
 from radarcli import __version__
 from radarcli.io import foxglove_scene as scene
-from radarcli.io.foxglove_grid import GridPlan, grid_message_head, grid_plan
+from radarcli.io.foxglove_grid import GridPlan, grid_plan
 from radarcli.io.foxglove_image import ColourScale, db_to_levels, indexed_png
 from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.products import ProductWriter
@@ -124,11 +122,6 @@ def with_data(message: dict[str, Any], data: bytes | memoryview) -> tuple[bytes,
     return (head[:-1] + sep, base64.b64encode(data), b'"}')
 
 
-def image_message(stamp: dict[str, int], png: bytes) -> tuple[bytes, ...]:
-    """The foxglove.CompressedImage JSON of one PNG, in pieces (see :func:`with_data`)."""
-    return with_data({"timestamp": stamp, "frame_id": FRAME_ID, "format": "png"}, png)
-
-
 def truth_scene(stamp: dict[str, int], truth: Any, lifetime_ns: int) -> dict[str, Any]:
     """The foxglove.SceneUpdate of one cycle's ground truth: a box and a label per object."""
     length, width, height = TRUTH_BOX_M
@@ -187,6 +180,7 @@ class McapProductWriter(ProductWriter):
         self._seq: dict[str, int] = {}
         self._wrote_pipeline = False
         self._grid: GridPlan | None = None
+        self._grid_encoder: Any = None  # a foxglove_proto.GridEncoder with images
         period_s = self.radar_config.get("cycle_period_s")
         self._truth_lifetime_ns = 0  # no known period: until replaced
         if isinstance(period_s, int | float) and math.isfinite(period_s) and period_s > 0:
@@ -198,9 +192,17 @@ class McapProductWriter(ProductWriter):
         w.start(profile="", library=f"radarcli {__version__}")
         topics = {**_TOPICS, **(_IMAGE_TOPICS if self.image else {})}
         for topic, schema in topics.items():
-            sid = w.register_schema(name=schema, encoding="jsonschema", data=schema_bytes(schema))
+            if topic in _IMAGE_TOPICS:
+                from radarcli.io import foxglove_proto  # protobuf: 45 ms to import
+
+                data = foxglove_proto.schema_data(schema)
+                sid = w.register_schema(schema, encoding="protobuf", data=data)
+                encoding = "protobuf"
+            else:
+                sid = w.register_schema(schema, encoding="jsonschema", data=schema_bytes(schema))
+                encoding = "json"
             self._channels[topic] = w.register_channel(
-                topic=topic, message_encoding="json", schema_id=sid
+                topic=topic, message_encoding=encoding, schema_id=sid
             )
             self._seq[topic] = 0
         w.add_metadata(
@@ -208,7 +210,10 @@ class McapProductWriter(ProductWriter):
             {"radarcli_version": __version__, "source": self.source, "kind": "process"},
         )
         if self.image:
+            from radarcli.io import foxglove_proto
+
             self._grid = grid_plan(self.range_m, self.azimuth_deg)
+            self._grid_encoder = foxglove_proto.GridEncoder(self._grid, FRAME_ID)
         self._writer = w
 
     def _close(self, ok: bool) -> None:
@@ -220,8 +225,10 @@ class McapProductWriter(ProductWriter):
                 self._stream.close()
                 self._stream = None
 
-    def _add(self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...]) -> None:
-        """Add one message: a dict to encode as JSON, or the pieces of its JSON bytes."""
+    def _add(
+        self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...] | bytes
+    ) -> None:
+        """Add one message: a dict to encode as JSON, or its bytes (or their pieces)."""
         assert self._writer is not None, "write() outside the with block"
         ns = round(time_s * 1e9)
         self._writer.add_message(
@@ -229,7 +236,7 @@ class McapProductWriter(ProductWriter):
             log_time=ns,
             publish_time=ns,
             sequence=self._seq[topic],
-            data=payload if isinstance(payload, tuple) else _dumps(payload),
+            data=_dumps(payload) if isinstance(payload, dict) else payload,
         )
         self._seq[topic] += 1
 
@@ -248,15 +255,17 @@ class McapProductWriter(ProductWriter):
             "grid": None if self._grid is None else self._grid.to_dict(),
         }
 
-    def _write_image(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
+    def _write_image(self, result: CycleResult, t: float) -> None:
         if result.image_db is None:
             raise ValueError("image output requested but the result has no image")
-        assert self._grid is not None
+        from radarcli.io.foxglove_proto import compressed_image
+
+        assert self._grid is not None and self._grid_encoder is not None
+        ns = round(t * 1e9)
         levels = db_to_levels(result.image_db, self.colour_scale)
-        self._add("/radar/image", t, image_message(stamp, indexed_png(levels[::-1, ::-1])))
-        cells = self._grid.cells(levels)
-        head = grid_message_head(stamp, FRAME_ID, self._grid)
-        self._add("/radar/grid", t, with_data(head, cells.data))
+        png = indexed_png(levels[::-1, ::-1])
+        self._add("/radar/image", t, compressed_image(ns, FRAME_ID, png))
+        self._add("/radar/grid", t, self._grid_encoder(ns, self._grid.cells(levels).data))
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle; ``truth`` is the input's ground truth (TruthObjects) or None."""
@@ -266,7 +275,7 @@ class McapProductWriter(ProductWriter):
             self._add("/radar/pipeline", t, self._pipeline_message())
             self._wrote_pipeline = True
         if self.image:
-            self._write_image(result, t, stamp)
+            self._write_image(result, t)
         self._write_targets(result, t, stamp)
         if truth is not None:
             self._add(
@@ -291,16 +300,26 @@ class McapProductWriter(ProductWriter):
                 "frame_id": FRAME_ID,
                 "targets": [
                     {
-                        "range_m": float(tg.range[i]),
-                        "azimuth_deg": float(tg.azimuth[i]),
-                        "x_m": float(tg.x[i]),
-                        "y_m": float(tg.y[i]),
-                        "power_db": float(tg.power[i]),
-                        "snr_db": float(tg.snr[i]),
-                        "radial_velocity_mps": _number_or_null(float(tg.radial_velocity[i])),
-                        "cluster_size": int(tg.cluster_size[i]),
+                        "range_m": r,
+                        "azimuth_deg": az,
+                        "x_m": x,
+                        "y_m": y,
+                        "power_db": pw,
+                        "snr_db": snr,
+                        "radial_velocity_mps": _number_or_null(v),
+                        "cluster_size": n,
                     }
-                    for i in range(len(tg))
+                    for r, az, x, y, pw, snr, v, n in zip(
+                        tg.range.tolist(),
+                        tg.azimuth.tolist(),
+                        tg.x.tolist(),
+                        tg.y.tolist(),
+                        tg.power.tolist(),
+                        tg.snr.tolist(),
+                        tg.radial_velocity.tolist(),
+                        tg.cluster_size.tolist(),
+                        strict=True,
+                    )
                 ],
             },
         )

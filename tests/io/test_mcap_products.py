@@ -14,7 +14,7 @@ from typing import Any
 import jsonschema
 import numpy as np
 import pytest
-from _foxglove_official import official_decode
+from _foxglove_official import decode_file
 from mcap.reader import NonSeekingReader, make_reader
 from PIL import Image
 
@@ -44,21 +44,9 @@ def test_with_data_is_the_json_encoding(data: bytes) -> None:
     assert got == json.dumps(want, separators=(",", ":")).encode()
 
 
-def _messages(path: Path) -> list[tuple[Any, Any, dict[str, Any]]]:
-    """Every message of ``path``, decoded from the file alone and checked: radarcli's
-    schemas with jsonschema, Foxglove's with the official schema package."""
-    out = []
-    with open(path, "rb") as f:
-        for schema, channel, message in make_reader(f, validate_crcs=True).iter_messages():
-            assert schema is not None and schema.encoding == "jsonschema"
-            assert channel.message_encoding == "json"
-            assert schema.data == schema_bytes(schema.name)
-            payload = json.loads(message.data)
-            jsonschema.Draft202012Validator(json.loads(schema.data)).validate(payload)
-            if schema.name.startswith("foxglove."):
-                official_decode(schema.name, payload)
-            out.append((schema, channel, payload))
-    return out
+def _messages(path: Path, schema_name: str) -> list[dict[str, Any]]:
+    """The messages of ``schema_name``, decoded and checked by the official readers."""
+    return [p for _, name, p in decode_file(path) if name == schema_name]
 
 
 def _write(path: Path, cycles: int, truth: Any = None) -> list[np.ndarray]:
@@ -92,7 +80,7 @@ def test_colour_image_is_the_float_image_through_the_colour_map(tmp_path: Path) 
     the flipped float image (range up, left first), and its RGB is the turbo palette."""
     path = tmp_path / "out.mcap"
     images = _write(path, 4)
-    pngs = [p for s, _, p in _messages(path) if s.name == "foxglove.CompressedImage"]
+    pngs = _messages(path, "foxglove.CompressedImage")
     assert len(pngs) == 4
     for img, msg in zip(images, pngs, strict=True):
         assert msg["format"] == "png" and msg["frame_id"] == "radar"
@@ -101,7 +89,7 @@ def test_colour_image_is_the_float_image_through_the_colour_map(tmp_path: Path) 
         index = np.asarray(png)
         flipped = img[::-1, ::-1]
         # the documented formula, written out here
-        want = np.clip(np.rint((flipped - SCALE.low_db) / SCALE.step_db), 0, 255)
+        want = np.clip(np.floor((flipped - SCALE.low_db) / SCALE.step_db + 0.5), 0, 255)
         np.testing.assert_array_equal(index, want.astype(np.uint8))
         assert index[-1, -1] == 0 and index[-2, -2] == 255  # -inf and +inf
         finite = np.isfinite(flipped) & (flipped > SCALE.low_db) & (flipped < SCALE.high_db)
@@ -117,7 +105,7 @@ def test_colour_image_is_the_float_image_through_the_colour_map(tmp_path: Path) 
 def test_pipeline_message_documents_the_colour_scale_and_grid(tmp_path: Path) -> None:
     path = tmp_path / "out.mcap"
     _write(path, 2)
-    (pipe,) = [p for s, _, p in _messages(path) if s.name == "radarcli.Pipeline"]
+    (pipe,) = _messages(path, "radarcli.Pipeline")
     assert pipe["image_colour_scale"] == {
         "low_db": -10.0,
         "high_db": 40.0,
@@ -136,10 +124,12 @@ def test_grid_cells_are_the_image_levels(tmp_path: Path) -> None:
     cell of each pixel holds at least that pixel's level (the maximum of its pixels)."""
     path = tmp_path / "out.mcap"
     images = _write(path, 2)
-    grids = [p for s, _, p in _messages(path) if s.name == "foxglove.Grid"]
+    grids = _messages(path, "foxglove.Grid")
     assert len(grids) == 2
     for img, g in zip(images, grids, strict=True):
         assert g["frame_id"] == "radar" and g["cell_stride"] == 5
+        assert g["row_stride"] == 5 * g["column_count"]
+        assert {f["type"] for f in g["fields"]} == {"UINT8"}
         assert [f["name"] for f in g["fields"]] == ["red", "green", "blue", "alpha", "level"]
         cols, cell = g["column_count"], g["cell_size"]["x"]
         cells = np.frombuffer(base64.b64decode(g["data"]), np.uint8).reshape(-1, cols, 5)
@@ -174,7 +164,7 @@ def test_truth_scene_has_a_box_and_a_label_per_object(tmp_path: Path) -> None:
     )
     path = tmp_path / "out.mcap"
     _write(path, 2, truth)
-    scenes = [p for s, _, p in _messages(path) if s.name == "foxglove.SceneUpdate"]
+    scenes = _messages(path, "foxglove.SceneUpdate")
     assert len(scenes) == 2
     for msg in scenes:
         ents = {e["id"]: e for e in msg["entities"]}

@@ -9,12 +9,11 @@ from pathlib import Path
 from typing import Any
 
 import h5py
-import jsonschema
 import numpy as np
 import pytest
 import xarray as xr
-from _foxglove_official import official_decode
-from mcap.reader import NonSeekingReader, make_reader
+from _foxglove_official import decode_file
+from mcap.reader import NonSeekingReader
 from PIL import Image
 
 from radarcli.io.foxglove_image import TURBO_PALETTE, ColourScale
@@ -86,19 +85,9 @@ def test_hdf5_without_image(outputs: dict[str, Path]) -> None:
 
 
 def _mcap_messages(path: Path) -> list[tuple[str, str, dict[str, Any]]]:
-    """(topic, schema name, payload) of every message, decoded from the file alone: each
-    validated against its embedded schema, Foxglove's also parsed by the official package."""
-    out = []
-    with open(path, "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages():
-            assert schema is not None
-            assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
-            payload = json.loads(message.data)
-            jsonschema.validate(payload, json.loads(schema.data))
-            if schema.name.startswith("foxglove."):
-                official_decode(schema.name, payload)
-            out.append((channel.topic, schema.name, payload))
-    return out
+    """(topic, schema name, payload) of every message, decoded from the file alone by the
+    official readers (tests/_foxglove_official.py)."""
+    return decode_file(path)
 
 
 def test_mcap_validates_and_streams(outputs: dict[str, Path]) -> None:
@@ -151,7 +140,7 @@ def test_mcap_colour_image_is_the_hdf5_image_through_the_colour_map(
     assert min(abs(cols[c] - 0.0), abs(cols[c] + 4.0)) < 0.6
     with h5py.File(outputs["h5"]) as f:
         float_db = f["image"][-1][::-1, ::-1]  # the same orientation
-    want = np.clip(np.rint((float_db - scale.low_db) / scale.step_db), 0, 255)
+    want = np.clip(np.floor((float_db - scale.low_db) / scale.step_db + 0.5), 0, 255)
     # HDF5 keeps 12 mantissa bits: a pixel on a level boundary may round the other way
     diff = np.abs(index.astype(int) - want)
     assert diff.max() <= 1 and (diff == 0).mean() > 0.999
