@@ -166,7 +166,29 @@ def test_usage_errors_exit_2(tmp_path: Path) -> None:
     code, _, err = run("simulate", "side-by-side", "-o", str(tmp_path / "x.mcap"), "--cycles", "0")
     assert code == 2 and "--cycles" in err
     assert run("simulate", "side-by-side", "-o", str(tmp_path / "x.mcap"), "--seed", "-3")[0] == 2
+    code, _, err = run(
+        "simulate", "side-by-side", "-o", str(tmp_path / "x.mcap"), "--start-time", "noon"
+    )
+    assert code == 2 and "--start-time = 'noon' is invalid" in err
+    assert len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_start_time_option(tmp_path: Path) -> None:
+    out = tmp_path / "x.mcap"
+    code, _, err = run(
+        "simulate",
+        "two-sources",
+        "-o",
+        str(out),
+        "--cycles",
+        "2",
+        "--start-time",
+        "2024-05-01T12:00Z",
+    )
+    assert code == 0, err
+    with open_recording(out) as rec:
+        assert rec.start_time_s == 1714564800.0  # 2024-05-01T12:00:00Z
 
 
 def test_real_adc_scenario_records_float_real_samples(tmp_path: Path) -> None:

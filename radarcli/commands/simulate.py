@@ -32,6 +32,13 @@ LONG_RUN_CYCLES = 2000
     default=None,
     help="Random seed (integer >= 0); same seed, same bytes [default: the scenario's, 0].",
 )
+@click.option(
+    "--start-time",
+    default=None,
+    metavar="ISO8601",
+    help="Time of the first cycle, e.g. 2024-05-01T12:00:00Z (no zone: UTC) "
+    "[default: 2007-01-01T00:00:00Z].",
+)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--list", "list_only", is_flag=True, help="List the built-in scenarios and exit.")
 def command(
@@ -39,6 +46,7 @@ def command(
     output: Path | None,
     cycles: int | None,
     seed: int | None,
+    start_time: str | None,
     force: bool,
     list_only: bool,
 ) -> None:
@@ -64,7 +72,9 @@ def command(
         raise click.UsageError("missing option -o / --output")
 
     from radarcli.io.atomic import check_not_input, check_output
-    from radarcli.sim.run import simulate_to_file
+    from radarcli.sim.run import SIM_EPOCH_S, parse_start_time, simulate_to_file
+
+    start_s = SIM_EPOCH_S if start_time is None else parse_start_time(start_time)
 
     if output.suffix.lower() != ".mcap":
         from radarcli.errors import UsageError
@@ -78,10 +88,18 @@ def command(
     if sys.stderr.isatty() or n >= LONG_RUN_CYCLES:
         with click.progressbar(length=n, label=f"simulating {scen.name}", file=sys.stderr) as bar:
             result = simulate_to_file(
-                scen, output, cycles=n, seed=seed, force=force, on_cycle=lambda _i: bar.update(1)
+                scen,
+                output,
+                cycles=n,
+                seed=seed,
+                force=force,
+                on_cycle=lambda _i: bar.update(1),
+                start_time_s=start_s,
             )
     else:
-        result = simulate_to_file(scen, output, cycles=n, seed=seed, force=force)
+        result = simulate_to_file(
+            scen, output, cycles=n, seed=seed, force=force, start_time_s=start_s
+        )
     cfg = scen.radar
     click.echo(
         f"wrote {result.path}: scenario {result.scenario}, {result.cycles} cycles "

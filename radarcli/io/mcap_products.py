@@ -48,7 +48,6 @@ the writer's time per cycle.
 from __future__ import annotations
 
 import base64
-import dataclasses
 import json
 import math
 from pathlib import Path
@@ -96,8 +95,9 @@ def _stamp(time_s: float) -> dict[str, int]:
 
 
 def _truth_fields(obj: Any) -> dict[str, Any]:
-    """A ground-truth object's fields (flat scalars: no deep copy as in ``asdict``)."""
-    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    """A ground-truth object's fields, in order (flat scalars: no deep copy as in
+    ``asdict``; a dataclass's ``__dict__`` holds exactly its fields)."""
+    return dict(vars(obj))
 
 
 def _number_or_null(value: float) -> float | None:

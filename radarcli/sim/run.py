@@ -1,9 +1,12 @@
 """Run a scenario: per-cycle ADC synthesis with ground truth, and writing it to a recording.
 
-Cycle ``i`` starts at ``time_s = i * cycle_period_s``; scatterer positions are taken at that
-time and the motion within the cycle appears as the chirp-to-chirp phase. Cycle ``i`` draws
-its randomness from ``numpy.random.default_rng([seed, i])``, so any cycle is reproducible on
-its own and the same seed gives identical bytes.
+Cycle ``i`` starts at ``time_s = i * cycle_period_s`` of scene time; scatterer positions are
+taken at that time and the motion within the cycle appears as the chirp-to-chirp phase. A
+recording written by :func:`simulate_to_file` stamps cycle ``i`` at ``start_time_s + time_s``
+(Unix time): by default :data:`SIM_EPOCH_S`, 2007-01-01T00:00:00Z (the paper's year), so
+Foxglove shows a plausible date instead of 1970 and the same seed still gives the same bytes.
+Cycle ``i`` draws its randomness from ``numpy.random.default_rng([seed, i])``, so any cycle
+is reproducible on its own and the same seed gives identical bytes.
 
 Objects are visible while they are ahead, inside the scene's field of view and nearer than
 the radar's ``max_range_m`` (:mod:`radarcli.sim.scene`); the others are silent and left out
@@ -29,6 +32,10 @@ from radarcli.sim.scene import ObjectTruth
 from radarcli.sim.synth import ClippingWarning, sample_components, synthesize_cycle_counted
 
 MAX_CYCLES = 1_000_000
+#: Unix time (s) of a simulated recording's first cycle: 2007-01-01T00:00:00Z.
+SIM_EPOCH_S = 1_167_609_600.0
+#: Latest start time accepted (s): 2100-01-01T00:00:00Z.
+MAX_START_TIME_S = 4_102_444_800.0
 
 
 @dataclass(frozen=True)
@@ -91,6 +98,31 @@ def simulate_cycles(
         yield SimCycle(i, time_s, adc, truth, clipped)
 
 
+def parse_start_time(text: str) -> float:
+    """Unix time (s) of an ISO 8601 date-time (``2024-05-01T12:00:00Z``; no zone: UTC).
+
+    Raises
+    ------
+    UsageError
+        If ``text`` is not ISO 8601 or is outside 1970..2100.
+    """
+    from datetime import UTC, datetime
+
+    try:
+        when = datetime.fromisoformat(text)
+    except ValueError:
+        raise UsageError(
+            f"--start-time = {text!r} is invalid: give an ISO 8601 date-time such as "
+            "2024-05-01T12:00:00Z"
+        ) from None
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=UTC)
+    seconds = when.timestamp()
+    if not 0.0 <= seconds < MAX_START_TIME_S:
+        raise UsageError(f"--start-time = {text!r} is invalid: must be in 1970..2099 (UTC)")
+    return seconds
+
+
 def format_runs(runs: Iterable[tuple[int, int]], max_runs: int = 8) -> str:
     """``"3-5, 9, 12-20"``; beyond ``max_runs`` runs the first ones, ``...`` and the last."""
     text = [f"{a}" if a == b else f"{a}-{b}" for a, b in runs]
@@ -118,6 +150,7 @@ def simulate_to_file(
     seed: int | None = None,
     force: bool = False,
     on_cycle: Callable[[int], None] | None = None,
+    start_time_s: float = SIM_EPOCH_S,
 ) -> SimulationResult:
     """Simulate ``scenario`` and write it atomically to the MCAP recording ``path``.
 
@@ -132,6 +165,9 @@ def simulate_to_file(
         Overwrite an existing ``path``.
     on_cycle : callable, optional
         Called with the cycle index after each cycle is written (progress reporting).
+    start_time_s : float
+        Unix time (s) of cycle 0: cycle ``i`` is logged at ``start_time_s + i *
+        cycle_period_s`` (default :data:`SIM_EPOCH_S`; see :func:`parse_start_time`).
 
     Raises
     ------
@@ -155,6 +191,8 @@ def simulate_to_file(
         "source": scenario.source,
         "simulator": f"radarcli.sim {__version__}",
         "noise_dbfs": repr(scenario.noise_dbfs),
+        "start_time_s": repr(float(start_time_s)),
+        "time_source": "simulated (start_time_s + cycle index * cycle_period_s)",
     }
     runs: list[tuple[int, int]] = []  # cycles with clipping, as runs (first, last)
     clipped = 0
@@ -170,10 +208,11 @@ def simulate_to_file(
                     runs[-1] = (runs[-1][0], cyc.index)
                 else:
                     runs.append((cyc.index, cyc.index))
-            writer.write_cycle(cyc.index, cyc.time_s, cyc.adc)
+            stamp_s = start_time_s + cyc.time_s
+            writer.write_cycle(cyc.index, stamp_s, cyc.adc)
             writer.write_truth(
                 cyc.index,
-                cyc.time_s,
+                stamp_s,
                 [
                     TruthObject(
                         t.object_id, t.x_m, t.y_m, t.range_m, t.azimuth_deg, t.radial_velocity_mps

@@ -19,6 +19,7 @@ from PIL import Image
 from radarcli.io.foxglove_image import TURBO_PALETTE, ColourScale
 from radarcli.pipeline_config import preset
 from radarcli.process import process_recording
+from radarcli.sim.run import SIM_EPOCH_S
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +42,9 @@ def test_hdf5_in_xarray(outputs: dict[str, Path]) -> None:
         assert ds["range"].attrs["units"] == "m"
         assert ds["azimuth"].attrs["units"] == "deg"
         assert ds["image"].attrs["units"] == "dB"
-        np.testing.assert_allclose(np.diff(ds["time"].values), 0.05, atol=1e-9)
+        # Unix seconds from 2007 (the simulated epoch) in float64: 0.24 us resolution
+        assert ds["time"].values[0] == pytest.approx(SIM_EPOCH_S)
+        np.testing.assert_allclose(np.diff(ds["time"].values), 0.05, atol=5e-7)
         assert json.loads(ds.attrs["pipeline_config"])["alpha"] == 0.9
         assert json.loads(ds.attrs["radar_config"])["num_channels"] == 8
         assert ds.attrs["source"] == "side-by-side.mcap"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 
 from radarcli.errors import OutputExistsError, UsageError
 from radarcli.io.recording import open_recording
-from radarcli.sim.run import simulate_cycles, simulate_to_file
+from radarcli.sim.run import SIM_EPOCH_S, parse_start_time, simulate_cycles, simulate_to_file
 from radarcli.sim.scenario import load_scenario, parse_scenario
 
 FAR = """\
@@ -103,13 +104,44 @@ def test_recording_round_trip_with_truth(tmp_path: Path) -> None:
         assert rec.has_truth and rec.num_cycles == 5
         got = list(rec.cycles())
     for g, d in zip(got, direct, strict=True):
-        assert g.index == d.index and g.time_s == pytest.approx(d.time_s)
+        # stamped from the documented epoch, 2007-01-01T00:00:00Z (within float64 ns)
+        assert g.index == d.index
+        assert g.time_s == pytest.approx(SIM_EPOCH_S + d.time_s, abs=1e-6)
         np.testing.assert_array_equal(g.adc, d.adc)  # 16-bit codes round trip exactly
         assert g.truth is not None
         assert [t.object_id for t in g.truth] == ["vehicle1", "vehicle2"]
         assert g.truth[1].azimuth_deg == pytest.approx(d.truth[1].azimuth_deg)
     with pytest.raises(OutputExistsError):
         simulate_to_file(s, out, cycles=1)
+
+
+def test_start_time_is_the_epoch_or_the_option(tmp_path: Path) -> None:
+    """Simulated recordings start at 2007-01-01 (not 1970), or at --start-time; the same
+    seed and start give the same bytes."""
+    s = load_scenario("two-sources")
+    assert datetime.fromtimestamp(SIM_EPOCH_S, UTC).isoformat() == "2007-01-01T00:00:00+00:00"
+    a, b, c = tmp_path / "a.mcap", tmp_path / "b.mcap", tmp_path / "c.mcap"
+    simulate_to_file(s, a, cycles=3, seed=1)
+    simulate_to_file(s, b, cycles=3, seed=1)
+    assert a.read_bytes() == b.read_bytes()
+    start = parse_start_time("2024-05-01T12:00:00.25+02:00")
+    assert start == datetime(2024, 5, 1, 10, 0, 0, 250000, tzinfo=UTC).timestamp()
+    assert parse_start_time("2024-05-01T10:00:00") == parse_start_time("2024-05-01T10:00:00Z")
+    simulate_to_file(s, c, cycles=3, seed=1, start_time_s=start)
+    with open_recording(a) as ra, open_recording(c) as rc:
+        assert ra.start_time_s == SIM_EPOCH_S
+        assert rc.start_time_s == pytest.approx(start, abs=1e-6)
+        assert rc.metadata["start_time_s"] == repr(start)
+        period = s.radar.cycle_period_s
+        assert [x.time_s for x in rc.cycles()] == pytest.approx(
+            [start, start + period, start + 2 * period], abs=1e-6
+        )
+
+
+@pytest.mark.parametrize("text", ["yesterday", "1969-12-31T23:59:59Z", "2101-01-01", ""])
+def test_bad_start_time_names_the_option(text: str) -> None:
+    with pytest.raises(UsageError, match=r"--start-time = .* is invalid"):
+        parse_start_time(text)
 
 
 def test_failed_run_leaves_no_file(tmp_path: Path) -> None:
