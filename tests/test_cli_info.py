@@ -26,6 +26,7 @@ def test_info_text(synthetic_recording):
     assert "/radar/adc" in out and "12 messages" in out and "radarcli.AdcCycle" in out
     assert "/ground_truth/targets" in out and "/radar/config" in out
     assert "duration_s  0.55" in out  # 11 cycle periods of 0.05 s
+    assert "start       1970-01-01T00:00:00Z (not recorded)" in out  # a hand-made recording
     assert "scenario = synthetic-noise" in out
     assert "range_resolution_m = " in out and "bf_azimuth_resolution_deg = " in out
 

@@ -352,6 +352,11 @@ def record_capture(
         "dropped_channels": " ".join(array.dropped) or "none",
         "adc_start_time_s": repr(profile.adc_start_time_s),
         "idle_time_s": repr(profile.idle_time_s),
+        "time_source": (
+            "pcap packet timestamps (capture time)"
+            if fmt == "pcap"
+            else "frame index * frame period from 0 (the .bin files carry no time)"
+        ),
         **{k: str(v) for k, v in stats.items()},
     }
     media = "application/json" if cfg_path.suffix.lower() == ".json" else "text/plain"
@@ -440,6 +445,7 @@ def _record_array(
             "axes": options.axes,
             "units": "codes" if codes else "volts",
             "channel_order": "mirrored: stored channels reversed" if mirror else "as stored",
+            "time_source": "cycle index * cycle_period_s from 0 (the array carries no time)",
         }
         runs: list[tuple[int, int]] = []  # cycles with ADC clipping, as runs (first, last)
         clipped = 0

@@ -125,6 +125,16 @@ def format_process_output(info: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _start_line(info: dict[str, Any]) -> str:
+    """``start  2007-01-01T00:00:00.000Z (time source)`` of a recording."""
+    from datetime import UTC, datetime
+
+    start = info.get("start_time_s")
+    when = "?" if start is None else datetime.fromtimestamp(start, UTC).isoformat()
+    source = info.get("metadata", {}).get("time_source", "not recorded")
+    return f"start       {when.replace('+00:00', 'Z')} ({source})"
+
+
 def _fov_line(radar: dict[str, Any], derived: dict[str, Any]) -> str:
     fov = radar.get("field_of_view_deg")
     if fov is not None:
@@ -148,6 +158,7 @@ def format_info(info: dict[str, Any]) -> str:
             else "  (unverified summary: no message indexes)"
         ),
         f"duration_s  {_fmt(info['duration_s'])}",
+        _start_line(info),
         f"shape       (chirps, channels, samples) = ({radar['chirps_per_cycle']}, "
         f"{radar['num_channels']}, {radar['samples_per_chirp']}), {radar['adc_kind']} ADC, "
         f"{radar['adc_bits'] or 'float'} bits",

@@ -99,10 +99,15 @@ def test_real_pcap_records_one_frame(tmp_path: Path) -> None:
     assert code == 0, stderr
     assert "1 cycles of (N, K, S) = (8, 8, 64) from pcap" in stdout
     assert "field of view +-60 deg" in stdout
+    code, info, _ = _run("info", str(out))
+    assert code == 0
+    assert "start       2023-05-26T21:51:33." in info
+    assert "(pcap packet timestamps (capture time))" in info
     with open_recording(out) as rec:
         assert rec.config.field_of_view_deg == 60.0
         (cycle,) = list(rec.cycles())
         assert cycle.time_s == pytest.approx(1685137893.9, abs=0.1)
+        assert rec.metadata["time_source"] == "pcap packet timestamps (capture time)"
         assert cycle.adc.shape == (8, 8, 64)
         # stream samples 4065 and 415 (values from mmwave-capture-std's test): chirp 15 =
         # loop 7 / TX3, RX4, sample 33 -> channel 7; chirp 1 = loop 0 / TX3, RX3, sample 31
