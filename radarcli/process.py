@@ -112,6 +112,17 @@ def _run_blocks(
         yield from run_block()
 
 
+def _host_speed_mps(metadata: dict[str, str]) -> float | None:
+    """The host's speed (m/s) a simulated recording's metadata names, or None (unknown)."""
+    import math
+
+    try:
+        speed = float(metadata.get("host_speed_mps", "nan"))
+    except ValueError:
+        return None
+    return speed if math.isfinite(speed) else None
+
+
 def process_recording(
     input_path: str | Path,
     output_path: str | Path,
@@ -159,6 +170,7 @@ def process_recording(
 
             scale = ColourScale() if image_db_range is None else ColourScale(*image_db_range)
             extra["colour_scale"] = scale
+            extra["host_speed_mps"] = _host_speed_mps(rec.metadata)
         n_cycles = n_targets = 0
         state: PipelineState | None = None
         with writer_cls(

@@ -6,7 +6,7 @@ import importlib
 
 import click
 
-_NAMES = ["simulate", "info", "process", "compare", "record"]
+_NAMES = ["simulate", "info", "process", "compare", "record", "foxglove_layout"]
 
 
 def _load() -> list[click.Command]:

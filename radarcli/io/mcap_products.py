@@ -30,6 +30,11 @@ radarcli):
     understands Foxglove's schemas.
 ``/ground_truth/targets`` (radarcli.GroundTruth)
     Copied through from a simulated input.
+``/tf`` (foxglove.FrameTransform)
+    Only when the input knows the host's motion (a simulated recording's
+    ``host_speed_mps``): one per cycle, ``map`` -> ``radar``, the radar at
+    ``x = host_speed_mps * (t - t0)`` along +x of ``map`` (t0: the first cycle), so that
+    with ``map`` as the 3D panel's display frame the road stands still and the host moves.
 ``/ground_truth/scene`` (foxglove.SceneUpdate)
     The same ground truth for the 3D panel: per object a translucent green box of a car's
     size (:data:`TRUTH_BOX_M`) on the ground at its x, y and a label with its id and range
@@ -122,6 +127,17 @@ def with_data(message: dict[str, Any], data: bytes | memoryview) -> tuple[bytes,
     return (head[:-1] + sep, base64.b64encode(data), b'"}')
 
 
+def host_transform(stamp: dict[str, int], x_m: float) -> dict[str, Any]:
+    """The foxglove.FrameTransform ``map`` -> ``radar`` of a host ``x_m`` along map's +x."""
+    return {
+        "timestamp": stamp,
+        "parent_frame_id": "map",
+        "child_frame_id": FRAME_ID,
+        "translation": {"x": float(x_m), "y": 0.0, "z": 0.0},
+        "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    }
+
+
 def truth_scene(stamp: dict[str, int], truth: Any, lifetime_ns: int) -> dict[str, Any]:
     """The foxglove.SceneUpdate of one cycle's ground truth: a box and a label per object."""
     length, width, height = TRUTH_BOX_M
@@ -166,14 +182,22 @@ class McapProductWriter(ProductWriter):
     """Streams one ``process`` output to MCAP, atomically (see ProductWriter).
 
     ``colour_scale``: the dB range of the colour image and the grid (default
-    :class:`ColourScale`'s 0..50 dB); the other arguments are ProductWriter's.
+    :class:`ColourScale`'s 0..50 dB); ``host_speed_mps``: the host's speed along its x,
+    m/s, for ``/tf`` (None: unknown, no ``/tf``); the other arguments are ProductWriter's.
     """
 
     def __init__(
-        self, path: str | Path, *, colour_scale: ColourScale | None = None, **kwargs: Any
+        self,
+        path: str | Path,
+        *,
+        colour_scale: ColourScale | None = None,
+        host_speed_mps: float | None = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__(path, **kwargs)
         self.colour_scale = ColourScale() if colour_scale is None else colour_scale
+        self.host_speed_mps = host_speed_mps
+        self._t0_s: float | None = None
         self._stream: IO[bytes] | None = None
         self._writer: McapWriter | None = None
         self._channels: dict[str, int] = {}
@@ -191,6 +215,8 @@ class McapProductWriter(ProductWriter):
         w = McapWriter(self._stream, chunk_size_bytes=CHUNK_SIZE_BYTES, zstd_level=ZSTD_LEVEL)
         w.start(profile="", library=f"radarcli {__version__}")
         topics = {**_TOPICS, **(_IMAGE_TOPICS if self.image else {})}
+        if self.host_speed_mps is not None:
+            topics["/tf"] = "foxglove.FrameTransform"
         for topic, schema in topics.items():
             if topic in _IMAGE_TOPICS:
                 from radarcli.io import foxglove_proto  # protobuf: 45 ms to import
@@ -274,6 +300,10 @@ class McapProductWriter(ProductWriter):
         if not self._wrote_pipeline:
             self._add("/radar/pipeline", t, self._pipeline_message())
             self._wrote_pipeline = True
+            self._t0_s = t
+        if self.host_speed_mps is not None:
+            assert self._t0_s is not None
+            self._add("/tf", t, host_transform(stamp, self.host_speed_mps * (t - self._t0_s)))
         if self.image:
             self._write_image(result, t)
         self._write_targets(result, t, stamp)
@@ -298,6 +328,7 @@ class McapProductWriter(ProductWriter):
                 "cycle_index": int(result.index),
                 "timestamp": stamp,
                 "frame_id": FRAME_ID,
+                "target_count": len(tg),
                 "targets": [
                     {
                         "range_m": r,

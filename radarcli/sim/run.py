@@ -192,6 +192,7 @@ def simulate_to_file(
         "simulator": f"radarcli.sim {__version__}",
         "noise_dbfs": repr(scenario.noise_dbfs),
         "start_time_s": repr(float(start_time_s)),
+        "host_speed_mps": repr(float(scenario.scene.host_speed_mps)),
         "time_source": "simulated (start_time_s + cycle index * cycle_period_s)",
     }
     runs: list[tuple[int, int]] = []  # cycles with clipping, as runs (first, last)

@@ -286,6 +286,7 @@ def test_target_schema_requires_the_new_fields_and_rejects_bad_values() -> None:
             "cycle_index": 0,
             "timestamp": {"sec": 0, "nsec": 0},
             "frame_id": "radar",
+            "target_count": 1,
             "targets": [t],
         }
 

@@ -106,6 +106,7 @@ def test_mcap_validates_and_streams(outputs: dict[str, Path]) -> None:
         "/radar/targets/points": 60,
         "/ground_truth/targets": 60,
         "/ground_truth/scene": 60,
+        "/tf": 60,  # the simulated host's motion
     }
     schemas = {topic: name for topic, name, _ in messages}
     assert schemas["/radar/image"] == "foxglove.CompressedImage"
@@ -178,6 +179,34 @@ def test_mcap_grid_is_hot_at_the_cars(outputs: dict[str, Path]) -> None:
         assert level[cy - 1 : cy + 2, cx - 1 : cx + 2].max() == peak
     road = level[int(-y0 // cell) - 1 : int(-y0 // cell) + 2, int(20 // cell) : int(40 // cell)]
     assert road.max() < 100  # 20-40 m ahead in the host lane: nothing there
+
+
+def test_mcap_tf_moves_the_radar_at_the_host_speed(outputs: dict[str, Path]) -> None:
+    """side-by-side: the host drives at 22 m/s, so map -> radar grows 22 m/s * 0.05 s a cycle."""
+    tfs = [p for t, _, p in _mcap_messages(outputs["mcap"]) if t == "/tf"]
+    assert (tfs[0]["parent_frame_id"], tfs[0]["child_frame_id"]) == ("map", "radar")
+    xs = np.array([tf["translation"]["x"] for tf in tfs])
+    np.testing.assert_allclose(xs, 22.0 * 0.05 * np.arange(60), atol=1e-4)
+
+
+def test_layout_names_the_output_channels(outputs: dict[str, Path]) -> None:
+    """Every topic of the shipped layout is a channel of the output (the tracks: once the
+    tracker writes them), and the Plot's field is in the target list."""
+    from radarcli.foxglove_layout import layout
+
+    messages = _mcap_messages(outputs["mcap"])
+    topics = {t for t, _, _ in messages}
+    panels = layout()["configById"]
+    scene = next(v for k, v in panels.items() if k.startswith("3D!"))
+    image = next(v for k, v in panels.items() if k.startswith("Image!"))
+    plot = next(v for k, v in panels.items() if k.startswith("Plot!"))
+    assert set(scene["topics"]) - topics == {"/radar/tracks/scene"}
+    assert image["imageMode"]["imageTopic"] in topics
+    (path,) = plot["paths"]
+    topic, field = path["value"].split(".")
+    counts = [p[field] for t, _, p in messages if t == topic]
+    lists = [len(p["targets"]) for t, _, p in messages if t == topic]
+    assert counts == lists and max(counts) >= 2  # the two cars
 
 
 def test_mcap_truth_scene_at_the_cars(outputs: dict[str, Path]) -> None:
