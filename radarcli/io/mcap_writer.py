@@ -2,17 +2,20 @@
 
 It implements the part of ``mcap.writer.Writer`` that radarcli uses (``start``,
 ``register_schema``, ``register_channel``, ``add_message``, ``add_metadata``,
-``finish``) and writes the same records in the same order (https://mcap.dev/spec):
+``add_attachment``, ``finish``) and writes the same records in the same order
+(https://mcap.dev/spec). It is radarcli's only MCAP writer: recordings
+(:class:`radarcli.io.recording.RecordingWriter`, zstd level 3) and process outputs
+(:mod:`radarcli.io.mcap_products`, level 1) both go through it.
 
 - data section: magic, Header, then each chunk as a Chunk record (zstd, with
   the CRC-32 of its uncompressed records) followed by one Message Index per
   channel in it; schemas and channels go into the chunk in progress when they
-  are registered, metadata records straight to the file; then Data End (data
-  section CRC 0: not computed);
+  are registered, metadata and attachment records straight to the file; then Data
+  End (data section CRC 0: not computed);
 - summary section: every Schema and Channel again, Statistics, one Chunk Index
   per chunk, the (empty) Attachment Index group, one Metadata Index per
   metadata record, and a Summary Offset per group; Footer (with the summary
-  CRC) and magic.
+  CRC) and magic. (The attachment index group holds one Attachment Index per attachment.)
 
 With ``zstd_level=3`` (what ``mcap`` uses) the file equals the ``mcap``
 library's output byte for byte (tests/io/test_mcap_writer.py, mcap 1.6).
@@ -50,6 +53,7 @@ OP_MESSAGE = 0x05
 OP_CHUNK = 0x06
 OP_MESSAGE_INDEX = 0x07
 OP_CHUNK_INDEX = 0x08
+OP_ATTACHMENT = 0x09
 OP_ATTACHMENT_INDEX = 0x0A
 OP_STATISTICS = 0x0B
 OP_METADATA = 0x0C
@@ -142,6 +146,7 @@ class McapWriter:
         # the summary
         self._chunk_indexes: list[bytes] = []
         self._metadata_indexes: list[bytes] = []
+        self._attachment_indexes: list[bytes] = []
         self._message_counts: dict[int, int] = {}  # per channel, in order of first message
         self._message_count = self._metadata_count = self._chunk_count = 0
         self._start_ns = self._end_ns = 0
@@ -252,6 +257,33 @@ class McapWriter:
             _record(OP_METADATA_INDEX, _U64.pack(offset) + _U64.pack(len(record)) + _string(name))
         )
 
+    def add_attachment(
+        self, create_time: int, log_time: int, name: str, media_type: str, data: bytes
+    ) -> None:
+        """Write an Attachment record (outside any chunk, with its CRC) and index it."""
+        self._check_open()
+        head = _U64.pack(log_time) + _U64.pack(create_time) + _string(name) + _string(media_type)
+        body = head + _U64.pack(len(data)) + data
+        record = _record(OP_ATTACHMENT, body + _U32.pack(zlib.crc32(body)))
+        offset = self._offset
+        self._write(record)
+        self._attachment_indexes.append(
+            _record(
+                OP_ATTACHMENT_INDEX,
+                b"".join(
+                    (
+                        _U64.pack(offset),
+                        _U64.pack(len(record)),
+                        _U64.pack(log_time),
+                        _U64.pack(create_time),
+                        _U64.pack(len(data)),
+                        _string(name),
+                        _string(media_type),
+                    )
+                ),
+            )
+        )
+
     def finish(self) -> None:
         """Write the last chunk, Data End, the summary section, Footer and magic."""
         self._check_open()
@@ -265,7 +297,7 @@ class McapWriter:
                 self._message_count,
                 len(self._schemas),
                 len(self._channels),
-                0,  # attachments
+                len(self._attachment_indexes),
                 self._metadata_count,
                 self._chunk_count,
                 self._start_ns,
@@ -273,13 +305,13 @@ class McapWriter:
             )
             + _id_map(self._message_counts),
         )
-        # mcap writes a Summary Offset for every group, the empty attachment index too
+        # mcap writes a Summary Offset for every group, an empty one too
         groups: tuple[tuple[int, list[bytes]], ...] = (
             (OP_SCHEMA, self._schemas),
             (OP_CHANNEL, self._channels),
             (OP_STATISTICS, [statistics]),
             (OP_CHUNK_INDEX, self._chunk_indexes),
-            (OP_ATTACHMENT_INDEX, []),
+            (OP_ATTACHMENT_INDEX, self._attachment_indexes),
             (OP_METADATA_INDEX, self._metadata_indexes),
         )
         parts: list[bytes] = []

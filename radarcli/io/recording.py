@@ -50,7 +50,6 @@ from typing import IO, Any
 import numpy as np
 from mcap.records import Message
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
 
 from radarcli import __version__
 from radarcli.errors import RecordingError, TruncatedRecordingError, output_error
@@ -77,6 +76,7 @@ from radarcli.io.mcap_codec import (
     time_to_ns,
     volts_per_code,
 )
+from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.schemas import schema_bytes
 from radarcli.radar import RadarConfig
 
@@ -203,7 +203,7 @@ class RecordingWriter:
             )
         self._chunk_size = chunk_size_bytes
         self._stack: contextlib.ExitStack | None = None
-        self._writer: Writer | None = None
+        self._writer: McapWriter | None = None
         self._channels: dict[str, int] = {}
         self._schema_ids: dict[str, int] = {}
         self._config_written = False
@@ -215,7 +215,9 @@ class RecordingWriter:
         try:
             tmp = stack.enter_context(atomic_path(self.path, force=self._force))
             stream = stack.enter_context(tmp.open("wb"))
-            writer = Writer(stream, chunk_size=self._chunk_size, compression=CompressionType.ZSTD)
+            # zstd level 3, as the mcap library writes: recordings are compressed once and
+            # read many times (process outputs use level 1)
+            writer = McapWriter(stream, chunk_size_bytes=self._chunk_size, zstd_level=3)
             writer.start(profile="", library=f"radarcli {__version__}")
             for topic, name in _SCHEMAS.items():
                 self._schema_ids[topic] = writer.register_schema(
@@ -263,7 +265,7 @@ class RecordingWriter:
             raise output_error(self.path, err, "recording") from err
 
     # -- messages --
-    def _require_open(self) -> Writer:
+    def _require_open(self) -> McapWriter:
         if self._writer is None:
             raise RecordingError(f"{self.path}: writer is not open (use it as a context manager)")
         return self._writer

@@ -43,6 +43,7 @@ def _fill(w: Any, messages: int) -> list[tuple[int, int, bytes, int]]:
         w.register_channel(topic="/none", message_encoding="raw", schema_id=0),
     ]
     w.add_metadata("first", {"x": "1", "y": "two"})
+    w.add_attachment(0, 5, "scene.toml", "application/toml", b'name = "x"\n')
     added = []
     for i in range(messages):
         ch = channels[0] if i % 3 == 0 else channels[1 + i % 2]
@@ -51,6 +52,7 @@ def _fill(w: Any, messages: int) -> list[tuple[int, int, bytes, int]]:
         w.add_message(channel_id=ch, log_time=t, data=_payload(i), publish_time=t + 1, sequence=i)
         if i == messages // 2:
             w.add_metadata("middle", {})
+            w.add_attachment(123, t, "blob.bin", "application/octet-stream", bytes(range(256)) * 3)
     w.finish()
     return added
 
@@ -122,7 +124,17 @@ def test_round_trip_through_both_readers(tmp_path: Path, messages: int) -> None:
     assert stats is not None
     assert stats.message_count == messages
     assert (stats.schema_count, stats.channel_count) == (2, 3)
-    assert (stats.metadata_count, stats.attachment_count) == (len(expected_meta), 0)
+    assert (stats.metadata_count, stats.attachment_count) == (
+        len(expected_meta),
+        len(expected_meta),
+    )
+    with open(path, "rb") as f:
+        attachments = list(make_reader(f, validate_crcs=True).iter_attachments())
+    assert [(a.name, a.media_type, a.create_time) for a in attachments] == [
+        ("scene.toml", "application/toml", 0),
+        ("blob.bin", "application/octet-stream", 123),
+    ][: len(expected_meta)]
+    assert attachments[0].data == b'name = "x"\n' and attachments[0].log_time == 5
     assert stats.chunk_count == len(summary.chunk_indexes)
     assert stats.channel_message_counts == {
         ch: n for ch in (1, 2, 3) if (n := sum(1 for a in added if a[0] == ch))
@@ -274,7 +286,8 @@ def test_empty_file_is_complete() -> None:
     data = _ours(0, 1024)
     records = list(StreamReader(io.BytesIO(data), validate_crcs=True).records)
     kinds = [type(r).__name__ for r in records]
-    assert kinds[:3] == ["Header", "Metadata", "DataEnd"]
+    assert kinds[:4] == ["Header", "Metadata", "Attachment", "DataEnd"]
+    assert kinds.count("AttachmentIndex") == 1
     assert "Chunk" not in kinds and kinds[-1] == "Footer"
     assert kinds.count("Schema") == 2 and kinds.count("Channel") == 3
     assert list(make_reader(io.BytesIO(data)).iter_messages()) == []
