@@ -3,8 +3,9 @@
 Workload: a simulated ``highway`` recording (the DSP reference dimensions:
 256 range bins, K = 8, N = 3), 200 cycles, through the ``proposed`` pipeline
 on the 401-angle grid (-20..20 deg by 0.1 deg), MCAP in, HDF5 and MCAP out,
-with and without images. Peak memory: the same job on a 10x longer recording,
-each run in a fresh process (``ru_maxrss``), as a ratio to the short one.
+with and without images, and the sizes of the outputs with images. Peak memory: the
+same job on a 10x longer recording, each run in a fresh process (``ru_maxrss``), as a
+ratio to the short one.
 """
 
 from __future__ import annotations
@@ -89,6 +90,13 @@ def main() -> list[dict[str, Any]]:
             r = _rate(short, out, image)
             rows.append({"stage": label, "cycles_per_s": r, "target": target})
             print(f"{label:34s} {r:9.1f} {1e3 / r:9.2f} {'>= ' + str(target):>8s}", flush=True)
+        h5_mb, mcap_mb = ((d / name).stat().st_size / 1e6 for name in ("o.h5", "o.mcap"))
+        rows.append({"stage": "MCAP / HDF5 size, images", "ratio": mcap_mb / h5_mb, "target": 1.1})
+        print(
+            f"size with images, {CYCLES} cycles: HDF5 {h5_mb:.1f} MB, MCAP {mcap_mb:.1f} MB, "
+            f"ratio {mcap_mb / h5_mb:.2f} (target <= 1.1)",
+            flush=True,
+        )
         long = d / "highway-long.mcap"
         _repeat(short, long, 10)
         m_short = _peak_rss_mb(short, d / "ms.h5")
