@@ -29,11 +29,12 @@ from numpy.typing import NDArray
 from radarcli.errors import ConfigError
 
 LEVELS = 256
-#: Default dB range of the colour scale. The image is the spatial spectrum in dB above the
-#: weakest cell (0 dB): over the reference drives (highway, overtake, side-by-side, 401 to
-#: 1201 angles) the median pixel is 0-12 dB, the 99th percentile 30 dB and the 99.9th
-#: 45 dB, the strongest car 56-69 dB; 0..50 dB shows the guard rails and every car
-#: without saturating the noise floor (docs/process.md, "Colour scale").
+#: Default dB range of the colour scale. The image is the spatial spectrum in dB above its
+#: weakest cell: over the reference drives (highway 1000 cycles, overtake and side-by-side
+#: 200, 401 and 1201 angles) the median pixel is 0 dB, the 99th percentile 12-30 dB, the
+#: 99.9th 31-57 dB, a cycle's strongest echo 36-69 dB; 0..50 dB keeps the noise floor dark
+#: and shows the guard rails and every car, saturating only the strongest echoes
+#: (docs/process.md, "Colour scale").
 DEFAULT_LOW_DB = 0.0
 DEFAULT_HIGH_DB = 50.0
 #: zlib level of the PNG: 0, "stored" (deflate blocks without compression): in radarcli's
