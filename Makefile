@@ -29,6 +29,7 @@ demo: $(VENV)/.installed
 	@echo "== 2/4 process it with the proposed pipeline (unitary transform + time averaging)"
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.proposed.h5 --force
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.proposed.mcap --force
+	$(BIN)/radarcli foxglove-layout -o $(DEMO_DIR)/radarcli-layout.json --force
 	@echo "== 3/4 and with conventional MUSIC"
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.conventional.h5 --pipeline conventional --force
 	@echo "== 4/4 compare the two against the ground truth"
@@ -37,7 +38,8 @@ demo: $(VENV)/.installed
 	@echo "demo: files in $(DEMO_DIR)/:"
 	@echo "  side-by-side.mcap               the simulated recording (ADC cycles + ground truth)"
 	@echo "  side-by-side.proposed.h5        radar images + targets (xarray: engine='h5netcdf')"
-	@echo "  side-by-side.proposed.mcap      the same for Foxglove (Image panel: /radar/image)"
+	@echo "  side-by-side.proposed.mcap      the same for Foxglove (colour image, bird's-eye grid, truth)"
+	@echo "  radarcli-layout.json            its Foxglove layout (Layouts, Import from file)"
 	@echo "  side-by-side.conventional.h5    conventional MUSIC, for comparison"
 
 # One BLAS thread, as the CLI sets it (see radarcli/cli.py), whatever loads numpy first.
