@@ -1,11 +1,11 @@
 """The Foxglove layout for a ``radarcli process`` MCAP output (``radarcli foxglove-layout``).
 
-Three panels: an Image panel on the colour image (``/radar/image``), a 3D panel with the
-bird's-eye grid (``/radar/grid``, its own colours), the targets (``/radar/targets/points``,
-coloured by SNR), the ground truth (``/ground_truth/scene``) and the tracks
-(``/radar/tracks/scene``, once the tracker writes them), seen from above in frame ``radar``,
-and a Plot of the targets per cycle (``/radar/targets.target_count``). Foxglove: Layouts,
-Import from file. :func:`layout` is pure: a JSON-able dict.
+Three panels: an Image panel on the colour image (``/radar/image``); a 3D panel seen from
+above in frame ``radar`` with the bird's-eye grid (``/radar/grid``, turbo over its uint8
+levels: the image's colours), the targets (``/radar/targets/points``, coloured by SNR), the
+ground truth (``/ground_truth/scene``) and the tracks (``/radar/tracks/scene``, once the
+tracker writes them); and a Plot of the targets per cycle (``/radar/targets.target_count``).
+Foxglove: Layouts, Import from file. :func:`layout` is pure: a JSON-able dict.
 """
 
 from __future__ import annotations
@@ -18,7 +18,15 @@ PLOT_PANEL = "Plot!radarcli-targets"
 
 #: The 3D panel's topics and their settings.
 SCENE_TOPICS: dict[str, dict[str, Any]] = {
-    "/radar/grid": {"visible": True, "colorMode": "rgba-fields", "frameLocked": True},
+    "/radar/grid": {
+        "visible": True,
+        "colorMode": "colormap",
+        "colorField": "level",
+        "colorMap": "turbo",
+        "minValue": 0,
+        "maxValue": 255,
+        "frameLocked": True,
+    },
     "/radar/targets/points": {
         "visible": True,
         "pointSize": 8,

@@ -12,14 +12,15 @@ Each cell holds the **largest** colour level of the image pixels whose centre
 ``(r cos az, r sin az)`` falls into it (so a car's peak pixel survives however many pixels
 share its cell), and a cell of the field of view that no pixel centre falls into (near
 range, where cells are finer than the azimuth grid) takes its nearest pixel. The other
-cells (centre outside the field of view or the range, and no pixel centre) are
-transparent.
+cells (centre outside the field of view or the range, and no pixel centre) are level 0.
 
-Cell layout, 5 bytes (``cell_stride``): ``red``, ``green``, ``blue``, ``alpha`` (uint8, the
-colour of :data:`radarcli.io.foxglove_image.TURBO_PALETTE`, alpha 0 outside the field of
-view, so Foxglove's 3D panel shows the same colours as the Image panel without settings:
-its ``rgba-fields`` colour mode) and ``level`` (uint8, the colour level: dB through
-:class:`~radarcli.io.foxglove_image.ColourScale`).
+Cells are one byte, the uint8 field ``level``: the colour level of
+:class:`~radarcli.io.foxglove_image.ColourScale` (dB = ``low_db + level * step_db``), 0 outside
+the field of view. Foxglove's 3D panel colours a grid's first field with its turbo colour map
+over the field type's range, 0..255 for uint8, by default: the same colours as the Image
+panel's PNG (:data:`~radarcli.io.foxglove_image.TURBO_PALETTE`), without settings. (Cells of
+red, green, blue, alpha and level, shown in the panel's ``rgba-fields`` mode, would make the
+outside transparent, but cost five times the bytes: 1 ms a cycle more to write.)
 """
 
 from __future__ import annotations
@@ -31,20 +32,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from radarcli.io.foxglove_image import TURBO_PALETTE
-
 MAX_CELLS_PER_SIDE = 1024
 _UINT8 = 1  # foxglove.NumericType.UINT8
-GRID_FIELDS = [
-    {"name": name, "offset": i, "type": _UINT8}
-    for i, name in enumerate(("red", "green", "blue", "alpha", "level"))
-]
-CELL_STRIDE = len(GRID_FIELDS)
-#: (256, 5) the cell bytes of each level: its colour, opaque, and the level itself.
-_CELL_OF_LEVEL = np.concatenate(
-    [TURBO_PALETTE, np.full((256, 1), 255, np.uint8), np.arange(256, dtype=np.uint8)[:, None]],
-    axis=1,
-)
+GRID_FIELDS = [{"name": "level", "offset": 0, "type": _UINT8}]
+CELL_STRIDE = 1
 
 
 @dataclass(frozen=True)
@@ -54,8 +45,8 @@ class GridPlan:
     ``y_min_m``: y of the grid's corner; ``pixel_order``: flat pixel indices grouped by
     cell; ``group_starts``: where each cell's group starts; ``group_cells``: the flat
     cell of each group; ``fill_cells``/``fill_pixels``: cells without a pixel centre and
-    their nearest pixel; ``inside``: (rows, columns) bool, the cells shown (of the field of
-    view, or with a pixel centre); ``hidden_cells``: the flat indices of the others.
+    their nearest pixel; ``inside``: (rows, columns) bool, the cells with image data (of the
+    field of view, or with a pixel centre); the others are 0.
     """
 
     cell_m: float
@@ -69,7 +60,6 @@ class GridPlan:
     fill_cells: NDArray[np.intp]
     fill_pixels: NDArray[np.intp]
     inside: NDArray[np.bool_]
-    hidden_cells: NDArray[np.intp]
 
     def to_dict(self) -> dict[str, Any]:
         """The geometry as written into ``/radar/pipeline`` (``grid``)."""
@@ -94,10 +84,8 @@ class GridPlan:
         return grid.reshape(self.rows, self.columns)
 
     def cells(self, image_levels: NDArray[np.uint8]) -> NDArray[np.uint8]:
-        """(rows, columns, 5) uint8 cell data (red, green, blue, alpha, level)."""
-        out = np.take(_CELL_OF_LEVEL, self.levels(image_levels).reshape(-1), axis=0)
-        out[self.hidden_cells, 3] = 0
-        return out.reshape(self.rows, self.columns, CELL_STRIDE)
+        """(rows, columns, 1) uint8 cell data (``level``) of one (bins, A) level image."""
+        return self.levels(image_levels)[..., None]
 
 
 def _extent(range_m: NDArray[np.float64], azimuth_deg: NDArray[np.float64]) -> tuple[float, ...]:
@@ -154,7 +142,6 @@ def grid_plan(
         fill_cells=fill,
         fill_pixels=ri * len(azimuth_deg) + ai,
         inside=inside,
-        hidden_cells=np.flatnonzero(~inside.ravel()),
     )
 
 

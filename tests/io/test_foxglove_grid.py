@@ -46,14 +46,12 @@ def test_a_hot_pixel_lands_in_its_cell(bin_: int, angle: int) -> None:
     assert (grid[~plan.inside] == 0).all()
 
 
-def test_cells_carry_the_palette_and_transparency() -> None:
-    from radarcli.io.foxglove_image import TURBO_PALETTE
-
+def test_cells_are_the_levels_zero_outside() -> None:
     plan = grid_plan(RANGE_M[:40], AZIMUTH_DEG[::10])
-    levels = np.random.default_rng(0).integers(0, 256, plan.image_shape).astype(np.uint8)
+    levels = np.random.default_rng(0).integers(1, 256, plan.image_shape).astype(np.uint8)
     cells = plan.cells(levels)
-    np.testing.assert_array_equal(cells[..., 4], plan.levels(levels))
-    np.testing.assert_array_equal(cells[..., :3], TURBO_PALETTE[cells[..., 4]])
-    np.testing.assert_array_equal(cells[..., 3], np.where(plan.inside, 255, 0))
+    assert cells.shape == (plan.rows, plan.columns, 1) and cells.flags.c_contiguous
+    np.testing.assert_array_equal(cells[..., 0], plan.levels(levels))
+    assert (cells[..., 0][plan.inside] > 0).all() and (cells[..., 0][~plan.inside] == 0).all()
     with pytest.raises(ValueError, match="image shape"):
         plan.levels(levels[1:])

@@ -120,19 +120,18 @@ def test_pipeline_message_documents_the_colour_scale_and_grid(tmp_path: Path) ->
 
 
 def test_grid_cells_are_the_image_levels(tmp_path: Path) -> None:
-    """Every cell in the field of view holds the level of a pixel of the image; the
-    cell of each pixel holds at least that pixel's level (the maximum of its pixels)."""
+    """Every cell holds the level of a pixel of the image or 0; the cell of each pixel
+    holds at least that pixel's level (the maximum of its pixels)."""
     path = tmp_path / "out.mcap"
     images = _write(path, 2)
     grids = _messages(path, "foxglove.Grid")
     assert len(grids) == 2
     for img, g in zip(images, grids, strict=True):
-        assert g["frame_id"] == "radar" and g["cell_stride"] == 5
-        assert g["row_stride"] == 5 * g["column_count"]
-        assert {f["type"] for f in g["fields"]} == {"UINT8"}
-        assert [f["name"] for f in g["fields"]] == ["red", "green", "blue", "alpha", "level"]
+        assert g["frame_id"] == "radar" and g["cell_stride"] == 1
+        assert g["row_stride"] == g["column_count"]
+        assert g["fields"] == [{"name": "level", "offset": 0, "type": "UINT8"}]
         cols, cell = g["column_count"], g["cell_size"]["x"]
-        cells = np.frombuffer(base64.b64decode(g["data"]), np.uint8).reshape(-1, cols, 5)
+        level = np.frombuffer(base64.b64decode(g["data"]), np.uint8).reshape(-1, cols)
         levels = db_to_levels(img, SCALE)
         y0 = g["pose"]["position"]["y"]
         az = np.radians(AZIMUTH_DEG)
@@ -140,13 +139,11 @@ def test_grid_cells_are_the_image_levels(tmp_path: Path) -> None:
             for j in range(ANGLES):
                 x, y = r * math.cos(az[j]), r * math.sin(az[j])
                 cx, cy = int(x // cell), int((y - y0) // cell)
-                if cx < cols and cy < cells.shape[0]:
-                    assert cells[cy, cx, 4] >= levels[i, j]
-        lit = cells[..., 3] == 255
-        assert set(np.unique(cells[lit, 4])) <= set(np.unique(levels))
-        np.testing.assert_array_equal(cells[..., :3], TURBO_PALETTE[cells[..., 4]])
-        assert not lit[0, 0]  # the corner (0, y_min) lies outside the +-20 deg wedge
-        assert lit[cells.shape[0] // 2, cols // 2]  # boresight, mid range
+                if cx < cols and cy < level.shape[0]:
+                    assert level[cy, cx] >= levels[i, j]
+        assert set(np.unique(level)) <= set(np.unique(levels)) | {0}
+        assert level[0, 0] == 0  # the corner (0, y_min) lies outside the +-20 deg wedge
+        assert level[level.shape[0] // 2, cols // 2] > 0  # boresight, mid range
 
 
 def test_same_bytes_run_to_run(tmp_path: Path) -> None:

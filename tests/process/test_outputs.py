@@ -167,7 +167,8 @@ def test_mcap_grid_is_hot_at_the_cars(outputs: dict[str, Path]) -> None:
     assert (grid["frame_id"], grid["pose"]["position"]["x"]) == ("radar", 0.0)
     assert y0 == pytest.approx(-rows.max() * np.sin(np.radians(60.0)))
     cells = np.frombuffer(base64.b64decode(grid["data"]), np.uint8)
-    level = cells.reshape(-1, grid["column_count"], 5)[..., 4]
+    assert [f["name"] for f in grid["fields"]] == ["level"] and grid["cell_stride"] == 1
+    level = cells.reshape(-1, grid["column_count"])
     truth = _last(messages, "/ground_truth/targets")["objects"]
     assert {o["object_id"] for o in truth} == {"vehicle1", "vehicle2"}
     for o in truth:
