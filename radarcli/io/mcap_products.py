@@ -59,6 +59,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from radarcli import __version__
 from radarcli.io import foxglove_scene as scene
@@ -110,8 +111,31 @@ def _number_or_null(value: float) -> float | None:
     return None if math.isnan(value) else value
 
 
+_ENCODE = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+
+
 def _dumps(obj: Any) -> bytes:
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+    """Compact JSON bytes (no NaN: JSON has none); one encoder for every message."""
+    return _ENCODE(obj).encode()
+
+
+#: The constant part of every point cloud message, as JSON (after the timestamp).
+_POINTS_TAIL = _dumps(
+    {
+        "frame_id": FRAME_ID,
+        "pose": scene.pose(0.0, 0.0),
+        "point_stride": POINT_STRIDE,
+        "fields": _POINT_FIELDS,
+    }
+)[1:-1]
+
+
+def points_message(stamp: dict[str, int], points: NDArray[np.float32]) -> tuple[bytes, ...]:
+    """The foxglove.PointCloud JSON of (n, 6) little-endian float32 ``points`` (x, y, z,
+    power, snr, radial_velocity), in pieces: the bytes of :func:`with_data` of the message
+    dict, with its constant part encoded once."""
+    head = b'{"timestamp":{"sec":%d,"nsec":%d},' % (stamp["sec"], stamp["nsec"])
+    return (head + _POINTS_TAIL + b',"data":"', base64.b64encode(points.data), b'"}')
 
 
 def with_data(message: dict[str, Any], data: bytes | memoryview) -> tuple[bytes, ...]:
@@ -167,11 +191,6 @@ def truth_scene(stamp: dict[str, int], truth: Any, lifetime_ns: int) -> dict[str
                         rgba=(*TRUTH_RGBA[:3], 1.0),
                     )
                 ],
-                metadata={
-                    "range_m": f"{o.range_m:.3f}",
-                    "azimuth_deg": f"{o.azimuth_deg:.3f}",
-                    "radial_velocity_mps": f"{o.radial_velocity_mps:.3f}",
-                },
             )
             for o in truth
         ]
@@ -357,11 +376,4 @@ class McapProductWriter(ProductWriter):
         pts = np.zeros((len(tg), len(_POINT_NAMES)), dtype="<f4")
         pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
         pts[:, 5] = tg.radial_velocity
-        message = {
-            "timestamp": stamp,
-            "frame_id": FRAME_ID,
-            "pose": scene.pose(0.0, 0.0),
-            "point_stride": POINT_STRIDE,
-            "fields": _POINT_FIELDS,
-        }
-        self._add("/radar/targets/points", t, with_data(message, pts.data))
+        self._add("/radar/targets/points", t, points_message(stamp, pts))

@@ -44,6 +44,30 @@ def test_with_data_is_the_json_encoding(data: bytes) -> None:
     assert got == json.dumps(want, separators=(",", ":")).encode()
 
 
+@pytest.mark.parametrize("n", [0, 1, 17])
+def test_points_message_is_the_json_encoding(n: int) -> None:
+    from radarcli.io.mcap_products import points_message
+
+    pts = np.random.default_rng(n).normal(size=(n, 6)).astype("<f4")
+    stamp = {"sec": 1_167_609_600, "nsec": 50_000_000}
+    got = b"".join(points_message(stamp, pts))
+    want = {
+        "timestamp": stamp,
+        "frame_id": "radar",
+        "pose": {
+            "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        },
+        "point_stride": 24,
+        "fields": [
+            {"name": name, "offset": 4 * i, "type": 7}
+            for i, name in enumerate(["x", "y", "z", "power", "snr", "radial_velocity"])
+        ],
+        "data": base64.b64encode(pts.tobytes()).decode(),
+    }
+    assert got == json.dumps(want, separators=(",", ":")).encode()
+
+
 def _messages(path: Path, schema_name: str) -> list[dict[str, Any]]:
     """The messages of ``schema_name``, decoded and checked by the official readers."""
     return [p for _, name, p in decode_file(path) if name == schema_name]
