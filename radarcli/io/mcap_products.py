@@ -55,6 +55,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import re
 from pathlib import Path
 from typing import IO, Any
 
@@ -65,6 +66,7 @@ from radarcli import __version__
 from radarcli.io import foxglove_scene as scene
 from radarcli.io.foxglove_grid import GridPlan, grid_plan
 from radarcli.io.foxglove_image import ColourScale, db_to_levels, indexed_png
+from radarcli.io.mcap_codec import TruthObject
 from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.products import ProductWriter
 from radarcli.io.schemas import schema_bytes
@@ -162,8 +164,15 @@ def host_transform(stamp: dict[str, int], x_m: float) -> dict[str, Any]:
     }
 
 
-def truth_scene(stamp: dict[str, int], truth: Any, lifetime_ns: int) -> dict[str, Any]:
-    """The foxglove.SceneUpdate of one cycle's ground truth: a box and a label per object."""
+def _truth_label(o: Any) -> str:
+    return f"{o.object_id} {o.range_m:.1f} m"
+
+
+def truth_scene(
+    stamp: dict[str, int], truth: Any, lifetime_ns: int, *, label: str | None = None
+) -> dict[str, Any]:
+    """The foxglove.SceneUpdate of one cycle's ground truth: a box and a label per object
+    (``label``: the text of every label instead of "id range")."""
     length, width, height = TRUTH_BOX_M
     return scene.scene_update(
         [
@@ -187,7 +196,7 @@ def truth_scene(stamp: dict[str, int], truth: Any, lifetime_ns: int) -> dict[str
                         o.x_m,
                         o.y_m,
                         height + 0.5,
-                        f"{o.object_id} {o.range_m:.1f} m",
+                        _truth_label(o) if label is None else label,
                         rgba=(*TRUTH_RGBA[:3], 1.0),
                     )
                 ],
@@ -195,6 +204,91 @@ def truth_scene(stamp: dict[str, int], truth: Any, lifetime_ns: int) -> dict[str
             for o in truth
         ]
     )
+
+
+def _json_inner(text: str) -> str:
+    """JSON text of a string without its quotes (escaped as ``json`` escapes it)."""
+    return _ENCODE(text)[1:-1]
+
+
+class JsonTemplate:
+    """The compact JSON of a message dict whose ``slots`` vary per message, encoded once.
+
+    ``message`` holds each slot's sentinel value (from ``slots``: name -> a sentinel
+    whose JSON text occurs nowhere else); :meth:`fill` returns the JSON text with every
+    occurrence of a sentinel replaced by the given JSON text (``float.__repr__`` of a
+    float, :func:`_json_inner` of a string: what ``json`` itself writes), which equals
+    ``_dumps`` of the message with those values, at a fraction of the cost.
+    """
+
+    def __init__(self, message: dict[str, Any], slots: dict[str, Any]) -> None:
+        text = _ENCODE(message)
+        # a string slot is matched (and filled) inside its quotes: it may be part of a string
+        names = {
+            _ENCODE(v)[1:-1] if isinstance(v, str) else _ENCODE(v): k for k, v in slots.items()
+        }
+        parts = re.split("(" + "|".join(re.escape(t) for t in names) + ")", text)
+        self._literals = parts[0::2]
+        self._names = [names[p] for p in parts[1::2]]
+
+    def fill(self, values: dict[str, str]) -> str:
+        """The JSON text with each slot's JSON ``values[name]``."""
+        out = [self._literals[0]]
+        for name, literal in zip(self._names, self._literals[1:], strict=True):
+            out.append(values[name])
+            out.append(literal)
+        return "".join(out)
+
+
+# sentinels of the templates' slots: JSON texts that occur nowhere else in the messages
+_SEC, _NSEC, _X, _Y = 3_141_592_653, 271_828_182, 1_234_567.125, -7_654_321.375
+_ID, _LABEL = "\x01id\x01", "\x01label\x01"
+_SLOTS: dict[str, Any] = {"sec": _SEC, "nsec": _NSEC, "id": _ID, "x": _X, "y": _Y, "label": _LABEL}
+
+
+def _truth_entity_template(lifetime_ns: int) -> JsonTemplate | None:
+    """The template of one truth entity, or None if a sentinel collides with a constant
+    of the message (checked on a probe: the template must give ``_dumps``'s bytes)."""
+    obj = TruthObject(_ID, _X, _Y, 1.0, 0.0, 0.0)
+    (entity,) = truth_scene({"sec": _SEC, "nsec": _NSEC}, [obj], lifetime_ns, label=_LABEL)[
+        "entities"
+    ]
+    template = JsonTemplate(entity, _SLOTS)
+    probe = (TruthObject('a "b"', -3.25, 17.0, 17.3, 100.8, 0.0),)
+    stamp = {"sec": 12, "nsec": 34}
+    ok = truth_scene_json(stamp, probe, template) == _dumps(truth_scene(stamp, probe, lifetime_ns))
+    return template if ok else None
+
+
+_TF_TEMPLATE = JsonTemplate(
+    host_transform({"sec": _SEC, "nsec": _NSEC}, _X), {"sec": _SEC, "nsec": _NSEC, "x": _X}
+)
+
+
+def truth_scene_json(stamp: dict[str, int], truth: Any, template: JsonTemplate) -> bytes:
+    """``_dumps(truth_scene(stamp, truth, lifetime_ns))``, from the entity ``template`` of
+    that lifetime (:func:`_truth_entity_template`)."""
+    sec, nsec = str(stamp["sec"]), str(stamp["nsec"])
+    entities = [
+        template.fill(
+            {
+                "sec": sec,
+                "nsec": nsec,
+                "id": _json_inner(o.object_id),
+                "x": float.__repr__(float(o.x_m)),
+                "y": float.__repr__(float(o.y_m)),
+                "label": _json_inner(_truth_label(o)),
+            }
+        )
+        for o in truth
+    ]
+    return ('{"deletions":[],"entities":[' + ",".join(entities) + "]}").encode()
+
+
+def host_transform_json(stamp: dict[str, int], x_m: float) -> bytes:
+    """``_dumps(host_transform(stamp, x_m))``, from a template."""
+    values = {"sec": str(stamp["sec"]), "nsec": str(stamp["nsec"]), "x": float.__repr__(float(x_m))}
+    return _TF_TEMPLATE.fill(values).encode()
 
 
 class McapProductWriter(ProductWriter):
@@ -228,6 +322,7 @@ class McapProductWriter(ProductWriter):
         self._truth_lifetime_ns = 0  # no known period: until replaced
         if isinstance(period_s, int | float) and math.isfinite(period_s) and period_s > 0:
             self._truth_lifetime_ns = round(TRUTH_LIFETIME_CYCLES * period_s * 1e9)
+        self._truth_template = _truth_entity_template(self._truth_lifetime_ns)
 
     def _open(self, tmp: Path) -> None:
         self._stream = open(tmp, "wb")  # closed in _close
@@ -322,7 +417,8 @@ class McapProductWriter(ProductWriter):
             self._t0_s = t
         if self.host_speed_mps is not None:
             assert self._t0_s is not None
-            self._add("/tf", t, host_transform(stamp, self.host_speed_mps * (t - self._t0_s)))
+            x_m = self.host_speed_mps * (t - self._t0_s)
+            self._add("/tf", t, host_transform_json(stamp, x_m))
         if self.image:
             self._write_image(result, t)
         self._write_targets(result, t, stamp)
@@ -336,7 +432,11 @@ class McapProductWriter(ProductWriter):
                     "objects": [_truth_fields(o) for o in truth],
                 },
             )
-            self._add("/ground_truth/scene", t, truth_scene(stamp, truth, self._truth_lifetime_ns))
+            if self._truth_template is None:
+                scene_json = _dumps(truth_scene(stamp, truth, self._truth_lifetime_ns))
+            else:
+                scene_json = truth_scene_json(stamp, truth, self._truth_template)
+            self._add("/ground_truth/scene", t, scene_json)
 
     def _write_targets(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
         tg = result.targets

@@ -68,6 +68,38 @@ def test_points_message_is_the_json_encoding(n: int) -> None:
     assert got == json.dumps(want, separators=(",", ":")).encode()
 
 
+@pytest.mark.parametrize("lifetime_ns", [0, 75_000_000, 1_500_000_000, 271_828_182])
+def test_truth_scene_and_tf_templates_are_the_json_encoding(lifetime_ns: int) -> None:
+    """The templates give json's bytes, for odd ids, negative and integer coordinates;
+    a lifetime that collides with a sentinel falls back to json."""
+    from radarcli.io.mcap_codec import TruthObject
+    from radarcli.io.mcap_products import (
+        _dumps,
+        _truth_entity_template,
+        host_transform,
+        host_transform_json,
+        truth_scene,
+        truth_scene_json,
+    )
+
+    truth = (
+        TruthObject("car", 40.0, 2.0, 40.05, 2.86, 0.5),
+        TruthObject('tr"uck\\é', -0.0, -3, 3.0, -90.0, -1.0),
+        TruthObject("x", 1e-9, 123456.789, 123456.789, 90.0, 0.0),
+    )
+    stamp = {"sec": 1_167_609_600, "nsec": 50_000_000}
+    template = _truth_entity_template(lifetime_ns)
+    if lifetime_ns == 271_828_182:  # the nsec sentinel
+        assert template is None
+        return
+    assert template is not None
+    for objs in (truth, truth[:1], ()):
+        want = _dumps(truth_scene(stamp, objs, lifetime_ns))
+        assert truth_scene_json(stamp, objs, template) == want
+    for x in (0.0, 22.0 * 0.05, -1.5e-7, 1234567.125):
+        assert host_transform_json(stamp, x) == _dumps(host_transform(stamp, x))
+
+
 def _messages(path: Path, schema_name: str) -> list[dict[str, Any]]:
     """The messages of ``schema_name``, decoded and checked by the official readers."""
     return [p for _, name, p in decode_file(path) if name == schema_name]
