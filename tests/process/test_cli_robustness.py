@@ -158,8 +158,11 @@ def test_signal_stops_cleanly(tmp_path: Path, sig: signal.Signals, code: int) ->
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics")
-@pytest.mark.parametrize("suffix", [".h5", ".mcap"])
-@pytest.mark.parametrize("limit_kib", [60, 400, 700])
+@pytest.mark.parametrize(
+    ("suffix", "limit_kib"),
+    # the whole output: HDF5 1.75 MB, MCAP 406 KiB (so 380 fails in its last chunk or summary)
+    [(".h5", 60), (".h5", 400), (".h5", 700), (".mcap", 60), (".mcap", 200), (".mcap", 380)],
+)
 def test_output_that_cannot_be_written_is_one_line_and_nothing_left(
     scenes: dict[str, Path], tmp_path: Path, suffix: str, limit_kib: int
 ) -> None:
