@@ -87,10 +87,15 @@ def test_hdf5_without_image(outputs: dict[str, Path]) -> None:
         np.testing.assert_array_equal(a["azimuth"].values, b["azimuth"].values)
 
 
+_DECODED: dict[Path, list[tuple[str, str, dict[str, Any]]]] = {}
+
+
 def _mcap_messages(path: Path) -> list[tuple[str, str, dict[str, Any]]]:
     """(topic, schema name, payload) of every message, decoded from the file alone by the
-    official readers (tests/_foxglove_official.py)."""
-    return decode_file(path)
+    official readers (tests/_foxglove_official.py); once per file."""
+    if path not in _DECODED:
+        _DECODED[path] = decode_file(path)
+    return _DECODED[path]
 
 
 def test_mcap_validates_and_streams(outputs: dict[str, Path]) -> None:
