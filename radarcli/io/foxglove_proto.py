@@ -6,11 +6,13 @@ record holds the ``FileDescriptorSet`` of its message (the message's ``.proto`` 
 its dependencies), which is how Foxglove, ``mcap-protobuf-support`` or any protobuf
 library decodes them from the file alone. The other channels stay JSON.
 
-Why binary for these two (200 highway cycles, 256 x 401 images, CPU time per cycle of the
-image path's encoding and the chunks' zstd): JSON must carry bytes as base64, which costs
-the encoding itself and hides the bytes' structure from zstd: 32 kB and 1.7-1.9 ms a
-cycle, against 23 kB and 1.3 ms as protobuf with the PNG stored uncompressed (zstd
-compresses it better, and faster, than deflate would).
+Why binary for these two (200 highway cycles, 256 x 401 images; CPU time per cycle of the
+levels, the PNG, the grid cells and the chunks' zstd level 1): JSON must carry bytes as base64,
+which costs its own pass and hides the bytes' structure from zstd: 19.3 kB and 1.31-1.36 ms a
+cycle (18.6 kB, 1.42-1.49 ms with the PNG deflated), against 15.9 kB and 1.07-1.11 ms as
+protobuf with the PNG stored uncompressed (zstd compresses it better, and faster, than
+deflate). The price: the ``protobuf`` and ``foxglove-schemas-protobuf`` packages, and 45 ms
+to import them (only with images).
 """
 
 from __future__ import annotations

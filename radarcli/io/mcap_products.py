@@ -42,7 +42,7 @@ radarcli):
     that leaves the field of view disappears.
 
 Why protobuf for the image and the grid, JSON for the rest: see
-:mod:`radarcli.io.foxglove_proto` (base64 in JSON costs a third more bytes and time on the
+:mod:`radarcli.io.foxglove_proto` (base64 in JSON costs a fifth more bytes and time on the
 bulk; the small channels stay readable with ``json`` alone).
 
 Chunks are zstd level 1 (:mod:`radarcli.io.mcap_writer`): about 10 % bigger
