@@ -4,9 +4,9 @@ Geometry (frame ``radar``, x forward, y left, ROS REP 103): square cells of ``ce
 default the range bin spacing, made coarser if a side would exceed
 :data:`MAX_CELLS_PER_SIDE` cells) covering x in ``0 .. max range`` and y from
 ``max range * sin(min azimuth)`` to ``max range * sin(max azimuth)`` (azimuths clipped to
-+-90 deg). The grid's corner (``pose``) is at ``(0, y_min)``; column ``i`` is
-``x = (i + 1/2) cell_m``, row ``j`` is ``y = y_min + (j + 1/2) cell_m`` (Foxglove's
-row-major, y-major order).
++-90 deg). The grid's corner (``pose``) is at ``(0, y_min, GRID_Z_M)`` (just below the
+targets); column ``i`` is ``x = (i + 1/2) cell_m``, row ``j`` is ``y = y_min + (j + 1/2)
+cell_m`` (Foxglove's row-major, y-major order).
 
 Each cell holds the **largest** colour level of the image pixels whose centre
 ``(r cos az, r sin az)`` falls into it (so a car's peak pixel survives however many pixels
@@ -33,6 +33,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 MAX_CELLS_PER_SIDE = 1024
+#: Height of the grid's plane, m: just below the targets' and boxes' z = 0, so that the 3D
+#: panel draws them on top of it.
+GRID_Z_M = -0.05
 _UINT8 = 1  # foxglove.NumericType.UINT8
 GRID_FIELDS = [{"name": "level", "offset": 0, "type": _UINT8}]
 CELL_STRIDE = 1
@@ -67,6 +70,7 @@ class GridPlan:
             "cell_m": self.cell_m,
             "x_min_m": 0.0,
             "y_min_m": self.y_min_m,
+            "z_m": GRID_Z_M,
             "rows": self.rows,
             "columns": self.columns,
             "fields": [f["name"] for f in GRID_FIELDS],

@@ -25,7 +25,7 @@ from foxglove_schemas_protobuf.Grid_pb2 import Grid
 from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 
-from radarcli.io.foxglove_grid import GRID_FIELDS, GridPlan
+from radarcli.io.foxglove_grid import GRID_FIELDS, GRID_Z_M, GridPlan
 
 #: The protobuf message classes by schema name.
 MESSAGE_CLASSES: dict[str, Any] = {
@@ -70,6 +70,7 @@ class GridEncoder:
             cell_stride=len(GRID_FIELDS),
         )
         tmpl.pose.position.y = plan.y_min_m
+        tmpl.pose.position.z = GRID_Z_M
         tmpl.pose.orientation.w = 1.0
         tmpl.cell_size.x = tmpl.cell_size.y = plan.cell_m
         for f in GRID_FIELDS:

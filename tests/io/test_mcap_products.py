@@ -173,6 +173,7 @@ def test_pipeline_message_documents_the_colour_scale_and_grid(tmp_path: Path) ->
     assert grid["cell_m"] == pytest.approx(5.0)  # the range bin spacing
     assert grid["y_min_m"] == pytest.approx(-75.0 * math.sin(math.radians(20.0)))
     assert (grid["columns"], grid["rows"]) == (15, 11)
+    assert grid["z_m"] == -0.05
 
 
 def test_grid_cells_are_the_image_levels(tmp_path: Path) -> None:

@@ -170,6 +170,7 @@ def test_mcap_grid_is_hot_at_the_cars(outputs: dict[str, Path]) -> None:
     cell, y0 = grid["cell_size"]["x"], grid["pose"]["position"]["y"]
     assert cell == pytest.approx(rows[0] - rows[1])  # the range bin spacing
     assert (grid["frame_id"], grid["pose"]["position"]["x"]) == ("radar", 0.0)
+    assert grid["pose"]["position"]["z"] == pytest.approx(-0.05)  # below the targets
     assert y0 == pytest.approx(-rows.max() * np.sin(np.radians(60.0)))
     cells = np.frombuffer(base64.b64decode(grid["data"]), np.uint8)
     assert [f["name"] for f in grid["fields"]] == ["level"] and grid["cell_stride"] == 1
