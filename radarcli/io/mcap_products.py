@@ -37,9 +37,10 @@ radarcli):
     with ``map`` as the 3D panel's display frame the road stands still and the host moves.
 ``/ground_truth/scene`` (foxglove.SceneUpdate)
     The same ground truth for the 3D panel: per object a translucent green box of a car's
-    size (:data:`TRUTH_BOX_M`) on the ground at its x, y and a label with its id and range
-    (:mod:`radarcli.io.foxglove_scene`). Each entity lives 1.5 cycle periods, so an object
-    that leaves the field of view disappears.
+    size (:data:`radarcli.io.foxglove_json.TRUTH_BOX_M`) on the ground at its x, y and a
+    label with its id and range (:mod:`radarcli.io.foxglove_scene`). Each entity lives 1.5
+    cycle periods, so an object that leaves the field of view disappears. The JSON of
+    this and of the other small Foxglove channels: :mod:`radarcli.io.foxglove_json`.
 
 Why protobuf for the image and the grid, JSON for the rest: see
 :mod:`radarcli.io.foxglove_proto` (base64 in JSON costs a fifth more bytes and time on the
@@ -52,42 +53,34 @@ the writer's time per cycle.
 
 from __future__ import annotations
 
-import base64
-import json
 import math
-import re
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from radarcli import __version__
 from radarcli.io import foxglove_scene as scene
 from radarcli.io.foxglove_grid import GridPlan, grid_plan
 from radarcli.io.foxglove_image import ColourScale, db_to_levels, indexed_png
-from radarcli.io.mcap_codec import TruthObject
+from radarcli.io.foxglove_json import (
+    FRAME_ID,
+    POINT_NAMES,
+    TRUTH_LIFETIME_CYCLES,
+    dumps,
+    host_transform_json,
+    points_message,
+    truth_entity_template,
+    truth_scene,
+    truth_scene_json,
+)
 from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.products import ProductWriter
 from radarcli.io.schemas import schema_bytes
 from radarcli.products import CycleResult
 
-FRAME_ID = "radar"
 CHUNK_SIZE_BYTES = 4 * 1024 * 1024
 ZSTD_LEVEL = 1
-_FLOAT32 = 7  # foxglove.NumericType.FLOAT32
-_POINT_NAMES = ("x", "y", "z", "power", "snr", "radial_velocity")
-_POINT_FIELDS = [
-    {"name": name, "offset": 4 * i, "type": _FLOAT32} for i, name in enumerate(_POINT_NAMES)
-]
-POINT_STRIDE = 4 * len(_POINT_NAMES)
-#: Ground-truth box: length (x), width (y), height (z) in m, a car's size.
-TRUTH_BOX_M = (4.5, 1.8, 1.5)
-#: Ground-truth colour (RGBA, 0..1): translucent green (the tracks have their own colour).
-TRUTH_RGBA = (0.2, 0.9, 0.3, 0.5)
-#: Lifetime of a ground-truth entity, in cycle periods.
-TRUTH_LIFETIME_CYCLES = 1.5
-
 _TOPICS = {
     "/radar/pipeline": "radarcli.Pipeline",
     "/radar/targets": "radarcli.TargetList",
@@ -111,184 +104,6 @@ def _truth_fields(obj: Any) -> dict[str, Any]:
 def _number_or_null(value: float) -> float | None:
     """A float for JSON, None (``null``) for NaN, which JSON cannot hold."""
     return None if math.isnan(value) else value
-
-
-_ENCODE = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
-
-
-def _dumps(obj: Any) -> bytes:
-    """Compact JSON bytes (no NaN: JSON has none); one encoder for every message."""
-    return _ENCODE(obj).encode()
-
-
-#: The constant part of every point cloud message, as JSON (after the timestamp).
-_POINTS_TAIL = _dumps(
-    {
-        "frame_id": FRAME_ID,
-        "pose": scene.pose(0.0, 0.0),
-        "point_stride": POINT_STRIDE,
-        "fields": _POINT_FIELDS,
-    }
-)[1:-1]
-
-
-def points_message(stamp: dict[str, int], points: NDArray[np.float32]) -> tuple[bytes, ...]:
-    """The foxglove.PointCloud JSON of (n, 6) little-endian float32 ``points`` (x, y, z,
-    power, snr, radial_velocity), in pieces: the bytes of :func:`with_data` of the message
-    dict, with its constant part encoded once."""
-    head = b'{"timestamp":{"sec":%d,"nsec":%d},' % (stamp["sec"], stamp["nsec"])
-    return (head + _POINTS_TAIL + b',"data":"', base64.b64encode(points.data), b'"}')
-
-
-def with_data(message: dict[str, Any], data: bytes | memoryview) -> tuple[bytes, ...]:
-    """The JSON of ``message`` plus a last field ``"data"`` (base64 of ``data``), in pieces
-    to concatenate (:meth:`McapWriter.add_message` takes them as they are).
-
-    The same bytes as ``_dumps`` of the message with ``data`` added, built without
-    passing the base64 string through ``json``: base64's alphabet (``A-Z a-z 0-9 + / =``)
-    needs no escaping in a JSON string, so neither json nor a concatenation scans it.
-    """
-    head = _dumps(message)
-    sep = b',"data":"' if message else b'"data":"'
-    return (head[:-1] + sep, base64.b64encode(data), b'"}')
-
-
-def host_transform(stamp: dict[str, int], x_m: float) -> dict[str, Any]:
-    """The foxglove.FrameTransform ``map`` -> ``radar`` of a host ``x_m`` along map's +x."""
-    return {
-        "timestamp": stamp,
-        "parent_frame_id": "map",
-        "child_frame_id": FRAME_ID,
-        "translation": {"x": float(x_m), "y": 0.0, "z": 0.0},
-        "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-    }
-
-
-def _truth_label(o: Any) -> str:
-    return f"{o.object_id} {o.range_m:.1f} m"
-
-
-def truth_scene(
-    stamp: dict[str, int], truth: Any, lifetime_ns: int, *, label: str | None = None
-) -> dict[str, Any]:
-    """The foxglove.SceneUpdate of one cycle's ground truth: a box and a label per object
-    (``label``: the text of every label instead of "id range")."""
-    length, width, height = TRUTH_BOX_M
-    return scene.scene_update(
-        [
-            scene.entity(
-                stamp,
-                FRAME_ID,
-                f"truth/{o.object_id}",
-                lifetime_ns=lifetime_ns,
-                cubes=[
-                    scene.cube(
-                        o.x_m,
-                        o.y_m,
-                        length_m=length,
-                        width_m=width,
-                        height_m=height,
-                        rgba=TRUTH_RGBA,
-                    )
-                ],
-                texts=[
-                    scene.text(
-                        o.x_m,
-                        o.y_m,
-                        height + 0.5,
-                        _truth_label(o) if label is None else label,
-                        rgba=(*TRUTH_RGBA[:3], 1.0),
-                    )
-                ],
-            )
-            for o in truth
-        ]
-    )
-
-
-def _json_inner(text: str) -> str:
-    """JSON text of a string without its quotes (escaped as ``json`` escapes it)."""
-    return _ENCODE(text)[1:-1]
-
-
-class JsonTemplate:
-    """The compact JSON of a message dict whose ``slots`` vary per message, encoded once.
-
-    ``message`` holds each slot's sentinel value (from ``slots``: name -> a sentinel
-    whose JSON text occurs nowhere else); :meth:`fill` returns the JSON text with every
-    occurrence of a sentinel replaced by the given JSON text (``float.__repr__`` of a
-    float, :func:`_json_inner` of a string: what ``json`` itself writes), which equals
-    ``_dumps`` of the message with those values, at a fraction of the cost.
-    """
-
-    def __init__(self, message: dict[str, Any], slots: dict[str, Any]) -> None:
-        text = _ENCODE(message)
-        # a string slot is matched (and filled) inside its quotes: it may be part of a string
-        names = {
-            _ENCODE(v)[1:-1] if isinstance(v, str) else _ENCODE(v): k for k, v in slots.items()
-        }
-        parts = re.split("(" + "|".join(re.escape(t) for t in names) + ")", text)
-        self._literals = parts[0::2]
-        self._names = [names[p] for p in parts[1::2]]
-
-    def fill(self, values: dict[str, str]) -> str:
-        """The JSON text with each slot's JSON ``values[name]``."""
-        out = [self._literals[0]]
-        for name, literal in zip(self._names, self._literals[1:], strict=True):
-            out.append(values[name])
-            out.append(literal)
-        return "".join(out)
-
-
-# sentinels of the templates' slots: JSON texts that occur nowhere else in the messages
-_SEC, _NSEC, _X, _Y = 3_141_592_653, 271_828_182, 1_234_567.125, -7_654_321.375
-_ID, _LABEL = "\x01id\x01", "\x01label\x01"
-_SLOTS: dict[str, Any] = {"sec": _SEC, "nsec": _NSEC, "id": _ID, "x": _X, "y": _Y, "label": _LABEL}
-
-
-def _truth_entity_template(lifetime_ns: int) -> JsonTemplate | None:
-    """The template of one truth entity, or None if a sentinel collides with a constant
-    of the message (checked on a probe: the template must give ``_dumps``'s bytes)."""
-    obj = TruthObject(_ID, _X, _Y, 1.0, 0.0, 0.0)
-    (entity,) = truth_scene({"sec": _SEC, "nsec": _NSEC}, [obj], lifetime_ns, label=_LABEL)[
-        "entities"
-    ]
-    template = JsonTemplate(entity, _SLOTS)
-    probe = (TruthObject('a "b"', -3.25, 17.0, 17.3, 100.8, 0.0),)
-    stamp = {"sec": 12, "nsec": 34}
-    ok = truth_scene_json(stamp, probe, template) == _dumps(truth_scene(stamp, probe, lifetime_ns))
-    return template if ok else None
-
-
-_TF_TEMPLATE = JsonTemplate(
-    host_transform({"sec": _SEC, "nsec": _NSEC}, _X), {"sec": _SEC, "nsec": _NSEC, "x": _X}
-)
-
-
-def truth_scene_json(stamp: dict[str, int], truth: Any, template: JsonTemplate) -> bytes:
-    """``_dumps(truth_scene(stamp, truth, lifetime_ns))``, from the entity ``template`` of
-    that lifetime (:func:`_truth_entity_template`)."""
-    sec, nsec = str(stamp["sec"]), str(stamp["nsec"])
-    entities = [
-        template.fill(
-            {
-                "sec": sec,
-                "nsec": nsec,
-                "id": _json_inner(o.object_id),
-                "x": float.__repr__(float(o.x_m)),
-                "y": float.__repr__(float(o.y_m)),
-                "label": _json_inner(_truth_label(o)),
-            }
-        )
-        for o in truth
-    ]
-    return ('{"deletions":[],"entities":[' + ",".join(entities) + "]}").encode()
-
-
-def host_transform_json(stamp: dict[str, int], x_m: float) -> bytes:
-    """``_dumps(host_transform(stamp, x_m))``, from a template."""
-    values = {"sec": str(stamp["sec"]), "nsec": str(stamp["nsec"]), "x": float.__repr__(float(x_m))}
-    return _TF_TEMPLATE.fill(values).encode()
 
 
 class McapProductWriter(ProductWriter):
@@ -322,7 +137,7 @@ class McapProductWriter(ProductWriter):
         self._truth_lifetime_ns = 0  # no known period: until replaced
         if isinstance(period_s, int | float) and math.isfinite(period_s) and period_s > 0:
             self._truth_lifetime_ns = round(TRUTH_LIFETIME_CYCLES * period_s * 1e9)
-        self._truth_template = _truth_entity_template(self._truth_lifetime_ns)
+        self._truth_template = truth_entity_template(self._truth_lifetime_ns)
 
     def _open(self, tmp: Path) -> None:
         self._stream = open(tmp, "wb")  # closed in _close
@@ -376,7 +191,7 @@ class McapProductWriter(ProductWriter):
             log_time=ns,
             publish_time=ns,
             sequence=self._seq[topic],
-            data=_dumps(payload) if isinstance(payload, dict) else payload,
+            data=dumps(payload) if isinstance(payload, dict) else payload,
         )
         self._seq[topic] += 1
 
@@ -433,7 +248,7 @@ class McapProductWriter(ProductWriter):
                 },
             )
             if self._truth_template is None:
-                scene_json = _dumps(truth_scene(stamp, truth, self._truth_lifetime_ns))
+                scene_json = dumps(truth_scene(stamp, truth, self._truth_lifetime_ns))
             else:
                 scene_json = truth_scene_json(stamp, truth, self._truth_template)
             self._add("/ground_truth/scene", t, scene_json)
@@ -473,7 +288,7 @@ class McapProductWriter(ProductWriter):
                 ],
             },
         )
-        pts = np.zeros((len(tg), len(_POINT_NAMES)), dtype="<f4")
+        pts = np.zeros((len(tg), len(POINT_NAMES)), dtype="<f4")
         pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
         pts[:, 5] = tg.radial_velocity
         self._add("/radar/targets/points", t, points_message(stamp, pts))

@@ -19,7 +19,8 @@ from mcap.reader import NonSeekingReader, make_reader
 from PIL import Image
 
 from radarcli.io.foxglove_image import TURBO_PALETTE, ColourScale, db_to_levels, levels_to_db
-from radarcli.io.mcap_products import FRAME_ID, McapProductWriter, with_data
+from radarcli.io.foxglove_json import FRAME_ID, with_data
+from radarcli.io.mcap_products import McapProductWriter
 from radarcli.io.schemas import schema_bytes
 from radarcli.products import CycleResult, TargetList
 
@@ -46,7 +47,7 @@ def test_with_data_is_the_json_encoding(data: bytes) -> None:
 
 @pytest.mark.parametrize("n", [0, 1, 17])
 def test_points_message_is_the_json_encoding(n: int) -> None:
-    from radarcli.io.mcap_products import points_message
+    from radarcli.io.foxglove_json import points_message
 
     pts = np.random.default_rng(n).normal(size=(n, 6)).astype("<f4")
     stamp = {"sec": 1_167_609_600, "nsec": 50_000_000}
@@ -72,15 +73,15 @@ def test_points_message_is_the_json_encoding(n: int) -> None:
 def test_truth_scene_and_tf_templates_are_the_json_encoding(lifetime_ns: int) -> None:
     """The templates give json's bytes, for odd ids, negative and integer coordinates;
     a lifetime that collides with a sentinel falls back to json."""
-    from radarcli.io.mcap_codec import TruthObject
-    from radarcli.io.mcap_products import (
-        _dumps,
-        _truth_entity_template,
+    from radarcli.io.foxglove_json import (
+        dumps,
         host_transform,
         host_transform_json,
+        truth_entity_template,
         truth_scene,
         truth_scene_json,
     )
+    from radarcli.io.mcap_codec import TruthObject
 
     truth = (
         TruthObject("car", 40.0, 2.0, 40.05, 2.86, 0.5),
@@ -88,16 +89,16 @@ def test_truth_scene_and_tf_templates_are_the_json_encoding(lifetime_ns: int) ->
         TruthObject("x", 1e-9, 123456.789, 123456.789, 90.0, 0.0),
     )
     stamp = {"sec": 1_167_609_600, "nsec": 50_000_000}
-    template = _truth_entity_template(lifetime_ns)
+    template = truth_entity_template(lifetime_ns)
     if lifetime_ns == 271_828_182:  # the nsec sentinel
         assert template is None
         return
     assert template is not None
     for objs in (truth, truth[:1], ()):
-        want = _dumps(truth_scene(stamp, objs, lifetime_ns))
+        want = dumps(truth_scene(stamp, objs, lifetime_ns))
         assert truth_scene_json(stamp, objs, template) == want
     for x in (0.0, 22.0 * 0.05, -1.5e-7, 1234567.125):
-        assert host_transform_json(stamp, x) == _dumps(host_transform(stamp, x))
+        assert host_transform_json(stamp, x) == dumps(host_transform(stamp, x))
 
 
 def _messages(path: Path, schema_name: str) -> list[dict[str, Any]]:
