@@ -273,6 +273,7 @@ def test_mcap_tracks_and_their_scene_at_the_cars(outputs: dict[str, Path]) -> No
         (box,), (label,), (arrow,) = e["cubes"], e["texts"], e["arrows"]
         assert abs(box["pose"]["position"]["x"] - 50.0) < 1.5
         assert label["text"].startswith("track ")
+        assert arrow["pose"]["position"]["x"] == box["pose"]["position"]["x"]
     targets = _last(messages, "/radar/targets")["targets"]
     assert sorted(t["track_id"] for t in targets if t["track_id"] >= 0) == sorted(
         t["track_id"] for t in tracks if t["target_index"] >= 0
