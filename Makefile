@@ -30,6 +30,7 @@ demo: $(VENV)/.installed
 	@echo "== 2/5 process it with the proposed pipeline (unitary transform + time averaging)"
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.proposed.h5 --force
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.proposed.mcap --force
+	$(BIN)/radarcli foxglove-layout -o $(DEMO_DIR)/radarcli-layout.json --force
 	@echo "== 3/5 and with conventional MUSIC"
 	$(BIN)/radarcli process $(DEMO_DIR)/side-by-side.mcap -o $(DEMO_DIR)/side-by-side.conventional.h5 --pipeline conventional --force
 	@echo "== 4/5 look at the result: the last cycle's targets, a quick-look figure"
@@ -41,7 +42,8 @@ demo: $(VENV)/.installed
 	@echo "demo: files in $(DEMO_DIR)/:"
 	@echo "  side-by-side.mcap               the simulated recording (ADC cycles + ground truth)"
 	@echo "  side-by-side.proposed.h5        radar images + targets (xarray: engine='h5netcdf')"
-	@echo "  side-by-side.proposed.mcap      the same for Foxglove (Image panel: /radar/image)"
+	@echo "  side-by-side.proposed.mcap      the same for Foxglove (colour image, bird's-eye grid, truth)"
+	@echo "  radarcli-layout.json            its Foxglove layout (Layouts, Import from file)"
 	@echo "  side-by-side.conventional.h5    conventional MUSIC, for comparison"
 	@echo "  side-by-side.proposed.png       radar image, targets over time, ground truth"
 

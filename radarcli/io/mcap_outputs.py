@@ -6,11 +6,11 @@ the target lists share their chunks with the images, so an index would not save 
 
 from __future__ import annotations
 
-import base64
-import binascii
 import json
 import math
+import struct
 import warnings
+import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from radarcli.errors import RecordingError, UsageError
+from radarcli.errors import RadarcliError, RecordingError, UsageError
 from radarcli.io.hdf5_products import image_reference
 from radarcli.io.process_outputs import (
     TRACK_COLUMNS,
@@ -56,15 +56,21 @@ _MCAP_TRUTH_FIELDS = {
     "y_m": "y",
     "radial_velocity_mps": "radial_velocity",
 }
-_INT_COLUMNS = {"cycle", "cluster_size", "track_id", "status"}
+_INT_COLUMNS = {"cycle", "cluster_size", "track_id", "status", "target_index"}
 
 
-def _messages(path: Path, topics: set[str]) -> Iterator[tuple[str, Any, int]]:
-    """``(topic, decoded JSON, log time ns)`` of ``topics`` in file order (one linear pass)."""
+def _messages(
+    path: Path, topics: set[str], raw: frozenset[str] = frozenset()
+) -> Iterator[tuple[str, Any, int]]:
+    """``(topic, decoded JSON, log time ns)`` of ``topics`` in file order (one linear pass);
+    the messages of ``raw`` topics (protobuf) come as their bytes."""
     from radarcli.io import mcap_scan
 
     with mcap_scan.open_binary(path) as stream:
         for topic, message in mcap_scan.iter_topic_messages(path, stream, topics):
+            if topic in raw:
+                yield topic, bytes(message.data), message.log_time
+                continue
             try:
                 obj = json.loads(message.data)
             except (UnicodeDecodeError, json.JSONDecodeError) as err:
@@ -107,6 +113,22 @@ def has_topic(path: Path, topic: str) -> bool:
     from radarcli.io import mcap_scan
 
     return mcap_scan.overview(path).message_counts.get(topic, 0) > 0
+
+
+def has_tracks(path: Path) -> bool:
+    """Whether the output has ``/radar/tracks`` messages from a tracker (not ``"none"``)."""
+    from radarcli.io import mcap_scan
+
+    view = mcap_scan.overview(path)
+    if view.message_counts.get(TRACKS_TOPIC, 0) == 0:
+        return False
+    first = mcap_scan.first_message(view, PIPELINE_TOPIC)
+    try:
+        pipe = json.loads(first.data) if first is not None else {}
+        tracking = (pipe.get("pipeline") or {}).get("tracking") or {}
+    except (AttributeError, ValueError):
+        tracking = {}
+    return tracking.get("tracker") != "none"
 
 
 def _number(path: Path, topic: str, field: str, value: Any) -> float:
@@ -191,8 +213,29 @@ def truth(path: Path, select: CycleSelection) -> Iterator[Columns]:
 
 
 def tracks(path: Path, select: CycleSelection) -> Iterator[Columns]:
-    """Track columns of ``/radar/tracks``."""
-    return blocks(path, TRACKS_TOPIC, select, lambda obj: _track_rows(path, obj))
+    """Track columns of ``/radar/tracks``; ``target_index`` as in the HDF5 output, the row
+    of the target in the whole target list (the message has its index in its cycle's)."""
+    start = start_ns(path)
+    offsets: dict[int, int] = {}  # cycle -> targets of the cycles before it
+    seen = 0
+    for topic, obj, log_ns in _messages(path, {TARGETS_TOPIC, TRACKS_TOPIC}):
+        cycle = _cycle(path, topic, obj, log_ns)
+        offset = offsets.setdefault(cycle, seen)
+        if topic == TARGETS_TOPIC:
+            targets = obj.get("targets")
+            seen = offset + (len(targets) if isinstance(targets, list) else 0)
+            continue
+        time_s = (log_ns - start) / 1e9
+        if not select.mask(np.array([cycle]), np.array([time_s]))[0]:
+            continue
+        block = _track_rows(path, obj)
+        n = len(next(iter(block.values()))) if block else 0
+        if n == 0:
+            continue
+        if "target_index" in block:
+            ti = block["target_index"]
+            block["target_index"] = np.where(ti >= 0, ti + offset, -1)
+        yield {"cycle": np.full(n, cycle, dtype=np.int64), "time": np.full(n, time_s), **block}
 
 
 def _track_rows(path: Path, obj: dict[str, Any]) -> Columns:
@@ -239,9 +282,10 @@ def _status_code(path: Path, item: Any) -> Any:
 def image(p: Path, cycle: int | None) -> CycleImage:
     pipe: dict[str, Any] | None = None
     start: int | None = None
-    pending: tuple[int, dict[str, Any]] | None = None  # an image waiting for its cycle
-    found: tuple[int, int, dict[str, Any]] | None = None  # (cycle, log time, image)
-    for topic, obj, log_ns in _messages(p, {PIPELINE_TOPIC, IMAGE_TOPIC, TARGETS_TOPIC}):
+    pending: tuple[int, bytes] | None = None  # an image waiting for its cycle
+    found: tuple[int, int, bytes] | None = None  # (cycle, log time, image message)
+    topics = {PIPELINE_TOPIC, IMAGE_TOPIC, TARGETS_TOPIC}
+    for topic, obj, log_ns in _messages(p, topics, raw=frozenset({IMAGE_TOPIC})):
         if topic == PIPELINE_TOPIC:
             pipe = obj
         elif topic == IMAGE_TOPIC:
@@ -264,25 +308,44 @@ def image(p: Path, cycle: int | None) -> CycleImage:
 
 
 def _decode_mcap_image(
-    p: Path, pipe: dict[str, Any], found: tuple[int, int, dict[str, Any]], start_ns: int
+    p: Path, pipe: dict[str, Any], found: tuple[int, int, bytes], start_ns: int
 ) -> CycleImage:
-    cycle, log_ns, msg = found
+    """The dB image of a ``foxglove.CompressedImage`` (an indexed PNG of colour levels).
+
+    Each level is the dB value at its centre (within ``step_db / 2``, 0.1 dB by
+    default) of the ``image_colour_scale`` in ``/radar/pipeline``; level 0 (at or
+    below the scale's low end: MUSIC's 0 dB of a bin with no wave) is NaN, as in
+    the HDF5 image.
+    """
+    from radarcli.io.foxglove_image import ColourScale, levels_to_db
+    from radarcli.io.foxglove_proto import MESSAGE_CLASSES
+
+    cycle, log_ns, data = found
     rows = np.asarray(pipe.get("image_rows_range_m") or [], dtype=np.float64)
     cols = np.asarray(pipe.get("image_cols_azimuth_deg") or [], dtype=np.float64)
-    encoding = msg.get("encoding")
-    if encoding != "32FC1":
-        raise RecordingError(f"{p}: {IMAGE_TOPIC}: encoding {encoding!r} is not 32FC1")
     try:
-        data = base64.b64decode(msg.get("data", ""), validate=True)
-    except (binascii.Error, TypeError) as err:
-        raise RecordingError(f"{p}: {IMAGE_TOPIC}: data is not base64 ({err})") from None
-    h, w = msg.get("height"), msg.get("width")
-    if (h, w) != (rows.size, cols.size) or len(data) != 4 * rows.size * cols.size:
+        msg = MESSAGE_CLASSES["foxglove.CompressedImage"].FromString(data)
+    except Exception as err:  # protobuf's DecodeError
         raise RecordingError(
-            f"{p}: {IMAGE_TOPIC}: image {h} x {w} ({len(data)} bytes) does not match the "
-            f"axes of {PIPELINE_TOPIC} ({rows.size} x {cols.size})"
+            f"{p}: {IMAGE_TOPIC}: not a foxglove.CompressedImage ({err})"
+        ) from None
+    if msg.format != "png":
+        raise RecordingError(f"{p}: {IMAGE_TOPIC}: format {msg.format!r} is not png")
+    levels = png_levels(bytes(msg.data), source=f"{p}: {IMAGE_TOPIC}")
+    if levels.shape != (rows.size, cols.size):
+        raise RecordingError(
+            f"{p}: {IMAGE_TOPIC}: image {levels.shape[0]} x {levels.shape[1]} does not match "
+            f"the axes of {PIPELINE_TOPIC} ({rows.size} x {cols.size})"
         )
-    img = np.frombuffer(data, dtype="<f4").reshape(rows.size, cols.size)
+    cs = pipe.get("image_colour_scale") or {}
+    try:
+        scale = ColourScale(float(cs["low_db"]), float(cs["high_db"]))
+    except (KeyError, TypeError, ValueError, RadarcliError):
+        raise RecordingError(
+            f"{p}: {PIPELINE_TOPIC}: image_colour_scale = {cs!r} has no valid low_db, high_db"
+        ) from None
+    img = levels_to_db(levels, scale).astype(np.float32)
+    img[levels == 0] = np.nan
     # Rows far first, columns left first: reorder to ascending range and azimuth.
     order_r, order_a = np.argsort(rows), np.argsort(cols)
     method = (pipe.get("pipeline") or {}).get("method", "")
@@ -291,6 +354,53 @@ def _decode_mcap_image(
         time_s=(log_ns - start_ns) / 1e9,
         range_m=rows[order_r],
         azimuth_deg=cols[order_a],
-        image_db=np.ascontiguousarray(img[order_r][:, order_a]).astype(np.float32),
+        image_db=np.ascontiguousarray(img[order_r][:, order_a]),
         reference=image_reference(str(method))[1],
     )
+
+
+def png_levels(png: bytes, *, source: str) -> NDArray[np.uint8]:
+    """The (rows, cols) palette indices of an 8-bit indexed PNG (no interlace; row filters
+    None, Sub or Up, as :func:`radarcli.io.foxglove_image.indexed_png` writes Sub)."""
+    if png[:8] != b"\x89PNG\r\n\x1a\n":
+        raise RecordingError(f"{source}: image data is not a PNG")
+    pos, header, idat = 8, b"", []
+    while pos + 8 <= len(png):
+        (n,) = struct.unpack(">I", png[pos : pos + 4])
+        chunk, body = png[pos + 4 : pos + 8], png[pos + 8 : pos + 8 + n]
+        pos += 12 + n
+        if chunk == b"IHDR":
+            header = body
+        elif chunk == b"IDAT":
+            idat.append(body)
+        elif chunk == b"IEND":
+            break
+    if len(header) != 13:
+        raise RecordingError(f"{source}: PNG without an IHDR chunk")
+    w, h, depth, colour, _, _, interlace = struct.unpack(">IIBBBBB", header)
+    if (depth, colour, interlace) != (8, 3, 0):
+        raise RecordingError(
+            f"{source}: PNG of bit depth {depth}, colour type {colour}, interlace {interlace}: "
+            "expected 8-bit indexed colour (3), not interlaced"
+        )
+    try:
+        raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8)
+    except zlib.error as err:
+        raise RecordingError(f"{source}: PNG data does not inflate ({err})") from None
+    if raw.size != h * (w + 1):
+        raise RecordingError(f"{source}: PNG data of {raw.size} bytes for {h} x {w} pixels")
+    rows = raw.reshape(h, w + 1)
+    out = np.empty((h, w), dtype=np.uint8)
+    for i in range(h):
+        row_filter, line = int(rows[i, 0]), rows[i, 1:]
+        if row_filter == 0:
+            out[i] = line
+        elif row_filter == 1:  # Sub: each byte plus its left neighbour, mod 256
+            out[i] = np.cumsum(line, dtype=np.uint8)
+        elif row_filter == 2:  # Up: plus the byte above
+            out[i] = line + (out[i - 1] if i else np.uint8(0))
+        else:
+            raise RecordingError(
+                f"{source}: PNG row {i} uses filter {row_filter} (not None, Sub or Up)"
+            )
+    return out

@@ -1,16 +1,23 @@
 """MCAP output of ``radarcli process``.
 
-Channels (all JSON messages with their JSON Schema embedded, so Foxglove and
-any MCAP reader decode them without radarcli):
+Channels (JSON messages with their JSON Schema embedded, and two protobuf channels with
+their ``FileDescriptorSet`` embedded, so Foxglove and any MCAP reader decode them without
+radarcli):
 
 ``/radar/pipeline`` (radarcli.Pipeline)
     One message: resolved configuration and the image axes.
-``/radar/image`` (foxglove.RawImage, 32FC1)
-    One per cycle: the spectrum in dB, rows = range (far at the top), columns
-    = azimuth (left first), so Foxglove's Image panel shows a bird's-eye view;
-    values keep 12 mantissa bits (:mod:`radarcli.io.precision`).
-    This is the only copy of the bulk image: the axes live once in
-    ``/radar/pipeline`` instead of a second, radarcli-specific image message.
+``/radar/image`` (foxglove.CompressedImage, protobuf, PNG)
+    One per cycle: the spectrum in dB as a colour image that Foxglove's Image panel shows
+    as it is: rows = range (far at the top, so range increases upwards as in the paper's
+    Fig. 6), columns = azimuth (left, positive, first); an 8-bit indexed PNG whose colours
+    are the turbo map over the fixed dB range of ``image_colour_scale`` in
+    ``/radar/pipeline`` (:mod:`radarcli.io.foxglove_image`). The exact float values are
+    in the HDF5 output; here a colour level is the dB value within half a step
+    (``step_db / 2``, 0.1 dB by default).
+``/radar/grid`` (foxglove.Grid, protobuf)
+    One per cycle: the same image resampled to square Cartesian cells in frame
+    ``radar`` for Foxglove's 3D panel, a bird's-eye view (:mod:`radarcli.io.foxglove_grid`;
+    geometry in ``grid`` of ``/radar/pipeline``).
 ``/radar/targets`` (radarcli.TargetList)
     One per cycle: range, azimuth, x, y, power, SNR, radial velocity and
     cluster size of every target. JSON has no NaN, so a radial velocity that
@@ -21,8 +28,29 @@ any MCAP reader decode them without radarcli):
     estimated: binary data, so no JSON limit). This repeats the target list on
     purpose: it is a few dozen bytes per target, and the 3D panel only
     understands Foxglove's schemas.
+``/radar/tracks`` (radarcli.TrackList)
+    One per cycle: every live track (id, status, filtered x, y, vx, vy, range, azimuth,
+    radial velocity, the index of its target this cycle); targets carry ``track_id``.
+``/radar/tracks/scene`` (foxglove.SceneUpdate)
+    The confirmed and coasting tracks for the 3D panel: a box, a ``track <id>`` label and a
+    velocity arrow each (:mod:`radarcli.io.mcap_tracks`).
 ``/ground_truth/targets`` (radarcli.GroundTruth)
     Copied through from a simulated input.
+``/tf`` (foxglove.FrameTransform)
+    Only when the input knows the host's motion (a simulated recording's
+    ``host_speed_mps``): one per cycle, ``map`` -> ``radar``, the radar at
+    ``x = host_speed_mps * (t - t0)`` along +x of ``map`` (t0: the first cycle), so that
+    with ``map`` as the 3D panel's display frame the road stands still and the host moves.
+``/ground_truth/scene`` (foxglove.SceneUpdate)
+    The same ground truth for the 3D panel: per object a translucent green box of a car's
+    size (:data:`radarcli.io.foxglove_json.TRUTH_BOX_M`) on the ground at its x, y and a
+    label with its id and range (:mod:`radarcli.io.foxglove_scene`). Each entity lives 1.5
+    cycle periods, so an object that leaves the field of view disappears. The JSON of
+    this and of the other small Foxglove channels: :mod:`radarcli.io.foxglove_json`.
+
+Why protobuf for the image and the grid, JSON for the rest: see
+:mod:`radarcli.io.foxglove_proto` (base64 in JSON costs a fifth more bytes and time on the
+bulk; the small channels stay readable with ``json`` alone).
 
 Chunks are zstd level 1 (:mod:`radarcli.io.mcap_writer`): about 10 % bigger
 than the ``mcap`` library's level 3 and 2.5 times faster, which is most of
@@ -31,42 +59,55 @@ the writer's time per cycle.
 
 from __future__ import annotations
 
-import base64
-import dataclasses
-import json
 import math
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from radarcli import __version__
+from radarcli.io import foxglove_scene as scene
+from radarcli.io.foxglove_grid import GridPlan, grid_plan
+from radarcli.io.foxglove_image import ColourScale, db_to_levels, indexed_png
+from radarcli.io.foxglove_json import (
+    FRAME_ID,
+    POINT_NAMES,
+    TRUTH_LIFETIME_CYCLES,
+    dumps,
+    host_transform_json,
+    points_message,
+    truth_entity_template,
+    truth_scene,
+    truth_scene_json,
+)
+from radarcli.io.mcap_tracks import track_list_message, track_scene
 from radarcli.io.mcap_writer import McapWriter
-from radarcli.io.precision import round_mantissa
 from radarcli.io.products import ProductWriter
 from radarcli.io.schemas import schema_bytes
 from radarcli.products import CycleResult
 
-FRAME_ID = "radar"
 CHUNK_SIZE_BYTES = 4 * 1024 * 1024
 ZSTD_LEVEL = 1
-_FLOAT32 = 7  # foxglove.NumericType.FLOAT32
-_POINT_NAMES = ("x", "y", "z", "power", "snr", "radial_velocity")
-_POINT_FIELDS = [
-    {"name": name, "offset": 4 * i, "type": _FLOAT32} for i, name in enumerate(_POINT_NAMES)
-]
-POINT_STRIDE = 4 * len(_POINT_NAMES)
+_TOPICS = {
+    "/radar/pipeline": "radarcli.Pipeline",
+    "/radar/targets": "radarcli.TargetList",
+    "/radar/targets/points": "foxglove.PointCloud",
+    "/ground_truth/targets": "radarcli.GroundTruth",
+    "/ground_truth/scene": "foxglove.SceneUpdate",
+    "/radar/tracks": "radarcli.TrackList",
+    "/radar/tracks/scene": "foxglove.SceneUpdate",
+}
+_IMAGE_TOPICS = {"/radar/image": "foxglove.CompressedImage", "/radar/grid": "foxglove.Grid"}
 
 
 def _stamp(time_s: float) -> dict[str, int]:
-    ns = round(time_s * 1e9)
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+    return scene.stamp_ns(round(time_s * 1e9))
 
 
 def _truth_fields(obj: Any) -> dict[str, Any]:
-    """A ground-truth object's fields (flat scalars: no deep copy as in ``asdict``)."""
-    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    """A ground-truth object's fields, in order (flat scalars: no deep copy as in
+    ``asdict``; a dataclass's ``__dict__`` holds exactly its fields)."""
+    return dict(vars(obj))
 
 
 def _number_or_null(value: float) -> float | None:
@@ -74,71 +115,69 @@ def _number_or_null(value: float) -> float | None:
     return None if math.isnan(value) else value
 
 
-def _dumps(obj: Any) -> bytes:
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
-
-
-def image_message(stamp: dict[str, int], image: NDArray[np.float32]) -> tuple[bytes, ...]:
-    """The foxglove.RawImage JSON of one (rows, cols) little-endian float32 ``image``,
-    in pieces to concatenate (:meth:`McapWriter.add_message` takes them as they are).
-
-    The same bytes as ``_dumps`` of the message dict, built without passing the
-    ~550 kB base64 string through ``json``: base64's alphabet (``A-Z a-z 0-9 + /
-    =``) needs no escaping in a JSON string, so the encoded bytes go in as they
-    are, and neither json nor a concatenation scans or copies them.
-    """
-    if image.dtype != np.dtype("<f4") or image.ndim != 2 or not image.flags.c_contiguous:
-        raise ValueError(
-            f"image must be a C-contiguous 2-D little-endian float32 array, "
-            f"got {image.dtype} {image.shape}"
-        )
-    h, w = image.shape
-    head = _dumps(
-        {
-            "timestamp": stamp,
-            "frame_id": FRAME_ID,
-            "width": w,
-            "height": h,
-            "encoding": "32FC1",
-            "step": 4 * w,
-        }
-    )
-    return (head[:-1] + b',"data":"', base64.b64encode(image.data), b'"}')
-
-
 class McapProductWriter(ProductWriter):
-    """Streams one ``process`` output to MCAP, atomically (see ProductWriter)."""
+    """Streams one ``process`` output to MCAP, atomically (see ProductWriter).
 
-    def __init__(self, path: str | Path, **kwargs: Any) -> None:
+    ``colour_scale``: the dB range of the colour image and the grid (default
+    :class:`ColourScale`'s 0..50 dB); ``host_speed_mps``: the host's speed along its x,
+    m/s, for ``/tf`` (None: unknown, no ``/tf``); the other arguments are ProductWriter's.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        colour_scale: ColourScale | None = None,
+        host_speed_mps: float | None = None,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(path, **kwargs)
+        self.colour_scale = ColourScale() if colour_scale is None else colour_scale
+        self.host_speed_mps = host_speed_mps
+        self._t0_s: float | None = None
         self._stream: IO[bytes] | None = None
         self._writer: McapWriter | None = None
         self._channels: dict[str, int] = {}
         self._seq: dict[str, int] = {}
         self._wrote_pipeline = False
+        self._grid: GridPlan | None = None
+        self._grid_encoder: Any = None  # a foxglove_proto.GridEncoder with images
+        period_s = self.radar_config.get("cycle_period_s")
+        self._truth_lifetime_ns = 0  # no known period: until replaced
+        if isinstance(period_s, int | float) and math.isfinite(period_s) and period_s > 0:
+            self._truth_lifetime_ns = round(TRUTH_LIFETIME_CYCLES * period_s * 1e9)
+        self._truth_template = truth_entity_template(self._truth_lifetime_ns)
 
     def _open(self, tmp: Path) -> None:
         self._stream = open(tmp, "wb")  # closed in _close
         w = McapWriter(self._stream, chunk_size_bytes=CHUNK_SIZE_BYTES, zstd_level=ZSTD_LEVEL)
         w.start(profile="", library=f"radarcli {__version__}")
-        topics = {
-            "/radar/pipeline": "radarcli.Pipeline",
-            "/radar/targets": "radarcli.TargetList",
-            "/radar/targets/points": "foxglove.PointCloud",
-            "/ground_truth/targets": "radarcli.GroundTruth",
-        }
-        if self.image:
-            topics["/radar/image"] = "foxglove.RawImage"
+        topics = {**_TOPICS, **(_IMAGE_TOPICS if self.image else {})}
+        if self.host_speed_mps is not None:
+            topics["/tf"] = "foxglove.FrameTransform"
         for topic, schema in topics.items():
-            sid = w.register_schema(name=schema, encoding="jsonschema", data=schema_bytes(schema))
+            if topic in _IMAGE_TOPICS:
+                from radarcli.io import foxglove_proto  # protobuf: 45 ms to import
+
+                data = foxglove_proto.schema_data(schema)
+                sid = w.register_schema(schema, encoding="protobuf", data=data)
+                encoding = "protobuf"
+            else:
+                sid = w.register_schema(schema, encoding="jsonschema", data=schema_bytes(schema))
+                encoding = "json"
             self._channels[topic] = w.register_channel(
-                topic=topic, message_encoding="json", schema_id=sid
+                topic=topic, message_encoding=encoding, schema_id=sid
             )
             self._seq[topic] = 0
         w.add_metadata(
             "radarcli",
             {"radarcli_version": __version__, "source": self.source, "kind": "process"},
         )
+        if self.image:
+            from radarcli.io import foxglove_proto
+
+            self._grid = grid_plan(self.range_m, self.azimuth_deg)
+            self._grid_encoder = foxglove_proto.GridEncoder(self._grid, FRAME_ID)
         self._writer = w
 
     def _close(self, ok: bool) -> None:
@@ -150,8 +189,10 @@ class McapProductWriter(ProductWriter):
                 self._stream.close()
                 self._stream = None
 
-    def _add(self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...]) -> None:
-        """Add one message: a dict to encode as JSON, or the pieces of its JSON bytes."""
+    def _add(
+        self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...] | bytes
+    ) -> None:
+        """Add one message: a dict to encode as JSON, or its bytes (or their pieces)."""
         assert self._writer is not None, "write() outside the with block"
         ns = round(time_s * 1e9)
         self._writer.add_message(
@@ -159,77 +200,56 @@ class McapProductWriter(ProductWriter):
             log_time=ns,
             publish_time=ns,
             sequence=self._seq[topic],
-            data=payload if isinstance(payload, tuple) else _dumps(payload),
+            data=dumps(payload) if isinstance(payload, dict) else payload,
         )
         self._seq[topic] += 1
+
+    def _pipeline_message(self) -> dict[str, Any]:
+        return {
+            "source": self.source,
+            "radarcli_version": __version__,
+            "pipeline": self.pipeline_config,
+            "radar": self.radar_config,
+            "image_rows_range_m": self.range_m[::-1].tolist(),
+            "image_cols_azimuth_deg": self.azimuth_deg[::-1].tolist(),
+            "image_topic": "/radar/image" if self.image else None,
+            "image_units": "dB",
+            "image_colour_scale": self.colour_scale.to_dict(),
+            "grid_topic": "/radar/grid" if self.image else None,
+            "grid": None if self._grid is None else self._grid.to_dict(),
+        }
+
+    def _write_image(self, result: CycleResult, t: float) -> None:
+        if result.image_db is None:
+            raise ValueError("image output requested but the result has no image")
+        from radarcli.io.foxglove_proto import compressed_image
+
+        assert self._grid is not None and self._grid_encoder is not None
+        ns = round(t * 1e9)
+        levels = db_to_levels(result.image_db, self.colour_scale)
+        png = indexed_png(levels[::-1, ::-1])
+        self._add("/radar/image", t, compressed_image(ns, FRAME_ID, png))
+        self._add("/radar/grid", t, self._grid_encoder(ns, self._grid.cells(levels).data))
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle; ``truth`` is the input's ground truth (TruthObjects) or None."""
         t = result.time_s
         stamp = _stamp(t)
         if not self._wrote_pipeline:
-            self._add(
-                "/radar/pipeline",
-                t,
-                {
-                    "source": self.source,
-                    "radarcli_version": __version__,
-                    "pipeline": self.pipeline_config,
-                    "radar": self.radar_config,
-                    "image_rows_range_m": self.range_m[::-1].tolist(),
-                    "image_cols_azimuth_deg": self.azimuth_deg[::-1].tolist(),
-                    "image_topic": "/radar/image" if self.image else None,
-                    "image_units": "dB",
-                },
-            )
+            self._add("/radar/pipeline", t, self._pipeline_message())
             self._wrote_pipeline = True
+            self._t0_s = t
+        if self.host_speed_mps is not None:
+            assert self._t0_s is not None
+            x_m = self.host_speed_mps * (t - self._t0_s)
+            self._add("/tf", t, host_transform_json(stamp, x_m))
         if self.image:
-            if result.image_db is None:
-                raise ValueError("image output requested but the result has no image")
-            img = round_mantissa(result.image_db[::-1, ::-1]).astype("<f4", copy=False)
-            self._add("/radar/image", t, image_message(stamp, img))
-        tg = result.targets
+            self._write_image(result, t)
+        self._write_targets(result, t, stamp)
         self._add(
-            "/radar/targets",
-            t,
-            {
-                "cycle_index": int(result.index),
-                "timestamp": stamp,
-                "frame_id": FRAME_ID,
-                "targets": [
-                    {
-                        "range_m": float(tg.range[i]),
-                        "azimuth_deg": float(tg.azimuth[i]),
-                        "x_m": float(tg.x[i]),
-                        "y_m": float(tg.y[i]),
-                        "power_db": float(tg.power[i]),
-                        "snr_db": float(tg.snr[i]),
-                        "radial_velocity_mps": _number_or_null(float(tg.radial_velocity[i])),
-                        "cluster_size": int(tg.cluster_size[i]),
-                        "track_id": int(tg.track_id[i]),
-                    }
-                    for i in range(len(tg))
-                ],
-            },
+            "/radar/tracks", t, track_list_message(result.index, stamp, FRAME_ID, result.tracks)
         )
-        pts = np.zeros((len(tg), len(_POINT_NAMES)), dtype="<f4")
-        pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
-        pts[:, 5] = tg.radial_velocity
-        self._add(
-            "/radar/targets/points",
-            t,
-            {
-                "timestamp": stamp,
-                "frame_id": FRAME_ID,
-                "pose": {
-                    "position": {"x": 0.0, "y": 0.0, "z": 0.0},
-                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-                },
-                "point_stride": POINT_STRIDE,
-                "fields": _POINT_FIELDS,
-                "data": base64.b64encode(pts.tobytes()).decode("ascii"),
-            },
-        )
+        self._add("/radar/tracks/scene", t, track_scene(stamp, FRAME_ID, result.tracks))
         if truth is not None:
             self._add(
                 "/ground_truth/targets",
@@ -240,3 +260,50 @@ class McapProductWriter(ProductWriter):
                     "objects": [_truth_fields(o) for o in truth],
                 },
             )
+            if self._truth_template is None:
+                scene_json = dumps(truth_scene(stamp, truth, self._truth_lifetime_ns))
+            else:
+                scene_json = truth_scene_json(stamp, truth, self._truth_template)
+            self._add("/ground_truth/scene", t, scene_json)
+
+    def _write_targets(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
+        tg = result.targets
+        self._add(
+            "/radar/targets",
+            t,
+            {
+                "cycle_index": int(result.index),
+                "timestamp": stamp,
+                "frame_id": FRAME_ID,
+                "target_count": len(tg),
+                "targets": [
+                    {
+                        "range_m": r,
+                        "azimuth_deg": az,
+                        "x_m": x,
+                        "y_m": y,
+                        "power_db": pw,
+                        "snr_db": snr,
+                        "radial_velocity_mps": _number_or_null(v),
+                        "cluster_size": n,
+                        "track_id": k,
+                    }
+                    for r, az, x, y, pw, snr, v, n, k in zip(
+                        tg.range.tolist(),
+                        tg.azimuth.tolist(),
+                        tg.x.tolist(),
+                        tg.y.tolist(),
+                        tg.power.tolist(),
+                        tg.snr.tolist(),
+                        tg.radial_velocity.tolist(),
+                        tg.cluster_size.tolist(),
+                        tg.track_id.tolist(),
+                        strict=True,
+                    )
+                ],
+            },
+        )
+        pts = np.zeros((len(tg), len(POINT_NAMES)), dtype="<f4")
+        pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
+        pts[:, 5] = tg.radial_velocity
+        self._add("/radar/targets/points", t, points_message(stamp, pts))

@@ -67,6 +67,9 @@ TRUTH_COLUMNS: dict[str, str] = {
     "y": "m",
     "radial_velocity": "m/s",
 }
+#: Slack of ``--time-range`` bounds (s): times are seconds since the first cycle, computed
+#: from log times since 1970 (float64: 0.24 us apart in 2007).
+TIME_TOLERANCE_S = 1e-6
 #: Track status codes (``status``), as in the ``flag_meanings`` attribute.
 
 TRACK_STATUS = {0: "tentative", 1: "confirmed", 2: "coasting"}
@@ -121,7 +124,8 @@ class CycleSelection:
             return np.asarray(cycle == self.cycle)
         if self.time_range_s is not None:
             a, b = self.time_range_s
-            return np.asarray((time_s >= a) & (time_s <= b))
+            # to the microsecond: log times from an epoch carry float64 round-off (0.24 us)
+            return np.asarray((time_s >= a - TIME_TOLERANCE_S) & (time_s <= b + TIME_TOLERANCE_S))
         return np.ones(np.shape(cycle), dtype=bool)
 
 
@@ -183,7 +187,7 @@ def has_tracks(path: str | os.PathLike[str]) -> bool:
     p = Path(path)
     if output_format(p) == "hdf5":
         return hdf5_outputs.has_group(p, "tracks")
-    return mcap_outputs.has_topic(p, mcap_outputs.TRACKS_TOPIC)
+    return mcap_outputs.has_tracks(p)
 
 
 def read_tracks(path: str | os.PathLike[str], select: CycleSelection) -> Iterator[Columns]:

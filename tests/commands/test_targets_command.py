@@ -111,7 +111,7 @@ def test_tracks_table_of_an_mcap_file(tmp_path):
     assert np.isclose(obj["range_m"], 50.0)
 
 
-@pytest.mark.parametrize("name", ["mcap", "untracked.h5"])
+@pytest.mark.parametrize("name", ["untracked.h5"])
 def test_no_tracks_is_one_line_exit_2(sbs_outputs, name):
     res = _run(str(sbs_outputs[name]), "--tracks")
     assert res.exit_code == 2 and res.stdout == ""

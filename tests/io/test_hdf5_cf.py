@@ -51,7 +51,8 @@ def test_both_netcdf_engines_decode_the_output(sbs_outputs, engine):
         assert ds["time"].dtype.kind == "M"  # decoded datetimes
         assert ds["time"].attrs["axis"] == "T" and ds["time"].attrs["standard_name"] == "time"
         seconds = (ds["time"].values - ds["time"].values[0]) / np.timedelta64(1, "s")
-        np.testing.assert_allclose(seconds, 0.05 * np.arange(OUTPUT_CYCLES), atol=1e-9)
+        # to the microsecond: the log times are float64 seconds since 1970 (0.24 us apart)
+        np.testing.assert_allclose(seconds, 0.05 * np.arange(OUTPUT_CYCLES), atol=1e-6)
         img = ds["image"].values
         assert img.shape == (OUTPUT_CYCLES, 256, 1201)
         # NaN where MUSIC found no wave; in cycles after the first most bins have none

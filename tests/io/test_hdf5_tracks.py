@@ -25,7 +25,7 @@ def test_tracks_group_opens_in_xarray_and_points_at_its_targets(tmp_path: Path) 
     for name in TRACK_FIELDS:
         assert tracks[name].dims == ("track_point",)
         if name == "time":  # a CF time, decoded by xarray: its units moved to the encoding
-            assert tracks[name].encoding["units"] == "seconds since 1970-01-01T00:00:00Z"
+            assert tracks[name].encoding["units"] == "seconds since 2007-01-01T00:00:00Z"
         else:
             assert tracks[name].attrs["units"] == TRACK_UNITS[name]
     status = tracks["status"]

@@ -19,13 +19,14 @@ def test_targets_are_the_same_in_both_formats_and_at_the_cars(sbs_outputs):
     a = po.concat(po.read_targets(sbs_outputs["h5"], ALL))
     b = po.concat(po.read_targets(sbs_outputs["mcap"], ALL))
     assert set(a) == {*po.TARGET_COLUMNS, "track_id"} == set(b)
-    for name in a:
-        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
+    for name in a:  # times to the microsecond (float64 log times since 1970, 0.24 us apart)
+        atol = 1e-6 if name == "time" else 1e-9
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=atol, err_msg=name)
     last = a["cycle"] == OUTPUT_CYCLES - 1
     assert last.sum() == 2  # the two cars side by side, 50 m ahead at 0 and -4 deg
     np.testing.assert_allclose(a["range"][last], 50.0, atol=0.4)
     np.testing.assert_allclose(np.sort(a["azimuth"][last]), [-4.0, 0.0], atol=0.3)
-    np.testing.assert_allclose(a["time"][last], 0.05 * (OUTPUT_CYCLES - 1), atol=1e-9)
+    np.testing.assert_allclose(a["time"][last], 0.05 * (OUTPUT_CYCLES - 1), atol=1e-6)
 
 
 def test_selection_by_cycle_and_time(sbs_outputs):
@@ -69,22 +70,34 @@ def test_truth_of_both_formats_is_the_recordings(sbs_outputs):
 
 def test_image_is_the_same_in_both_formats(sbs_outputs):
     a = po.read_image(sbs_outputs["h5"], 12)
-    b = po.read_image(sbs_outputs["mcap"], 12)
-    assert a.cycle == b.cycle == 12 and a.time_s == pytest.approx(b.time_s) == 0.6
+    b = po.read_image(sbs_outputs["mcap"], 12)  # colour levels of 50/255 dB, 0..50 dB
+    assert a.cycle == b.cycle == 12 and a.time_s == pytest.approx(b.time_s, abs=1e-6) == 0.6
     np.testing.assert_array_equal(a.range_m, b.range_m)
     np.testing.assert_array_equal(a.azimuth_deg, b.azimuth_deg)
     assert np.all(np.diff(a.azimuth_deg) > 0) and np.all(np.diff(a.range_m) > 0)
-    # HDF5 has NaN in the bins without a wave, MCAP the 0 dB the pipeline computed there
-    # (P = a^H a / a^H a = 1 up to rounding: within 1e-6 dB)
+    # NaN where MUSIC found no wave: in the HDF5 directly, in the MCAP as colour level 0
     empty = np.isnan(a.image_db)
     assert 0.5 < empty.mean() < 1.0
-    np.testing.assert_allclose(b.image_db[empty], 0.0, atol=1e-6)
-    np.testing.assert_array_equal(a.image_db[~empty], b.image_db[~empty])
+    assert np.isnan(b.image_db[empty]).all()
+    both = ~empty & np.isfinite(b.image_db) & (a.image_db < 50.0)
+    assert both.sum() > 1000
+    # within half a colour level, plus the HDF5's 12 mantissa bits
+    np.testing.assert_allclose(b.image_db[both], a.image_db[both], atol=25 / 255 + 0.01)
     r, az = np.unravel_index(np.nanargmax(a.image_db), a.image_db.shape)
     assert abs(a.range_m[r] - 50.0) < 1.0
     assert min(abs(a.azimuth_deg[az]), abs(a.azimuth_deg[az] + 4.0)) < 1.0
     last = po.read_image(sbs_outputs["mcap"], None)
     assert last.cycle == OUTPUT_CYCLES - 1
+
+
+def test_png_filters(tmp_path):
+    from radarcli.io.foxglove_image import indexed_png
+    from radarcli.io.mcap_outputs import png_levels
+
+    levels = np.random.default_rng(1).integers(0, 256, size=(5, 7), dtype=np.uint8)
+    np.testing.assert_array_equal(png_levels(indexed_png(levels), source="x"), levels)
+    with pytest.raises(RecordingError, match="x: image data is not a PNG"):
+        png_levels(b"GIF89a", source="x")
 
 
 def test_image_of_a_missing_cycle_names_the_span(sbs_outputs):
@@ -114,7 +127,7 @@ def test_tracks_of_a_real_hdf5_output(sbs_outputs):
     targets = po.concat(po.read_targets(sbs_outputs["h5"], ALL))
     rows = t["target_index"][confirmed]
     np.testing.assert_array_equal(targets["track_id"][rows], t["track_id"][confirmed])
-    np.testing.assert_allclose(t["time"], 0.05 * (OUTPUT_CYCLES - 1), atol=1e-9)
+    np.testing.assert_allclose(t["time"], 0.05 * (OUTPUT_CYCLES - 1), atol=1e-6)
 
 
 @pytest.mark.parametrize("style", ["schema", "arrays"])
@@ -131,12 +144,20 @@ def test_tracks_of_an_mcap_file_in_the_issue_14_layout(tmp_path, style):
     assert five["track_id"].tolist() == [0] and five["status"].tolist() == [2]
 
 
+def test_tracks_of_mcap_and_hdf5_outputs_are_the_same(sbs_outputs):
+    a = po.concat(po.read_tracks(sbs_outputs["h5"], ALL))
+    b = po.concat(po.read_tracks(sbs_outputs["mcap"], ALL))
+    assert a["track_id"].size > 2 * (OUTPUT_CYCLES - 5)
+    for name in ("cycle", "track_id", "status", "target_index"):
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    for name in ("x", "y", "vx", "vy", "range", "azimuth", "radial_velocity"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
+
+
 def test_no_tracks_is_a_usage_error(sbs_outputs):
-    # the MCAP writer has no /radar/tracks yet; an HDF5 output of tracker = "none"
-    for name in ("mcap", "untracked.h5"):
-        assert not po.has_tracks(sbs_outputs[name])
-        with pytest.raises(UsageError, match="has no tracks"):
-            po.read_tracks(sbs_outputs[name], ALL)
+    assert not po.has_tracks(sbs_outputs["untracked.h5"])  # tracker = "none": an empty group
+    with pytest.raises(UsageError, match="has no tracks"):
+        po.read_tracks(sbs_outputs["untracked.h5"], ALL)
 
 
 def test_group_times_in_log_seconds_beside_a_cf_root_time(tmp_path):
