@@ -170,7 +170,7 @@ def test_kill_9_of_a_serial_batch_then_skip_existing(tmp_path: Path, drive: list
 
     code, err = _run(*args, "--skip-existing")
     assert code == 0, err
-    assert err.count("skipped") == len(done)
+    assert err.count(": skipped (") == len(done)  # not the summary line's "0 skipped"
     assert _outputs(out_dir) == {p.stem + ".h5" for p in drive}
     assert _temporaries(out_dir) == []
 
