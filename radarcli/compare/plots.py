@@ -8,6 +8,7 @@ with units and a legend.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -183,10 +184,71 @@ def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
     return _save(fig, path, force)
 
 
+def plot_track_ids(c: Comparison, path: Path, *, force: bool = False) -> Path:
+    """The paper's Fig. 8 as tracks: distance against lateral position, one panel per
+    pipeline, each confirmed track in its own colour with its id at its first point, the
+    truth beside them (grey dashed); time as markers every second on every line
+    (labelled on the truth)."""
+    fig = _figure(3.4 * len(c.runs) + 0.6, 4.8)
+    axes = fig.subplots(1, len(c.runs), squeeze=False, sharey=True, sharex=True)[0]
+    t0, t1 = c.time_span_s
+    for ax, run in zip(axes, c.runs, strict=True):
+        for tx, ty in c.truth_tracks.values():
+            ax.plot(ty, tx, "--", color="0.55", linewidth=1.2, zorder=1)
+        _truth_seconds(ax, c, t0)
+        tp = run.tracks
+        if tp is None:
+            continue
+        ids = np.unique(tp.track_id).tolist()
+        for k, tid in enumerate(ids):
+            sel = tp.track_id == tid
+            x, y, t = tp.x_m[sel], tp.y_m[sel], tp.time_s[sel]
+            colour = f"C{k % 10}"
+            ax.plot(y, x, "-", color=colour, linewidth=1.6, zorder=2)
+            whole = np.flatnonzero(np.diff(np.floor(t - t0), prepend=-1.0) > 0)
+            ax.plot(y[whole], x[whole], "o", color=colour, markersize=3.5, zorder=3)
+            ax.annotate(
+                f"{tid}", (y[0], x[0]), color=colour, fontsize=7, xytext=(3, -9),
+                textcoords="offset points",
+            )  # fmt: skip
+        ax.set_title(f"{run.name}: {len(ids)} confirmed tracks", fontsize=10)
+        ax.set_xlabel("lateral position y (m, positive left)")
+        ax.invert_xaxis()
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("distance x (m)")
+    if c.truth_tracks:
+        ys = np.concatenate([v[1] for v in c.truth_tracks.values()])
+        xs = np.concatenate([v[0] for v in c.truth_tracks.values()])
+        axes[0].set_xlim(float(ys.max()) + 6.0, float(ys.min()) - 6.0)
+        axes[0].set_ylim(max(0.0, float(xs.min()) - 15.0), float(xs.max()) + 15.0)
+    fig.suptitle(
+        f"Tracks over {Path(c.recording).name}: {c.cycles} cycles, t = {t0:.2f}..{t1:.2f} s "
+        "(dots every second; truth grey, labelled in s)",
+        fontsize=10,
+    )
+    return _save(fig, path, force)
+
+
+def _truth_seconds(ax: Any, c: Comparison, t0: float) -> None:
+    """Mark and label every whole second on each true object's path."""
+    for oid, (tx, ty) in c.truth_tracks.items():
+        t = c.truth_times.get(oid, np.zeros(0)) - t0
+        if t.size != len(tx) or t.size < 2:
+            continue
+        whole = np.flatnonzero(np.diff(np.floor(t), prepend=-1.0) > 0)
+        ax.plot(ty[whole], tx[whole], "s", color="0.55", markersize=3, zorder=1)
+        if np.hypot(np.ptp(tx), np.ptp(ty)) < 2.0:
+            continue  # an object that stays put: its labels would pile up
+        for i in whole[:: max(1, whole.size // 5)]:
+            ax.annotate(f"{t[i]:.0f} s", (ty[i], tx[i]), color="0.4", fontsize=6,
+                        xytext=(4, 2), textcoords="offset points")  # fmt: skip
+
+
 def plot_comparison(
     c: Comparison, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
 ) -> list[Path]:
-    """Write ``<stem>_spectra.FMT``, ``<stem>_image.FMT`` and ``<stem>_tracks.FMT``; return them."""
+    """Write ``<stem>_spectra.FMT``, ``<stem>_image.FMT``, ``<stem>_tracks.FMT`` (targets over
+    time) and, when a pipeline tracks, ``<stem>_fig8.FMT`` (the tracks); return them."""
     check_format(fmt)
     d = _out_dir(out_dir)
     stem = Path(c.recording).stem
@@ -195,7 +257,12 @@ def plot_comparison(
         plot_spectra(c, d / f"{stem}_spectra.{fmt}", force=force),
         plot_images(c, d / f"{stem}_image.{fmt}", force=force),
         plot_tracks(c, d / f"{stem}_tracks.{fmt}", force=force),
+        *([plot_track_ids(c, d / f"{stem}_fig8.{fmt}", force=force)] if _has_tracks(c) else []),
     ]
+
+
+def _has_tracks(c: Comparison) -> bool:
+    return any(r.tracks is not None and r.config.tracking.tracker != "none" for r in c.runs)
 
 
 def _angles(cfg: StudyConfig) -> str:

@@ -168,6 +168,8 @@ class Comparison:
     truth_tracks: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
     snapshot: PlotSnapshot | None
     time_span_s: tuple[float, float] = (0.0, 0.0)  # first and last cycle time (s)
+    #: The cycle times (s) of each true object's positions in ``truth_tracks``.
+    truth_times: dict[str, NDArray[np.float64]] = field(default_factory=dict)
 
 
 def compare_recording(
@@ -221,6 +223,7 @@ def compare_recording(
         pairs = [(i, j) for i in range(len(pipes)) for j in range(i + 1, len(pipes))]
         agree: dict[tuple[int, int], list[AgreementCycle]] = {p: [] for p in pairs}
         tracks: dict[str, tuple[list[float], list[float]]] = {}
+        truth_times: dict[str, list[float]] = {}
         snapshot: PlotSnapshot | None = None
         n_cycles = 0
         has_truth = False
@@ -255,6 +258,7 @@ def compare_recording(
                     tx, ty = tracks.setdefault(o.object_id, ([], []))
                     tx.append(o.x_m)
                     ty.append(o.y_m)
+                    truth_times.setdefault(o.object_id, []).append(cyc.time_s)
                 for k, res in enumerate(results):
                     scorers[k].add(
                         ids,
@@ -333,6 +337,7 @@ def compare_recording(
         runs=runs,
         agreements=tuple(agreement(names[i], names[j], agree[(i, j)]) for i, j in pairs),
         truth_tracks={k: (np.asarray(v[0]), np.asarray(v[1])) for k, v in tracks.items()},
+        truth_times={k: np.asarray(v, dtype=np.float64) for k, v in truth_times.items()},
         snapshot=snapshot,
         time_span_s=(last_time_s if first_time_s is None else first_time_s, last_time_s),
     )

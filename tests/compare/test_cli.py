@@ -123,11 +123,12 @@ def test_plot_writes_readable_pngs(side_by_side: Path, tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     names = sorted(p.name for p in out.iterdir())
     assert names == [
+        "side-by-side_fig8.png",
         "side-by-side_image.png",
         "side-by-side_spectra.png",
         "side-by-side_tracks.png",
     ]
-    assert sorted(r.stderr.splitlines()[-3:]) == [f"wrote {out / n}" for n in names]
+    assert sorted(r.stderr.splitlines()[-4:]) == [f"wrote {out / n}" for n in names]
     assert _png_size(out / "side-by-side_spectra.png") == (1350, 630)  # 9 x 4.2 in at 150 dpi
     w, h = _png_size(out / "side-by-side_image.png")
     assert (w, h) == (2 * 540 + 120, 690)
@@ -146,10 +147,10 @@ def test_plot_vector_formats(side_by_side: Path, tmp_path: Path, fmt: str) -> No
     r = _run("compare", str(side_by_side), "--plot", str(out), "--plot-format", fmt)
     assert r.exit_code == 0, r.output
     files = sorted(out.iterdir())
-    assert [p.suffix for p in files] == [f".{fmt}"] * 3
+    assert [p.suffix for p in files] == [f".{fmt}"] * 4
     head = {"svg": b"<?xml", "pdf": b"%PDF-"}[fmt]
     assert all(p.read_bytes().startswith(head) for p in files)
-    assert sorted(r.stderr.splitlines()[-3:]) == [f"wrote {p}" for p in files]
+    assert sorted(r.stderr.splitlines()[-4:]) == [f"wrote {p}" for p in files]
 
 
 @pytest.mark.parametrize(
