@@ -130,14 +130,16 @@ def _db_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
     "pipeline_spec",
     default="proposed",
     show_default=True,
-    help="Preset (proposed, conventional, bf, capon) or a pipeline TOML file.",
+    help="Preset (proposed, conventional, bf, capon, proposed-esprit, proposed-root-music) "
+    "or a pipeline TOML file.",
 )
 @click.option(
     "--alpha",
     type=float,
     default=None,
     help="Time-averaging forgetting factor, dimensionless, 0 <= alpha < 1; overrides the "
-    "pipeline's (proposed: 0.9; conventional, bf, capon: 0 = no averaging).",
+    "pipeline's (proposed and its grid-free variants: 0.9; conventional, bf, capon: 0 = no "
+    "averaging).",
 )
 @click.option(
     "--sources",
