@@ -25,36 +25,13 @@ from numpy.typing import NDArray
 
 from radarcli.errors import RecordingError, UsageError
 from radarcli.io.hdf5_info import is_hdf5
+from radarcli.products import TARGET_UNITS, TRACK_UNITS
 
-#: Target columns and their units (UDUNITS; "1" = dimensionless count or index).
-TARGET_COLUMNS: dict[str, str] = {
-    "cycle": "1",
-    "time": "s",
-    "range": "m",
-    "azimuth": "degree",
-    "x": "m",
-    "y": "m",
-    "power": "dB",
-    "snr": "dB",
-    "radial_velocity": "m/s",
-    "cluster_size": "1",
-}
+#: Target columns and their units (UDUNITS; "1" = dimensionless count or index): the
+#: product's fields, ``track_id`` only when the output has it.
+TARGET_COLUMNS: dict[str, str] = {k: v for k, v in TARGET_UNITS.items() if k != "track_id"}
 #: Track columns (issue 14's layout) and their units.
-
-TRACK_COLUMNS: dict[str, str] = {
-    "cycle": "1",
-    "time": "s",
-    "track_id": "1",
-    "status": "1",
-    "x": "m",
-    "y": "m",
-    "vx": "m/s",
-    "vy": "m/s",
-    "range": "m",
-    "azimuth": "degree",
-    "radial_velocity": "m/s",
-    "target_index": "1",
-}
+TRACK_COLUMNS: dict[str, str] = dict(TRACK_UNITS)
 #: Ground-truth columns and their units (``object_id`` is text).
 
 TRUTH_COLUMNS: dict[str, str] = {
