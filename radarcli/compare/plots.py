@@ -134,6 +134,15 @@ def plot_images(c: Comparison, path: Path, *, force: bool = False) -> Path:
     return _save(fig, path, force)
 
 
+def _frame_truth(ax: Any, c: Comparison) -> None:
+    """Bird's-eye limits around the true paths (6 m across, 15 m along; y positive left)."""
+    if c.truth_tracks:
+        ys = np.concatenate([v[1] for v in c.truth_tracks.values()])
+        xs = np.concatenate([v[0] for v in c.truth_tracks.values()])
+        ax.set_xlim(float(ys.max()) + 6.0, float(ys.min()) - 6.0)
+        ax.set_ylim(max(0.0, float(xs.min()) - 15.0), float(xs.max()) + 15.0)
+
+
 def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
     """Target positions over the recording, distance against lateral position (Fig. 8)."""
     fig = _figure(3.4 * len(c.runs) + 1.4, 4.8)
@@ -171,11 +180,7 @@ def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=7)
     axes[0].set_ylabel("distance x (m)")
-    if c.truth_tracks:
-        ys = np.concatenate([v[1] for v in c.truth_tracks.values()])
-        xs = np.concatenate([v[0] for v in c.truth_tracks.values()])
-        axes[0].set_xlim(float(ys.max()) + 6.0, float(ys.min()) - 6.0)
-        axes[0].set_ylim(max(0.0, float(xs.min()) - 15.0), float(xs.max()) + 15.0)
+    _frame_truth(axes[0], c)
     fig.colorbar(points, ax=list(axes), label="time since the first cycle (s)")
     fig.suptitle(
         f"Targets over {Path(c.recording).name}: {c.cycles} cycles, t = {t0:.2f}..{t1:.2f} s",
@@ -216,11 +221,7 @@ def plot_track_ids(c: Comparison, path: Path, *, force: bool = False) -> Path:
         ax.invert_xaxis()
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("distance x (m)")
-    if c.truth_tracks:
-        ys = np.concatenate([v[1] for v in c.truth_tracks.values()])
-        xs = np.concatenate([v[0] for v in c.truth_tracks.values()])
-        axes[0].set_xlim(float(ys.max()) + 6.0, float(ys.min()) - 6.0)
-        axes[0].set_ylim(max(0.0, float(xs.min()) - 15.0), float(xs.max()) + 15.0)
+    _frame_truth(axes[0], c)
     fig.suptitle(
         f"Tracks over {Path(c.recording).name}: {c.cycles} cycles, t = {t0:.2f}..{t1:.2f} s "
         "(dots every second; truth grey, labelled in s)",

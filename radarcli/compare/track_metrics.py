@@ -151,13 +151,13 @@ class TrackScorer:
 
     def result(self) -> TrackingMetrics:
         g = np.array(self._gospa, dtype=np.float64).reshape(-1, 3)
-        mean = lambda col: float(np.mean(g[:, col])) if len(g) else math.nan  # noqa: E731
+        mean = g.mean(axis=0) if len(g) else np.full(3, math.nan)  # gospa, missed, false
         return TrackingMetrics(
             cycles=self._cycles,
             objects=tuple(_object(oid, log) for oid, log in self._objects.items()),
-            gospa=mean(0),
-            gospa_missed=mean(1),
-            gospa_false=mean(2),
+            gospa=float(mean[0]),
+            gospa_missed=float(mean[1]),
+            gospa_false=float(mean[2]),
             confirmed_tracks=len(self._confirmed),
             false_tracks=len(self._confirmed - self._matched),
         )
