@@ -213,23 +213,24 @@ class Tracker:
             raise ConfigError(
                 f"tracker: times_s has shape {times.shape}, expected ({len(target_lists)},)"
             )
-        results, states = [], []
+        states, assigned, cycles = [], [], []
         for j, targets in enumerate(target_lists):
             reset = bool(resets[j]) if resets is not None else False
-            cycle = int(indices[j]) if indices is not None else state.cycles
-            out, state = self._step(targets, float(times[j]), state, reset, cycle)
-            results.append(out)
+            cycles.append(int(indices[j]) if indices is not None else state.cycles)
+            a, state = self._step(targets, float(times[j]), state, reset)
+            assigned.append(a)
             states.append(state)
-        return results, states
+        return _track_lists(states, assigned, cycles, times), states
 
     def _step(
-        self, targets: TargetList, t: float, state: TrackerState, reset: bool, cycle: int
-    ) -> tuple[TrackList, TrackerState]:
+        self, targets: TargetList, t: float, state: TrackerState, reset: bool
+    ) -> tuple[NDArray[np.intp], TrackerState]:
+        """One cycle: each resulting track's target (-1 none) and the new state."""
         cfg = self.config
         dt = t - state.time_s
         if cfg.tracker == "none":
             new = TrackerState(cycles=state.cycles + 1, time_s=t, period_s=dt)
-            return TrackList.empty(), new
+            return np.zeros(0, np.intp), new
         restart = (
             reset
             or not dt > 0
@@ -258,7 +259,7 @@ class Tracker:
             time_s=t,
             period_s=dt if math.isfinite(dt) and dt > 0 else math.nan,
         )
-        return self._track_list(new, live.assigned, cycle, t), new
+        return live.assigned, new
 
     def _associate(
         self, state: TrackerState, z: NDArray[np.float64], dt: float, free: NDArray[np.bool_]
@@ -273,28 +274,36 @@ class Tracker:
         assigned = np.full(len(state), -1, np.intp)
         if z.shape[0]:
             z_pred, H = kalman.measure(x)
-            S = kalman.innovation_covariance(P, H, self.noise_std)
-            s_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
-            d2 = kalman.gate_distances(z, z_pred, S, s_inv)
-            gate = np.where(np.isfinite(z[:, 2]), self.gate3, self.gate2)
-            cost = np.minimum(d2 - gate[None, :], 0.0)
-            tent = state.status == TRACK_TENTATIVE
-            # Established tracks first; tentative ones get the targets left over.
-            for rows in (np.nonzero(~tent)[0], np.nonzero(tent)[0]) if tent.any() else (None,):
-                left = np.nonzero(free)[0]
-                sub = cost[:, left] if rows is None else cost[rows][:, left]
-                r, c = _assign(sub)
-                assigned[r if rows is None else rows[r]] = left[c]
-                free[left[c]] = False
-            hit = np.nonzero(assigned >= 0)[0]
-            if hit.size:
-                sel = slice(None) if hit.size == len(state) else hit
-                xu, pu = kalman.update(
-                    x[sel], P[sel], z[assigned[sel]], z_pred[sel], H[sel], self.noise_std,
-                    S[sel], s_inv[sel],
-                )  # fmt: skip
-                x[sel], P[sel] = xu, pu
+            g = kalman.gate(z, z_pred, P, H, self.noise_std)
+            cost = np.minimum(g.d2 - np.where(g.has_vr, self.gate3, self.gate2), 0.0)
+            self._assign_gnn(cost, state.status == TRACK_TENTATIVE, assigned, free)
+            rows = np.nonzero(assigned >= 0)[0]
+            if rows.size:
+                cols = assigned[rows]
+                x[rows], P[rows] = kalman.update_pairs(
+                    x[rows], P[rows], g.nu[rows, cols], g.pht[rows], g.pair_inverse(rows, cols)
+                )
         return _Tracks(state.ids, state.status, x, P, state.hits, state.age, state.misses, assigned)
+
+    @staticmethod
+    def _assign_gnn(
+        cost: NDArray[np.float64],
+        tentative: NDArray[np.bool_],
+        assigned: NDArray[np.intp],
+        free: NDArray[np.bool_],
+    ) -> None:
+        """GNN on ``cost`` (tracks x targets), established tracks first: fills ``assigned``
+        (the target of each track, -1 none) and clears ``free`` of the targets taken."""
+        if not tentative.any():
+            r, c = _assign(cost)
+            assigned[r], free[c] = c, False
+            return
+        est, tent = np.nonzero(~tentative)[0], np.nonzero(tentative)[0]
+        r, c = _assign(cost[est])
+        assigned[est[r]], free[c] = c, False
+        left = np.nonzero(free)[0]
+        r, c = _assign(cost[tent][:, left])
+        assigned[tent[r]], free[left[c]] = left[c], False
 
     def _manage(self, tr: _Tracks, state: TrackerState, z: NDArray[np.float64]) -> _Tracks:
         """M-of-N confirmation, coasting, deletion of this cycle's hits and misses."""
@@ -358,25 +367,38 @@ class Tracker:
         out[ok] = np.isfinite(z[rows[ok], 2])
         return out
 
-    @staticmethod
-    def _track_list(
-        state: TrackerState, assigned: NDArray[np.intp], cycle: int, t: float
-    ) -> TrackList:
-        """The cycle's tracks; the arrays are read-only views of the state's."""
-        n = len(state)
-        x = state.x
-        rng, az, vr = kalman.polar(x)
-        return TrackList(
-            cycle=np.full(n, cycle, np.int64),
-            time=np.full(n, t, np.float64),
-            track_id=state.ids,
-            status=state.status,
-            x=x[:, 0],
-            y=x[:, 1],
-            vx=x[:, 2],
-            vy=x[:, 3],
-            range=rng,
-            azimuth=np.degrees(az),
-            radial_velocity=vr,
-            target_index=assigned.astype(np.int64),
-        )
+
+def _track_lists(
+    states: list[TrackerState],
+    assigned: list[NDArray[np.intp]],
+    cycles: list[int],
+    times: NDArray[np.float64],
+) -> list[TrackList]:
+    """The track list of each cycle of a block from the states after it (one pass over
+    the block's tracks; each list's arrays are read-only views)."""
+    sizes = [len(st) for st in states]
+    if not sum(sizes):
+        return [TrackList.empty() for _ in states]
+    x = np.concatenate([st.x for st in states])
+    rng, az, vr = kalman.polar(x)
+    cols = {
+        "cycle": np.repeat(np.asarray(cycles, dtype=np.int64), sizes),
+        "time": np.repeat(times, sizes),
+        "track_id": np.concatenate([st.ids for st in states]),
+        "status": np.concatenate([st.status for st in states]),
+        "x": x[:, 0],
+        "y": x[:, 1],
+        "vx": x[:, 2],
+        "vy": x[:, 3],
+        "range": rng,
+        "azimuth": np.degrees(az),
+        "radial_velocity": vr,
+        "target_index": np.concatenate(assigned).astype(np.int64),
+    }
+    for a in (x, *cols.values()):
+        a.flags.writeable = False
+    ends = np.cumsum(sizes).tolist()
+    return [
+        TrackList(**{k: v[lo:hi] for k, v in cols.items()})
+        for lo, hi in zip([0, *ends[:-1]], ends, strict=True)
+    ]

@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli.dsp import doppler
-from radarcli.dsp.detection import average_maps, averaged_counts, weight_power_sum
+from radarcli.dsp.detection import averaged_counts, weight_power_sum
 from radarcli.dsp.steering import steering_pinv, wave_steering
 from radarcli.radar import RadarConfig
 
@@ -85,7 +85,7 @@ class VelocityEstimator:
         b = len(fresh)
         if not self.pulse_pair:
             return VelocityBlock(None, np.ones(b)), [state] * b
-        lag = average_maps(state.lag, doppler.lag_covariance(cube), self.alpha, fresh)
+        lag = doppler.averaged_lag_covariance(state.lag, cube, self.alpha, fresh)
         counts = averaged_counts(state.cycles_averaged, state.lag is not None, fresh)
         sumsq = np.array([weight_power_sum(self.alpha, c, 2) for c in counts])
         states = [VelocityState(lag[j], counts[j]) for j in range(b)]

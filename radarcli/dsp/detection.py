@@ -187,13 +187,23 @@ def average_maps(
     out = np.empty_like(maps)
     prev = previous
     for j in range(maps.shape[0]):
-        if fresh[j] or prev is None or alpha == 0:
-            out[j] = maps[j]
-        else:
-            np.multiply(prev, alpha, out=out[j])
-            out[j] += (1.0 - alpha) * maps[j]
+        average_step(None if fresh[j] else prev, maps[j], alpha, out[j])
         prev = out[j]
     return out
+
+
+def average_step(
+    previous: NDArray[Any] | None, new: NDArray[Any], alpha: float, out: NDArray[Any]
+) -> None:
+    """One step of eq. 23 into ``out``: ``alpha previous + (1 - alpha) new``, or ``new``
+    when there is no ``previous`` (a restart) or ``alpha`` is 0 (``new`` may be ``out``)."""
+    if previous is None or alpha == 0:
+        if new is not out:
+            out[...] = new
+        return
+    scaled = (1.0 - alpha) * new
+    np.multiply(previous, alpha, out=out)
+    out += scaled
 
 
 def average_weights(alpha: float, cycles: int) -> NDArray[np.float64]:

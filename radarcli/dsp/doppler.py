@@ -13,6 +13,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from radarcli.dsp.detection import average_step
 from radarcli.errors import DspError
 
 #: Up to this many chirps the pulse-pair estimator is used, beyond it a Doppler FFT.
@@ -91,22 +92,45 @@ def lag_covariance(cube: NDArray[np.complexfloating]) -> NDArray[np.complexfloat
     velocity ``v`` contributes ``p e^{j phi} a a^H`` with ``phi`` the Doppler
     phase step, so ``w C1 w^H`` for a filter ``w`` that passes only that wave
     has the phase ``phi``.
+    """
+    return averaged_lag_covariance(None, cube, 0.0, [True] * np.shape(cube)[0])
 
-    Summed as N - 1 broadcast outer products over whole (K, K, bins) planes
-    rather than a batched matmul: each product is (K x (N-1)) @ ((N-1) x K)
-    with N - 1 = 2 on the reference radar, far too small for BLAS, and the
-    batched matmul's per-matrix loop took twice as long.
+
+def averaged_lag_covariance(
+    previous: NDArray[np.complexfloating] | None,
+    cube: NDArray[np.complexfloating],
+    alpha: float,
+    fresh: list[bool],
+) -> NDArray[np.complexfloating]:
+    """Eq. 23 over the :func:`lag_covariance` of each cycle of a block, ``(B, K, K, bins)``.
+
+    Bit-identical to ``average_maps(previous, lag_covariance(cube), alpha, fresh)``
+    (:func:`radarcli.dsp.detection.average_maps`), computed cycle by cycle: one
+    cycle's (K, K, bins) products (128 KB in complex64 for K = 8, 256 bins)
+    stay in cache while they are averaged, where a block's worth of them
+    (several MB) went through memory twice.
+
+    Each cycle is summed as N - 1 broadcast outer products over whole
+    (K, K, bins) planes rather than a batched matmul: each product is
+    (K x (N-1)) @ ((N-1) x K) with N - 1 = 2 on the reference radar, far too
+    small for BLAS, and the batched matmul's per-matrix loop took twice as long.
     """
     c = np.asarray(cube)
     if c.ndim != 4 or c.shape[1] < 2:
         raise DspError(f"cube shape {c.shape} must be (B, N >= 2, K, bins)")
-    n = c.shape[1]
+    b, n, k, nb = c.shape
     cc = np.conj(c)
-    lag: NDArray[np.complexfloating] = c[:, 1, :, None, :] * cc[:, 0, None, :, :]
-    for i in range(1, n - 1):
-        lag += c[:, i + 1, :, None, :] * cc[:, i, None, :, :]
-    lag /= n - 1
-    return lag
+    out = np.empty((b, k, k, nb), dtype=c.dtype)
+    lag = np.empty((k, k, nb), dtype=c.dtype)
+    prev = previous
+    for j in range(b):
+        np.multiply(c[j, 1, :, None, :], cc[j, 0, None, :, :], out=lag)
+        for i in range(1, n - 1):
+            lag += c[j, i + 1, :, None, :] * cc[j, i, None, :, :]
+        lag /= n - 1
+        average_step(None if fresh[j] else prev, lag, alpha, out[j])
+        prev = out[j]
+    return out
 
 
 def pulse_pair_velocity_mps(

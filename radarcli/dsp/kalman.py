@@ -28,6 +28,7 @@ Mahalanobis distance of range and azimuth.
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -78,17 +79,18 @@ def measure(x: F64) -> tuple[F64, F64]:
     ``h = [r, atan2(y, x), (x vx + y vy) / r]``. At ``r = 0`` the Jacobian is
     undefined; ``r`` is floored at 1 mm.
     """
-    px, py, vx, vy = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
-    r = np.maximum(np.hypot(px, py), 1e-3)
-    ux, uy = px / r, py / r
-    vr = ux * vx + uy * vy
+    p, v = x[:, :2], x[:, 2:]
+    r = np.maximum(np.hypot(p[:, 0], p[:, 1]), 1e-3)
+    rc = r[:, None]
+    u = p / rc  # line-of-sight unit vector (ux, uy)
+    vr = u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
     z = np.empty((x.shape[0], 3))
-    z[:, 0], z[:, 1], z[:, 2] = r, np.arctan2(py, px), vr
+    z[:, 0], z[:, 1], z[:, 2] = r, np.arctan2(p[:, 1], p[:, 0]), vr
     h = np.zeros((x.shape[0], 3, 4))
-    h[:, 0, 0], h[:, 0, 1] = ux, uy
-    h[:, 1, 0], h[:, 1, 1] = -uy / r, ux / r
-    h[:, 2, 0], h[:, 2, 1] = (vx - vr * ux) / r, (vy - vr * uy) / r
-    h[:, 2, 2], h[:, 2, 3] = ux, uy
+    h[:, 0, :2] = h[:, 2, 2:] = u
+    h[:, 1, :2] = u[:, ::-1] / rc
+    h[:, 1, 0] *= -1.0
+    h[:, 2, :2] = (v - vr[:, None] * u) / rc
     return z, h
 
 
@@ -115,6 +117,72 @@ def innovations(z: F64, z_pred: F64) -> F64:
     return nu
 
 
+class Gating(NamedTuple):
+    """What :func:`gate` found for tracks ``(T,)`` and measurements ``(D,)``.
+
+    ``d2`` (T, D): squared Mahalanobis distances (2 degrees of freedom for a
+    measurement without radial velocity, else 3); ``nu`` (T, D, 3): the
+    innovations (:func:`innovations`); ``pht`` (T, 4, 3): ``P H^T``;
+    ``s_inv`` (T, 3, 3): ``S^-1``; ``s_inv_2d`` (T, 3, 3): the inverse of the
+    range-azimuth block of ``S``, zero-padded (None when every measurement has
+    a radial velocity); ``has_vr`` (D,): which measurements have one.
+    """
+
+    d2: F64
+    nu: F64
+    pht: F64
+    s_inv: F64
+    s_inv_2d: F64 | None
+    has_vr: NDArray[np.bool_]
+
+    def pair_inverse(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> F64:
+        """``(n, 3, 3)``: the inverse that applies to each track-measurement pair."""
+        s = self.s_inv[rows]
+        if self.s_inv_2d is None:
+            return s
+        return np.where(self.has_vr[cols][:, None, None], s, self.s_inv_2d[rows])
+
+
+def _inverse_2d(S: F64) -> F64:
+    """``(T, 3, 3)``: the inverse of the range-azimuth block of ``S`` in closed form, zero-padded.
+
+    Used for a measurement without radial velocity: its innovation's third
+    component is 0, and with this inverse so is the third column of the gain.
+    """
+    a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
+    det = a * c - b * b
+    out = np.zeros_like(S)
+    out[:, 0, 0], out[:, 1, 1] = c / det, a / det
+    out[:, 0, 1] = out[:, 1, 0] = -b / det
+    return out
+
+
+def _distances(nu: F64, s_inv: F64, s_inv_2d: F64 | None, has_vr: NDArray[np.bool_]) -> F64:
+    """``(T, D)`` ``nu^T S^-1 nu`` with each measurement's inverse (see :class:`Gating`)."""
+    d3: F64 = ((nu @ s_inv) * nu).sum(axis=-1)  # batched (D, 3) @ (3, 3) per track
+    if s_inv_2d is None:
+        return d3
+    d2 = ((nu @ s_inv_2d) * nu).sum(axis=-1)
+    return np.asarray(np.where(has_vr[None, :], d3, d2), dtype=np.float64)
+
+
+def gate(z: F64, z_pred: F64, P: F64, H: F64, noise_std: F64) -> Gating:
+    """Distances, innovations and the terms of the update for every track and measurement.
+
+    ``z`` (D, 3), ``z_pred`` (T, 3) and ``H`` (T, 3, 4) at the predicted ``P``
+    (T, 4, 4); ``noise_std`` (3,). ``S = H P H^T + R`` once, and ``P H^T`` is
+    the transpose of its first product (``P`` is symmetric).
+    """
+    hp = H @ P
+    S = hp @ np.swapaxes(H, -1, -2) + np.diag(np.asarray(noise_std, dtype=np.float64) ** 2)
+    s_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
+    has_vr = np.isfinite(z[:, 2])
+    s_inv_2d = None if has_vr.all() else _inverse_2d(S)
+    nu = innovations(z, z_pred)
+    d2 = _distances(nu, s_inv, s_inv_2d, has_vr)
+    return Gating(d2, nu, np.swapaxes(hp, -1, -2), s_inv, s_inv_2d, has_vr)
+
+
 def gate_distances(z: F64, z_pred: F64, S: F64, S_inv: F64 | None = None) -> F64:
     """``(T, D)`` squared Mahalanobis distances of measurements ``z`` (D, 3) to tracks.
 
@@ -122,16 +190,25 @@ def gate_distances(z: F64, z_pred: F64, S: F64, S_inv: F64 | None = None) -> F64
     ``S`` (2 degrees of freedom, its inverse in closed form), the others all
     three components. ``S_inv``: ``inv(S)`` when already computed.
     """
-    nu = innovations(z, z_pred)
-    s_inv = np.linalg.inv(S) if S_inv is None else S_inv
-    d3 = np.einsum("tdi,tij,tdj->td", nu, s_inv, nu)
     has_vr = np.isfinite(z[:, 2])
-    if has_vr.all():
-        return np.asarray(d3, dtype=np.float64)
-    a, b, c = S[:, 0, 0, None], S[:, 0, 1, None], S[:, 1, 1, None]
-    n0, n1 = nu[..., 0], nu[..., 1]
-    d2 = (c * n0 * n0 - 2.0 * b * n0 * n1 + a * n1 * n1) / (a * c - b * b)
-    return np.asarray(np.where(has_vr[None, :], d3, d2), dtype=np.float64)
+    s_inv = np.linalg.inv(S) if S_inv is None else S_inv
+    s_inv_2d = None if has_vr.all() else _inverse_2d(S)
+    return _distances(innovations(z, z_pred), s_inv, s_inv_2d, has_vr)
+
+
+def update_pairs(x: F64, P: F64, nu: F64, pht: F64, s_inv: F64) -> tuple[F64, F64]:
+    """EKF update of ``n`` track-measurement pairs from their innovations.
+
+    ``x`` (n, 4), ``P`` (n, 4, 4), ``nu`` (n, 3) innovations (unknown radial
+    velocity 0), ``pht`` (n, 4, 3) ``P H^T``, ``s_inv`` (n, 3, 3) the inverse
+    that applies (:meth:`Gating.pair_inverse`). Returns the updated ``x`` and
+    ``P`` (``P - K S K^T`` with the optimal gain ``K = P H^T S^-1``, symmetrised).
+    """
+    k = pht @ s_inv  # (n, 4, 3)
+    xn: F64 = x + (k @ nu[:, :, None])[:, :, 0]
+    pn: F64 = P - k @ np.swapaxes(pht, -1, -2)
+    pn = 0.5 * (pn + np.swapaxes(pn, -1, -2))
+    return xn, pn
 
 
 def update(
@@ -149,30 +226,18 @@ def update(
     ``x`` (n, 4), ``P`` (n, 4, 4), ``z`` (n, 3) (radial velocity may be NaN),
     ``z_pred`` (n, 3) and ``H`` (n, 3, 4) at the predicted state,
     ``noise_std`` (3,); ``S`` (n, 3, 3): :func:`innovation_covariance` of
-    these tracks when already computed (it is recomputed for pairs without
-    radial velocity), ``S_inv`` its inverse, likewise. Returns the updated ``x`` and ``P``
-    (``P - K S K^T``, symmetrised; the gain is the optimal one).
+    these tracks when already computed, ``S_inv`` its inverse, likewise.
+    Returns the updated ``x`` and ``P`` (see :func:`update_pairs`).
     """
     has_vr = np.isfinite(z[:, 2])
     nu = z - z_pred
     nu[:, 1] = wrap_angle(nu[:, 1])
-    pht = P @ np.swapaxes(H, -1, -2)
+    nu[~has_vr, 2] = 0.0
+    S = innovation_covariance(P, H, noise_std) if S is None else S
+    s_inv = np.linalg.inv(S) if S_inv is None else S_inv
     if not has_vr.all():
-        miss = ~has_vr
-        pht[miss, :, 2] = 0.0
-        nu[miss, 2] = 0.0
-        S = innovation_covariance(P, H, noise_std) if S is None else S.copy()
-        S[miss, 2, :] = 0.0
-        S[miss, :, 2] = 0.0
-        S[miss, 2, 2] = 1.0
-        S_inv = None
-    elif S is None:
-        S = innovation_covariance(P, H, noise_std)
-    k = pht @ (np.linalg.inv(S) if S_inv is None else S_inv)  # (n, 4, 3)
-    xn: F64 = x + (k @ nu[:, :, None])[:, :, 0]
-    pn: F64 = P - k @ np.swapaxes(pht, -1, -2)
-    pn = 0.5 * (pn + np.swapaxes(pn, -1, -2))
-    return xn, pn
+        s_inv = np.where(has_vr[:, None, None], s_inv, _inverse_2d(S))
+    return update_pairs(x, P, nu, P @ np.swapaxes(H, -1, -2), s_inv)
 
 
 def initial_state(z: F64, noise_std: F64, velocity_std_mps: float) -> tuple[F64, F64]:
@@ -186,7 +251,7 @@ def initial_state(z: F64, noise_std: F64, velocity_std_mps: float) -> tuple[F64,
     """
     rng, az, vr = z[:, 0], z[:, 1], z[:, 2]
     c, s = np.cos(az), np.sin(az)
-    sr, sa, sv = (float(v) for v in noise_std)
+    sr, sa, sv = np.asarray(noise_std, dtype=np.float64).tolist()
     has_vr = np.isfinite(vr)
     n = z.shape[0]
     x = np.empty((n, 4))
@@ -197,9 +262,10 @@ def initial_state(z: F64, noise_std: F64, velocity_std_mps: float) -> tuple[F64,
     # azimuth: [[c^2 u + s^2 w, c s (u - w)], [c s (u - w), s^2 u + c^2 w]].
     p = np.zeros((n, 4, 4))
     cc, ss, cs = c * c, s * s, c * s
+    vel_var = velocity_std_mps**2
     for lo, u, w in (
-        (0, np.full(n, sr * sr), (rng * sa) ** 2),
-        (2, np.where(has_vr, sv * sv, velocity_std_mps**2), np.full(n, velocity_std_mps**2)),
+        (0, sr * sr, (rng * sa) ** 2),
+        (2, np.where(has_vr, sv * sv, vel_var), vel_var),
     ):
         p[:, lo, lo] = cc * u + ss * w
         p[:, lo + 1, lo + 1] = ss * u + cc * w

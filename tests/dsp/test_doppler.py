@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from radarcli.dsp import detection as ddet
 from radarcli.dsp import doppler
 from radarcli.dsp.steering import steering_matrix
 from radarcli.errors import DspError
@@ -132,6 +133,28 @@ def test_lag_covariance_equals_explicit_sum() -> None:
         np.testing.assert_allclose(doppler.lag_covariance(cube[b : b + 1])[0], c1[b], rtol=1e-14)
     with pytest.raises(DspError, match="N >= 2"):
         doppler.lag_covariance(cube[:, :1])
+
+
+@pytest.mark.parametrize("dtype", [np.complex64, np.complex128])
+def test_averaged_lag_covariance_is_the_average_of_the_lags_bit_for_bit(dtype: type) -> None:
+    rng = np.random.default_rng(4)
+    shape = (7, 3, 4, 6)  # (B, N, K, bins)
+    cube = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)).astype(dtype)
+    prev = doppler.lag_covariance(cube[:1])[0] * 2
+    fresh = [False, False, True, False, False, False, True]
+    for previous in (prev, None):
+        ref = ddet.average_maps(previous, doppler.lag_covariance(cube), 0.8, fresh)
+        out = doppler.averaged_lag_covariance(previous, cube, 0.8, fresh)
+        assert out.dtype == dtype
+        np.testing.assert_array_equal(out, ref)
+    # and by hand: the recursion of eq. 23 from the previous average
+    one = doppler.lag_covariance(cube)
+    np.testing.assert_allclose(
+        doppler.averaged_lag_covariance(prev, cube, 0.8, [False] * 7)[1],
+        0.8 * (0.8 * prev + 0.2 * one[0]) + 0.2 * one[1],
+        rtol=1e-5 if dtype == np.complex64 else 1e-13,
+        atol=1e-5 if dtype == np.complex64 else 0.0,
+    )
 
 
 @pytest.mark.parametrize("v", [-20.0, -3.0, 7.5, 24.0])
