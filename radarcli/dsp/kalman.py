@@ -191,7 +191,7 @@ def gate_distances(z: F64, z_pred: F64, S: F64, S_inv: F64 | None = None) -> F64
     three components. ``S_inv``: ``inv(S)`` when already computed.
     """
     has_vr = np.isfinite(z[:, 2])
-    s_inv = np.linalg.inv(S) if S_inv is None else S_inv
+    s_inv: F64 = np.asarray(np.linalg.inv(S) if S_inv is None else S_inv, dtype=np.float64)
     s_inv_2d = None if has_vr.all() else _inverse_2d(S)
     return _distances(innovations(z, z_pred), s_inv, s_inv_2d, has_vr)
 
@@ -234,7 +234,7 @@ def update(
     nu[:, 1] = wrap_angle(nu[:, 1])
     nu[~has_vr, 2] = 0.0
     S = innovation_covariance(P, H, noise_std) if S is None else S
-    s_inv = np.linalg.inv(S) if S_inv is None else S_inv
+    s_inv: F64 = np.asarray(np.linalg.inv(S) if S_inv is None else S_inv, dtype=np.float64)
     if not has_vr.all():
         s_inv = np.where(has_vr[:, None, None], s_inv, _inverse_2d(S))
     return update_pairs(x, P, nu, P @ np.swapaxes(H, -1, -2), s_inv)
