@@ -332,14 +332,7 @@ class Pipeline:
         shares the per-call cost), so any split of a recording into blocks gives
         the same numbers; the time average is the only link between cycles.
         """
-        idx = [int(i) for i in np.asarray(indices).reshape(-1)]
-        tim = [float(t) for t in np.asarray(times_s, dtype=np.float64).reshape(-1)]
-        adc = np.asarray(adc)
-        self._check_adc(adc, block=True)
-        if not len(idx) == len(tim) == adc.shape[0]:
-            raise ValueError(
-                f"{len(idx)} indices, {len(tim)} times and {adc.shape[0]} ADC cycles differ"
-            )
+        idx, tim, adc = self._block_inputs(indices, times_s, adc)
         if not idx:
             return [], []
         cube, r_new = self._covariance(adc)
@@ -369,22 +362,10 @@ class Pipeline:
             targets, tim, state.tracking, resets=resets, indices=idx
         )
         targets = [_with_track_ids(t, tr) for t, tr in zip(targets, tracks, strict=True)]
-        states: list[PipelineState] = []
-        total_resets = state.resets
-        for j in range(B):
-            total_resets += resets[j]
-            states.append(
-                PipelineState(
-                    covariance=r[j] if alpha > 0 else None,
-                    last_index=idx[j],
-                    last_time_s=tim[j],
-                    cycles_averaged=averaged[j],
-                    resets=total_resets,
-                    detection=det_states[j],
-                    velocity=vel_states[j],
-                    tracking=trk_states[j],
-                )
-            )
+        states = self._states_after(
+            state, r if alpha > 0 else None, idx, tim, averaged, resets,
+            (det_states, vel_states, trk_states),
+        )  # fmt: skip
         waves = None if analysed is None else np.asarray(analysed[1]).reshape(B, self.num_bins)
         results = [
             CycleResult(
@@ -402,6 +383,50 @@ class Pipeline:
             for j in range(B)
         ]
         return results, states
+
+    @staticmethod
+    def _states_after(
+        state: PipelineState,
+        r: NDArray[Any] | None,
+        idx: list[int],
+        tim: list[float],
+        averaged: list[int],
+        resets: list[bool],
+        stage_states: tuple[list[DetectorState], list[VelocityState], list[TrackerState]],
+    ) -> list[PipelineState]:
+        """The pipeline state after each cycle of a block: its averaged covariance
+        ``r[j]`` (None without time averaging), counters and each stage's state."""
+        states: list[PipelineState] = []
+        total_resets = state.resets
+        for j, (det, vel, trk) in enumerate(zip(*stage_states, strict=True)):
+            total_resets += resets[j]
+            states.append(
+                PipelineState(
+                    covariance=None if r is None else r[j],
+                    last_index=idx[j],
+                    last_time_s=tim[j],
+                    cycles_averaged=averaged[j],
+                    resets=total_resets,
+                    detection=det,
+                    velocity=vel,
+                    tracking=trk,
+                )
+            )
+        return states
+
+    def _block_inputs(
+        self, indices: Any, times_s: Any, adc: NDArray[np.generic]
+    ) -> tuple[list[int], list[float], NDArray[np.generic]]:
+        """A block's indices and times as lists and its ADC array, checked against each other."""
+        idx = [int(i) for i in np.asarray(indices).reshape(-1)]
+        tim = [float(t) for t in np.asarray(times_s, dtype=np.float64).reshape(-1)]
+        adc = np.asarray(adc)
+        self._check_adc(adc, block=True)
+        if not len(idx) == len(tim) == adc.shape[0]:
+            raise ValueError(
+                f"{len(idx)} indices, {len(tim)} times and {adc.shape[0]} ADC cycles differ"
+            )
+        return idx, tim, adc
 
     def _restarts(
         self, state: PipelineState, idx: list[int], tim: list[float]
