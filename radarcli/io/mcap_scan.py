@@ -35,7 +35,7 @@ from __future__ import annotations
 import struct
 import warnings
 import zlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Generator, Iterator, Mapping
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
@@ -683,76 +683,108 @@ def iter_records(
         raise RecordingError(f"{path}: not an MCAP file")
     lin = _Linear(stream, size)
     number = 0  # chunks seen
-
-    def cut() -> None:
-        if result is not None:
-            result.cut_short = True
-
     while True:
         start = lin.pos
         crc_before = lin.crc
         head = lin.read(_RECORD_HEAD.size)
         if len(head) < _RECORD_HEAD.size:
-            return cut()
+            return _cut(result)
         if head == bytes(_RECORD_HEAD.size):  # zeros, not a record: a zero-filled tail?
             if not lin.skip_zeros():
-                return cut()
+                return _cut(result)
             raise RecordingError(
                 f"{path}: corrupt MCAP data: {lin.pos - start} zero bytes at byte {start} "
                 "(not a record)"
             )
         opcode, length = _RECORD_HEAD.unpack(head)
-        available = size - lin.pos
         if opcode == Opcode.CHUNK:
-            where = _where(number, start)
             number += 1
-            try:
-                header = _read_chunk_header(lin, length)
-                if header is None:
-                    return cut()
-                if header.records_length > size - lin.pos:  # cut inside the chunk
-                    cut()
-                    for record in _partial_chunk_records(header, lin, size - lin.pos):
-                        if isinstance(record, Message) and result is not None:
-                            result.partial_chunk_messages += 1
-                        yield record
-                    return
-                yield from _chunk_records(header, lin.read(header.records_length))
-            except _Malformed as err:
-                raise CorruptChunkError(path, where, str(err)) from None
-            if not lin.skip(length - header.header_size - header.records_length):
-                return cut()
-            continue
-        if length > available:
-            lin.skip(available)
-            return cut()
-        if opcode == Opcode.MESSAGE or opcode in _PARSED_OPCODES:
-            if length > MAX_RECORD_BYTES:
-                raise RecordingError(
-                    f"{path}: corrupt MCAP data at byte {start}: a record of {length} bytes "
-                    f"(opcode {opcode:#04x}), beyond the limit of {MAX_RECORD_BYTES} "
-                    "(radarcli.io.mcap_scan.MAX_RECORD_BYTES)"
-                )
-            try:
-                record = _parse_body(opcode, lin.read(length))
-            except _Malformed as err:
-                raise RecordingError(f"{path}: corrupt MCAP data at byte {start}: {err}") from None
-            if isinstance(record, DataEnd) and record.data_section_crc not in (0, crc_before):
-                raise RecordingError(
-                    f"{path}: corrupt MCAP data: data section CRC is {crc_before:#010x}, "
-                    f"the data end record at byte {start} says {record.data_section_crc:#010x}"
-                )
-            yield record
-            if isinstance(record, Footer):
-                if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-                    cut()
-                return
-            if isinstance(record, DataEnd) and until_data_end:
-                if result is not None:
-                    result.data_end = True
-                return
-        elif not lin.skip(length):
-            return cut()
+            if (yield from _chunk_at(path, lin, length, _where(number - 1, start), result)):
+                return None
+        elif (yield from _record_at(path, lin, opcode, length, start, crc_before, result,
+                                    until_data_end)):  # fmt: skip
+            return None
+
+
+def _cut(result: ScanResult | None) -> None:
+    """Note in ``result`` that the file ended inside a record or before its closing magic."""
+    if result is not None:
+        result.cut_short = True
+
+
+def _chunk_at(
+    path: Path, lin: _Linear, length: int, where: str, result: ScanResult | None
+) -> Generator[Any, None, bool]:
+    """:func:`iter_records` for the chunk record of ``length`` bytes whose body ``lin`` is at:
+    yield its records; True when the iteration ends (the file ends in or right after it)."""
+    size = lin.size
+    try:
+        header = _read_chunk_header(lin, length)
+        if header is None:
+            _cut(result)
+            return True
+        if header.records_length > size - lin.pos:  # cut inside the chunk
+            _cut(result)
+            for record in _partial_chunk_records(header, lin, size - lin.pos):
+                if isinstance(record, Message) and result is not None:
+                    result.partial_chunk_messages += 1
+                yield record
+            return True
+        yield from _chunk_records(header, lin.read(header.records_length))
+    except _Malformed as err:
+        raise CorruptChunkError(path, where, str(err)) from None
+    if not lin.skip(length - header.header_size - header.records_length):
+        _cut(result)
+        return True
+    return False
+
+
+def _record_at(
+    path: Path,
+    lin: _Linear,
+    opcode: int,
+    length: int,
+    start: int,
+    crc_before: int,
+    result: ScanResult | None,
+    until_data_end: bool,
+) -> Generator[Any, None, bool]:
+    """:func:`iter_records` for a record other than a chunk (``crc_before``: the data
+    section's CRC before it); True when the iteration ends."""
+    if length > lin.size - lin.pos:
+        lin.skip(lin.size - lin.pos)
+        _cut(result)
+        return True
+    if not (opcode == Opcode.MESSAGE or opcode in _PARSED_OPCODES):
+        if lin.skip(length):
+            return False
+        _cut(result)
+        return True
+    if length > MAX_RECORD_BYTES:
+        raise RecordingError(
+            f"{path}: corrupt MCAP data at byte {start}: a record of {length} bytes "
+            f"(opcode {opcode:#04x}), beyond the limit of {MAX_RECORD_BYTES} "
+            "(radarcli.io.mcap_scan.MAX_RECORD_BYTES)"
+        )
+    try:
+        record = _parse_body(opcode, lin.read(length))
+    except _Malformed as err:
+        raise RecordingError(f"{path}: corrupt MCAP data at byte {start}: {err}") from None
+    if isinstance(record, DataEnd) and record.data_section_crc not in (0, crc_before):
+        raise RecordingError(
+            f"{path}: corrupt MCAP data: data section CRC is {crc_before:#010x}, "
+            f"the data end record at byte {start} says {record.data_section_crc:#010x}"
+        )
+    yield record
+    if isinstance(record, Footer):
+        if lin.stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            _cut(result)
+        return True
+    if isinstance(record, DataEnd) and until_data_end:
+        if result is not None:
+            result.data_end = True
+        return True
+    return False
 
 
 def scan(path: Path, stream: IO[bytes], *, until_data_end: bool = False) -> ScanResult:
@@ -876,12 +908,34 @@ def verify_summary(stream: IO[bytes], summary: Summary, data_end: int) -> tuple[
 
 
 def _verify(stream: IO[bytes], summary: Summary, data_end: int) -> bool:
+    """True when the summary indexes the data section exactly (a linear walk of it);
+    False when it cannot say (no statistics, or chunks without message indexes).
+    Raises _BadSummary for an index that contradicts the data."""
     layout = _walk_data(stream, data_end)
+    indexed = _verify_chunk_indexes(summary, layout)
+    for mi in summary.metadata_indexes:
+        if layout.metadata.get(mi.offset) != mi.length:
+            raise _BadSummary(
+                f"metadata index {mi.name!r} points at byte {mi.offset}, where no "
+                f"metadata record of {mi.length} bytes starts"
+            )
+    return _verify_statistics(summary, indexed)
+
+
+@dataclass
+class _Indexed:
+    """What the chunk indexes say: messages per channel and the span of each chunk with
+    messages (``complete``: every chunk index lists its message indexes)."""
+
+    complete: bool = True
+    counts: dict[int, int] = field(default_factory=dict)
+    starts: list[int] = field(default_factory=list)
+    ends: list[int] = field(default_factory=list)
+
+
+def _verify_chunk_indexes(summary: Summary, layout: _DataLayout) -> _Indexed:
+    out = _Indexed()
     seen: set[int] = set()
-    counts: dict[int, int] = {}
-    verified = True
-    starts: list[int] = []
-    ends: list[int] = []
     for number, ci in enumerate(sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)):
         at = ci.chunk_start_offset
         name = f"chunk index {number} (byte {at})"
@@ -890,21 +944,9 @@ def _verify(stream: IO[bytes], summary: Summary, data_end: int) -> bool:
         seen.add(at)
         if at not in layout.chunks:
             raise _BadSummary(f"{name} points where no chunk record starts")
-        record_size, header = layout.chunks[at]
-        fields: list[tuple[str, object, object]] = [("chunk_length", ci.chunk_length, record_size)]
-        if header is not None:
-            fields += [
-                ("compression", ci.compression, header.compression),
-                ("compressed_size", ci.compressed_size, header.records_length),
-                ("uncompressed_size", ci.uncompressed_size, header.uncompressed_size),
-                ("message_start_time", ci.message_start_time, header.start_time),
-                ("message_end_time", ci.message_end_time, header.end_time),
-            ]
-        for what, indexed, actual in fields:
-            if indexed != actual:
-                raise _BadSummary(f"{name} says {what} = {indexed!r}, the chunk has {actual!r}")
+        _verify_chunk_fields(name, ci, *layout.chunks[at])
         if not ci.message_index_offsets:
-            verified = False
+            out.complete = False
         chunk_messages = 0
         for cid, offset in ci.message_index_offsets.items():
             entry = layout.message_indexes.get(offset)
@@ -915,20 +957,33 @@ def _verify(stream: IO[bytes], summary: Summary, data_end: int) -> bool:
                 )
             if cid not in summary.channels:
                 raise _BadSummary(f"{name} has messages on channel {cid}, which it does not list")
-            counts[cid] = counts.get(cid, 0) + entry[1]
+            out.counts[cid] = out.counts.get(cid, 0) + entry[1]
             chunk_messages += entry[1]
         if chunk_messages:
-            starts.append(ci.message_start_time)
-            ends.append(ci.message_end_time)
+            out.starts.append(ci.message_start_time)
+            out.ends.append(ci.message_end_time)
     unindexed = sorted(set(layout.chunks) - seen)
     if unindexed:
         raise _BadSummary(f"the chunk at byte {unindexed[0]} is not in its chunk indexes")
-    for mi in summary.metadata_indexes:
-        if layout.metadata.get(mi.offset) != mi.length:
-            raise _BadSummary(
-                f"metadata index {mi.name!r} points at byte {mi.offset}, where no "
-                f"metadata record of {mi.length} bytes starts"
-            )
+    return out
+
+
+def _verify_chunk_fields(name: str, ci: Any, record_size: int, header: Any) -> None:
+    fields: list[tuple[str, object, object]] = [("chunk_length", ci.chunk_length, record_size)]
+    if header is not None:
+        fields += [
+            ("compression", ci.compression, header.compression),
+            ("compressed_size", ci.compressed_size, header.records_length),
+            ("uncompressed_size", ci.uncompressed_size, header.uncompressed_size),
+            ("message_start_time", ci.message_start_time, header.start_time),
+            ("message_end_time", ci.message_end_time, header.end_time),
+        ]
+    for what, indexed, actual in fields:
+        if indexed != actual:
+            raise _BadSummary(f"{name} says {what} = {indexed!r}, the chunk has {actual!r}")
+
+
+def _verify_statistics(summary: Summary, indexed: _Indexed) -> bool:
     stats = summary.statistics
     if stats is None:
         return False
@@ -945,19 +1000,21 @@ def _verify(stream: IO[bytes], summary: Summary, data_end: int) -> bool:
         raise _BadSummary(
             f"its statistics count {stats.message_count} messages, {total} over the channels"
         )
-    if not verified:
+    if not indexed.complete:
         return False
     for cid in sorted(summary.channels):
-        said, indexed = stats.channel_message_counts.get(cid, 0), counts.get(cid, 0)
-        if said != indexed:
+        said, counted = stats.channel_message_counts.get(cid, 0), indexed.counts.get(cid, 0)
+        if said != counted:
             topic = summary.channels[cid].topic
             raise _BadSummary(
-                f"its statistics count {said} messages on {topic}, its message indexes {indexed}"
+                f"its statistics count {said} messages on {topic}, its message indexes {counted}"
             )
-    if total and (stats.message_start_time, stats.message_end_time) != (min(starts), max(ends)):
+    # (every message counted above is in a chunk with messages, so the span exists)
+    span = (min(indexed.starts, default=0), max(indexed.ends, default=0))
+    if total and (stats.message_start_time, stats.message_end_time) != span:
         raise _BadSummary(
             f"its statistics span {stats.message_start_time}..{stats.message_end_time} ns, "
-            f"its chunks {min(starts)}..{max(ends)} ns"
+            f"its chunks {span[0]}..{span[1]} ns"
         )
     return True
 
