@@ -4,8 +4,9 @@ Workload: a simulated ``highway`` recording (the DSP reference dimensions:
 256 range bins, K = 8, N = 3), 200 cycles, through the ``proposed`` pipeline
 on the 401-angle grid (-20..20 deg by 0.1 deg), MCAP in, HDF5 and MCAP out,
 with and without images, with the tracker against ``tracker = "none"``, and the sizes of
-the outputs with images. Peak memory: the same job on a 10x longer recording, each run
-in a fresh process (``ru_maxrss``), as a ratio to the short one.
+the outputs with images. On a 10x longer recording: the rate without images (the
+files' fixed cost spread over 2000 cycles), and the peak memory of the job with images,
+each run in a fresh process (``ru_maxrss``), as a ratio to the short one.
 """
 
 from __future__ import annotations
@@ -32,15 +33,17 @@ def bench_config() -> Any:
     return apply_overrides(preset("proposed"), GRID, "bench")
 
 
-def _rate(rec: Path, out: Path, image: bool, repeats: int = 3, cfg: Any = None) -> float:
+def _rate(
+    rec: Path, out: Path, image: bool, repeats: int = 3, cfg: Any = None, cycles: int = CYCLES
+) -> float:
     cfg = bench_config() if cfg is None else cfg
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
         s = process_recording(rec, out, cfg, image=image, force=True)
         best = min(best, time.perf_counter() - t0)
-        assert s.cycles == CYCLES
-    return CYCLES / best
+        assert s.cycles == cycles
+    return cycles / best
 
 
 def _tracking_overhead(rec: Path, d: Path) -> list[dict[str, Any]]:
@@ -120,6 +123,14 @@ def main() -> list[dict[str, Any]]:
         rows += _tracking_overhead(short, d)
         long = d / "highway-long.mcap"
         _repeat(short, long, 10)
+        # The same job on the 10x recording: the rate once opening and closing the
+        # files (tens of ms) is spread over a whole drive (for information; the
+        # targets are those of the 200-cycle rows).
+        for label, out in (("HDF5", d / "nl.h5"), ("MCAP", d / "nl.mcap")):
+            r = _rate(long, out, False, repeats=2, cycles=10 * CYCLES)
+            label = f"MCAP -> {label}, --no-image, {10 * CYCLES} cycles"
+            rows.append({"stage": label, "cycles_per_s": r})
+            print(f"{label:34s} {r:9.1f} {1e3 / r:9.2f}", flush=True)
         m_short = _peak_rss_mb(short, d / "ms.h5")
         m_long = _peak_rss_mb(long, d / "ml.h5")
         ratio = m_long / m_short
