@@ -241,11 +241,12 @@ class Tracker:
         z[:, 1] = np.radians(targets.azimuth)
         z[:, 2] = targets.radial_velocity
         free = np.ones(z.shape[0], bool)
+        counts = self._counts(z)
         if restart or not len(state):
             live = _Tracks.none()
         else:
-            live = self._manage(self._associate(state, z, dt, free), state, z)
-        live, next_id = self._births(live, z, np.nonzero(free)[0], state.next_id)
+            live = self._manage(self._associate(state, z, dt, free), counts)
+        live, next_id = self._births(live, z, np.nonzero(free)[0], state.next_id, counts)
         new = TrackerState(
             ids=_frozen(live.ids),
             status=_frozen(live.status),
@@ -305,11 +306,12 @@ class Tracker:
         r, c = _assign(cost[tent][:, left])
         assigned[tent[r]], free[left[c]] = left[c], False
 
-    def _manage(self, tr: _Tracks, state: TrackerState, z: NDArray[np.float64]) -> _Tracks:
-        """M-of-N confirmation, coasting, deletion of this cycle's hits and misses."""
+    def _manage(self, tr: _Tracks, counts: NDArray[np.bool_]) -> _Tracks:
+        """M-of-N confirmation, coasting, deletion of this cycle's hits and misses
+        (``counts``: :meth:`_counts` of the cycle's targets)."""
         cfg = self.config
         hit = tr.assigned >= 0
-        hits = tr.hits + (hit & self._counts(z, tr.assigned))
+        hits = tr.hits + counts[tr.assigned]
         age = tr.age + 1
         misses = np.where(hit, 0, tr.misses + 1)
         tent = tr.status == TRACK_TENTATIVE
@@ -328,7 +330,12 @@ class Tracker:
         return out.take(~drop) if drop.any() else out
 
     def _births(
-        self, tr: _Tracks, z: NDArray[np.float64], born: NDArray[np.intp], next_id: int
+        self,
+        tr: _Tracks,
+        z: NDArray[np.float64],
+        born: NDArray[np.intp],
+        next_id: int,
+        counts: NDArray[np.bool_],
     ) -> tuple[_Tracks, int]:
         """A tentative track for every target left over; the next free id."""
         nb = born.size
@@ -336,7 +343,7 @@ class Tracker:
             return tr, next_id
         cfg = self.config
         xb, pb = kalman.initial_state(z[born], self.noise_std, cfg.initial_velocity_std_mps)
-        hits = self._counts(z, born).astype(np.int64)
+        hits = counts[born].astype(np.int64)
         status = np.full(nb, TRACK_TENTATIVE, np.int64)
         if cfg.confirm_hits == 1:
             status = np.where(hits >= 1, TRACK_CONFIRMED, TRACK_TENTATIVE)
@@ -352,19 +359,20 @@ class Tracker:
         )
         return tr.concat(new), next_id + nb
 
-    def _counts(self, z: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.bool_]:
-        """Whether the targets ``z[rows]`` (-1: none) count as hits toward confirmation.
+    def _counts(self, z: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """``(D + 1,)``: whether each target counts as a hit toward confirmation, and
+        False last (for "no target", index -1).
 
         With ``confirm_needs_velocity`` and a radar that measures radial
         velocity, only a target with one does: a noise peak, and the trail a
         moving object leaves in the time-averaged covariances, have a lag
         product below the velocity stage's noise threshold (NaN).
         """
-        if not (self.config.confirm_needs_velocity and self.velocity_measured):
-            return np.ones(rows.size, dtype=bool)
-        ok = rows >= 0
-        out = np.zeros(rows.size, dtype=bool)
-        out[ok] = np.isfinite(z[rows[ok], 2])
+        out = np.zeros(z.shape[0] + 1, dtype=bool)
+        if self.config.confirm_needs_velocity and self.velocity_measured:
+            np.isfinite(z[:, 2], out=out[:-1])
+        else:
+            out[:-1] = True
         return out
 
 
