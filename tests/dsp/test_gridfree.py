@@ -119,7 +119,7 @@ def test_one_cycle_root_music_on_forward_backward_covariance() -> None:
 
 
 @pytest.mark.parametrize("snr_db", [10.0, 20.0])
-@pytest.mark.parametrize(("method", "bound"), [("root-music", 1.1), ("esprit", 1.5)])
+@pytest.mark.parametrize(("method", "bound"), [("root-music", 1.1), ("esprit", 1.15)])
 def test_single_wave_rmse_near_the_crb(snr_db: float, method: str, bound: float) -> None:
     rng = np.random.default_rng(int(snr_db))
     x = plane_waves(rng, K=8, azimuth_deg=[3.0], snr_db=snr_db, N=64, trials=1500)
@@ -128,6 +128,41 @@ def test_single_wave_rmse_near_the_crb(snr_db: float, method: str, bound: float)
     crb = float(crb_stochastic_deg(8, [3.0], snr_db, 64)[0])
     assert rmse <= bound * crb
     assert rmse >= 0.9 * crb  # a sanity check of the test: no estimator beats the bound
+
+
+@pytest.mark.parametrize("snr_db", [10.0, 20.0])
+def test_multiple_invariances_beat_the_single_shift(snr_db: float) -> None:
+    """Shifts 1..3 (the default for K = 8): about 1.03 x sqrt(CRB); shift 1 alone about 1.3 x."""
+    rng = np.random.default_rng(int(snr_db) + 100)
+    x = plane_waves(rng, K=8, azimuth_deg=[3.0], snr_db=snr_db, N=64, trials=1500)
+    R = unitary_sample_covariance(x)
+    crb = float(crb_stochastic_deg(8, [3.0], snr_db, 64)[0])
+
+    def rmse(az: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((az[:, 0] - 3.0) ** 2)))
+
+    single = rmse(esprit(R, 1, 0.5, max_shift=1))
+    multiple = rmse(esprit(R, 1, 0.5))
+    assert single >= 1.2 * crb
+    assert multiple <= 1.1 * crb
+    assert multiple <= 0.85 * single
+
+
+@pytest.mark.parametrize("unitary", [False, True])
+@pytest.mark.parametrize("max_shift", [1, 2, 4, 5])
+def test_every_shift_is_exact_without_noise(unitary: bool, max_shift: int) -> None:
+    """Two and three waves (one at -37 deg: s mu wraps for s >= 2), each shift K - s >= L."""
+    truth = [-37.1, -7.33, 4.21]
+    rng = np.random.default_rng(7)
+    R = sample_covariance(plane_waves(rng, K=8, azimuth_deg=truth, snr_db=300, N=20, trials=2))
+    if unitary:
+        R = unitary_covariance(R)
+    np.testing.assert_allclose(
+        esprit(R, 3, 0.5, max_shift=max_shift), np.tile(truth, (2, 1)), atol=1e-6
+    )
+    R1 = sample_covariance(plane_waves(rng, K=8, azimuth_deg=[-37.1], snr_db=300, N=20, trials=2))
+    R1 = unitary_covariance(R1) if unitary else R1
+    np.testing.assert_allclose(esprit(R1, 1, 0.5, max_shift=max_shift), -37.1, atol=1e-6)
 
 
 def test_bad_arguments() -> None:
@@ -140,6 +175,9 @@ def test_bad_arguments() -> None:
         esprit(R, 1, 0.5, max_sources=0)
     with pytest.raises(DspError, match="spacing"):
         esprit(R, 1, -1.0)
+    for bad in (0, 4, 1.5, True):
+        with pytest.raises(DspError, match="max_shift"):
+            esprit(R, 1, 0.5, max_shift=bad)
     with pytest.raises(DspError, match="coefficients"):
         root_music(np.ones((2, 6)), 1, 0.5)
     with pytest.raises(DspError, match="coefficients"):
