@@ -113,7 +113,8 @@ def esprit(
         waves beyond it are dropped (its largest-azimuth ones).
     max_shift : int, optional
         Largest subarray shift ``s`` of the multiple invariances used (default
-        ``K // 2``; 1: the classic single-invariance ESPRIT). A shift is used
+        ``(K - 1) // 2``: subarrays longer than half the array; 1: the classic
+        single-invariance ESPRIT). A shift is used
         while its subarrays of ``K - s`` elements have at least L of them.
 
     Returns
@@ -131,7 +132,7 @@ def esprit(
     estimates are combined with weights ``s^2 (K - s)`` (the inverse of each
     shift's variance for one wave: a phase over ``s`` elements, ``K - s``
     pairs). Larger shifts see a longer baseline: for one wave at 64 snapshots
-    the RMSE is 1.01-1.04 x sqrt(CRB) against 1.3 x with shift 1 alone.
+    the RMSE is 1.01-1.03 x sqrt(CRB) against 1.3 x with shift 1 alone.
     A complex pair of ``Psi_1`` (two waves the data cannot separate) gives
     its real part twice.
     """
@@ -368,17 +369,25 @@ def root_music(
     # (r, 2K-1), highest power first; each row's product independent of the batch
     poly = _row_product(np.ascontiguousarray(c[rows], dtype=np.float64), _tan_half_map(K))
     ok = np.abs(poly[:, 0]) > 1e3 * np.finfo(np.float64).eps * np.abs(poly).max(axis=1)
-    if not np.any(ok):
-        return out
-    rows, poly = rows[ok], poly[ok]
-    n = 2 * K - 2
-    comp = np.zeros((rows.size, n, n))
-    comp[:, 0, :] = -poly[:, 1:] / poly[:, :1]
-    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    if not ok.all():
+        if not ok.any():
+            return out
+        rows, poly = rows[ok], poly[ok]
+    comp = np.empty((rows.size, 2 * K - 2, 2 * K - 2))
+    comp[:] = _shift_matrix(2 * K - 2)
+    np.divide(poly[:, 1:], -poly[:, :1], out=comp[:, 0, :])
     u = np.linalg.eigvals(comp)  # (r, 2K-2)
     mu = _nearest_pairs(u, L[rows])
     az = _to_azimuth(mu, d, fdt)[:, : min(cols, K - 1)]
     out[rows, : az.shape[1]] = az
+    return out
+
+
+@lru_cache(maxsize=32)
+def _shift_matrix(n: int) -> NDArray[np.float64]:
+    """``(n, n)`` ones on the subdiagonal: a companion matrix without its first row."""
+    out = np.eye(n, k=-1)
+    out.setflags(write=False)
     return out
 
 
