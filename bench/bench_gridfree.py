@@ -93,6 +93,18 @@ def _study_rows() -> list[dict[str, Any]]:
                     "target": "<= 1.1 (root-MUSIC), <= 1.5 (ESPRIT)",
                 }
             )
+        rng = np.random.default_rng([1, int(snr_db)])
+        R = dsp.unitary_sample_covariance(studies.draw_snapshots(cfg, rng, 64, snr_db))
+        for shift in (1, 4):
+            err = studies._errors(cfg, dsp.esprit(R, 1, 0.5, max_shift=shift))
+            rows.append(
+                {
+                    "metric": f"one wave, 64 snapshots, {snr_db:g} dB, esprit max_shift={shift}: "
+                    "RMSE / sqrt(CRB)",
+                    "value": studies._rmse(err) / crb,
+                    "target": "(the default, shifts 1..3, above)",
+                }
+            )
     return rows
 
 
@@ -177,6 +189,55 @@ def _scene_rows() -> list[dict[str, Any]]:
                 "metric": f"side-by-side {run.name}: pairs resolved / azimuth RMSE (deg)",
                 "value": [t.pair_resolution_rate, t.azimuth_rmse_deg],
                 "target": "proposed-esprit >= 0.98, RMSE below proposed",
+            }
+        )
+    return rows + _seed_rows(scen, names)
+
+
+def _seed_rows(scen: Any, names: tuple[str, ...], seeds: int = 8) -> list[dict[str, Any]]:
+    """Side-by-side seeds 0..7 pooled: azimuth RMSE over all detections and over the
+    object-cycles the first pipeline (``proposed``) reports too (the same cycles for all)."""
+    from radarcli.compare.matching import Gate
+    from radarcli.compare.metrics import evaluate_cycle
+    from radarcli.io.recording import open_recording
+    from radarcli.pipeline import Pipeline
+    from radarcli.pipeline_config import preset
+    from radarcli.sim.run import simulate_to_file
+
+    errs: dict[str, list[np.ndarray]] = {n: [] for n in names}
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in range(seeds):
+            path = Path(tmp) / f"s{seed}.mcap"
+            simulate_to_file(scen, path, cycles=scen.cycles, seed=seed)
+            with open_recording(path) as rec:
+                pipes = [Pipeline(rec.config, preset(n), image=False) for n in names]
+                states = [p.initial_state() for p in pipes]
+                for cyc in rec.cycles():
+                    tr = cyc.truth
+                    assert tr is not None
+                    for k, p in enumerate(pipes):
+                        res, states[k] = p.step(cyc.index, cyc.time_s, cyc.adc, states[k])
+                        ev = evaluate_cycle(
+                            cyc.index,
+                            [o.object_id for o in tr],
+                            [o.range_m for o in tr],
+                            [o.azimuth_deg for o in tr],
+                            res.targets.range,
+                            res.targets.azimuth,
+                            Gate(),
+                        )
+                        errs[names[k]].append(ev.azimuth_error_deg)
+    first = np.concatenate(errs[names[0]])
+    rows = []
+    for n in names:
+        e = np.concatenate(errs[n])
+        both = np.isfinite(e) & np.isfinite(first)
+        rows.append(
+            {
+                "metric": f"side-by-side seeds 0-{seeds - 1} {n}: azimuth RMSE (deg) all / "
+                f"where {names[0]} reports the object",
+                "value": [float(np.sqrt(np.nanmean(e**2))), float(np.sqrt(np.mean(e[both] ** 2)))],
+                "target": "proposed-esprit below proposed",
             }
         )
     return rows
