@@ -11,6 +11,7 @@ on any error nothing appears.
 
 from __future__ import annotations
 
+import itertools
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -25,12 +26,14 @@ from radarcli.capture.dca1000 import (
     ByteStream,
     DcaLayout,
     count_frames,
+    decode_frame,
     frame_to_cycle,
     iter_frames,
     split_files,
 )
 from radarcli.capture.devices import get_device
-from radarcli.capture.pcap import DCA_DATA_PORT, PcapStream, scan
+from radarcli.capture.pcap import DCA_DATA_PORT, iter_dca_chunks, scan
+from radarcli.capture.reassembly import PacketStats, add_to_runs, iter_stream_frames, runs_text
 from radarcli.capture.tiparams import TiProfile, load_ti_config, to_radar_config
 from radarcli.errors import CaptureError, UsageError
 from radarcli.radar import RadarConfig
@@ -175,18 +178,18 @@ def _codes_to_int16(cycle: np.ndarray) -> np.ndarray:
 
 def _ti_cycles(
     sources: Sequence[Path], fmt: SourceFormat, profile: TiProfile, layout: DcaLayout, port: int
-) -> tuple[int, Iterator[tuple[float, np.ndarray]], dict[str, int]]:
-    """Frame count, a lazy (time_s, frame) iterator, and packet statistics."""
+) -> tuple[int, Iterator[tuple[float, np.ndarray, int]], dict[str, int]]:
+    """Frame count, a lazy (time_s, frame, zero-filled bytes) iterator, packet statistics."""
     if fmt == "dca1000":
         files = split_files(sources)
         stream = ByteStream(files)
         names = "+".join(str(p) for p in files)
         n = count_frames(stream.total_bytes, layout, source=names, max_frames=profile.num_frames)
 
-        def frames() -> Iterator[tuple[float, np.ndarray]]:
+        def frames() -> Iterator[tuple[float, np.ndarray, int]]:
             try:
                 for f, frame in enumerate(iter_frames(stream, layout, n)):
-                    yield f * profile.frame_period_s, frame
+                    yield f * profile.frame_period_s, frame, 0
             finally:
                 stream.close()
 
@@ -207,16 +210,18 @@ def _ti_cycles(
             CaptureWarning,
             stacklevel=3,
         )
-    pstream = PcapStream(sources[0], port=port)
+    pstats = PacketStats()
+    pieces = iter_dca_chunks(sources[0], pstats, port=port)
 
-    def pframes() -> Iterator[tuple[float, np.ndarray]]:
+    def pframes() -> Iterator[tuple[float, np.ndarray, int]]:
         last = 0.0
         try:
-            for frame in iter_frames(pstream, layout, n):
-                last = max(last, pstream.time_s)
-                yield last, frame
+            for frame in itertools.islice(iter_stream_frames(pieces, layout.bytes_per_frame), n):
+                last = max(last, frame.time_s)
+                words = np.frombuffer(frame.data, dtype="<i2")
+                yield last, decode_frame(words, layout), frame.zero_filled_bytes
         finally:
-            pstream.close()
+            pieces.close()
 
     info = {"lost_packets": stats.lost_packets, "lost_bytes": stats.lost_bytes}
     return n, pframes(), info
@@ -372,11 +377,16 @@ def record_capture(
     media = "application/json" if cfg_path.suffix.lower() == ".json" else "text/plain"
     with RecordingWriter(output, config, force=force, metadata=metadata) as writer:
         writer.add_attachment(cfg_path.name, cfg_path.read_bytes(), media)
-        for index, (time_s, frame) in enumerate(frames):
+        flagged: list[tuple[int, int]] = []
+        for index, (time_s, frame, zero_filled) in enumerate(frames):
             cycle = frame_to_cycle(frame, array, profile.chirps_per_loop)
             writer.write_cycle(index, time_s, _codes_to_int16(cycle))
+            if zero_filled:
+                add_to_runs(flagged, index)
             if on_cycle is not None:
                 on_cycle(index + 1, num_frames)
+        if fmt == "pcap":
+            writer.update_metadata({"zero_filled_cycles": runs_text(flagged)})
     return RecordResult(
         output=Path(output),
         source_format=fmt,
@@ -397,14 +407,6 @@ def _clipped_components(adc: np.ndarray, volts_per_code: float, limit: int) -> i
     parts = np.stack([adc.real, adc.imag], axis=-1) if np.iscomplexobj(adc) else adc
     codes = np.rint(parts / volts_per_code)
     return int(np.count_nonzero((codes < -limit) | (codes > limit - 1)))
-
-
-def _add_to_runs(runs: list[tuple[int, int]], index: int) -> None:
-    """Add cycle ``index`` to ``runs`` of consecutive indices ``(first, last)``."""
-    if runs and runs[-1][1] == index - 1:
-        runs[-1] = (runs[-1][0], index)
-    else:
-        runs.append((index, index))
 
 
 def _channel_order(mirror: bool) -> str:
@@ -476,7 +478,7 @@ def _record_array(
                         n = _clipped_components(adc, volts_per_code(config), limit)
                         if n:
                             clipped += n
-                            _add_to_runs(runs, index)
+                            add_to_runs(runs, index)
                     writer.write_cycle(index, time_s, adc)
                     continue
                 parts = np.stack([frame.real, frame.imag], -1) if src.is_complex else frame

@@ -16,46 +16,18 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Generator, Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
+from radarcli.capture.reassembly import PacketStats, Reassembler
 from radarcli.errors import CaptureError
+
+__all__ = ["DCA_DATA_PORT", "PacketStats", "PcapStream", "iter_dca_chunks", "iter_packets", "scan"]
 
 DCA_DATA_PORT = 4098
 _DCA_HEADER = 10
 _MAX_PACKET = 262_144  # largest snapshot length tcpdump/Wireshark write
 _MAX_BLOCK = 16 * 1024 * 1024  # largest pcapng block Wireshark reads
-
-
-@dataclass
-class PacketStats:
-    """What one pass over a pcap file found (filled while reading).
-
-    Attributes
-    ----------
-    packets, udp_packets, data_packets : int
-        All captured packets, UDP ones, DCA1000 data packets to the data port.
-    lost_packets : int
-        Packets missing from the sequence numbers (their bytes were zero-filled).
-    lost_bytes : int
-        Zero-filled bytes.
-    late_packets : int
-        Out-of-order or duplicate packets whose bytes were already filled (dropped).
-    stream_bytes : int
-        Length of the reassembled ADC byte stream.
-    ports : set of int
-        UDP destination ports seen (for error messages).
-    """
-
-    packets: int = 0
-    udp_packets: int = 0
-    data_packets: int = 0
-    lost_packets: int = 0
-    lost_bytes: int = 0
-    late_packets: int = 0
-    stream_bytes: int = 0
-    ports: set[int] = field(default_factory=set)
 
 
 def _read_exact(fh: BinaryIO, n: int) -> bytes | None:
@@ -227,7 +199,8 @@ def iter_dca_chunks(
     A piece is the ``bytes`` of a packet or, for a gap in the byte count, the
     ``int`` number of zero bytes that fill it (with the time of the packet after
     the gap; not allocated here, so a scan stays cheap); ``stats`` is updated as
-    the file is read.
+    the file is read. The rules (reordering, loss, late packets) are
+    :mod:`radarcli.capture.reassembly`'s, the same as a live capture's.
 
     Raises
     ------
@@ -235,9 +208,7 @@ def iter_dca_chunks(
         A byte count that jumps further than the missing sequence numbers can
         explain (packets of at most the largest size seen): not DCA1000 data.
     """
-    expected_bytes = 0
-    expected_seq = None
-    largest = 0
+    stream = Reassembler(stats, source=str(path), port=port)
     for time_s, linktype, frame in iter_packets(path):
         stats.packets += 1
         udp = udp_payload(linktype, frame)
@@ -248,31 +219,13 @@ def iter_dca_chunks(
         stats.ports.add(dport)
         if dport != port or len(payload) <= _DCA_HEADER:
             continue
+        stats.data_packets += 1
         seq = struct.unpack("<I", payload[:4])[0]
         byte_count = int.from_bytes(payload[4:10], "little")
-        data = payload[_DCA_HEADER:]
-        stats.data_packets += 1
-        largest = max(largest, len(data))
-        if byte_count < expected_bytes:
-            stats.late_packets += 1
-            continue
-        if byte_count > expected_bytes:
-            gap = byte_count - expected_bytes
-            missing = seq - (expected_seq if expected_seq is not None else 1)
-            if gap > max(missing, 1) * largest:
-                raise CaptureError(
-                    f"{path}: packet {stats.packets} (UDP port {port}, sequence number {seq}) "
-                    f"jumps {gap} bytes ahead in the ADC stream, more than {max(missing, 0)} "
-                    f"missing packets of <= {largest} bytes can hold: not DCA1000 data "
-                    "(wrong --port?)"
-                )
-            stats.lost_bytes += gap
-            stats.lost_packets += max(missing, 1)
-            yield time_s, gap
-        expected_seq = seq + 1
-        expected_bytes = byte_count + len(data)
-        stats.stream_bytes = expected_bytes
-        yield time_s, data
+        for piece in stream.push(time_s, seq, byte_count, payload[_DCA_HEADER:], stats.packets):
+            yield piece  # type: ignore[misc]
+    for piece in stream.flush():
+        yield piece  # type: ignore[misc]
 
 
 def scan(path: str | Path, *, port: int = DCA_DATA_PORT) -> PacketStats:

@@ -9,7 +9,10 @@ embedded in the file:
 - ``/ground_truth/targets`` (``radarcli.GroundTruth``): simulated recordings only.
 
 Log time (and publish time) of every message is the cycle time. A metadata
-record named ``radarcli`` holds ``radarcli_version`` plus the writer's metadata.
+record named ``radarcli`` holds ``radarcli_version`` plus the writer's metadata;
+what is known only at the end (a live capture's lost packets) is added by
+:meth:`RecordingWriter.update_metadata`, which writes the whole record again
+before the summary: readers take the last ``radarcli`` record.
 
 Reading streams: :meth:`Recording.cycles` is a generator holding one MCAP chunk
 at a time. A file cut short (no summary) is read linearly up to its last
@@ -207,6 +210,7 @@ class RecordingWriter:
         self._channels: dict[str, int] = {}
         self._schema_ids: dict[str, int] = {}
         self._config_written = False
+        self._metadata_changed = False
         self._last: dict[str, tuple[int, int]] = {}  # topic -> (index, time_ns)
         self.num_cycles = 0
 
@@ -248,6 +252,8 @@ class RecordingWriter:
             try:
                 with self._output_errors():
                     self._write_config(0)
+                    if self._metadata_changed:
+                        writer.add_metadata(METADATA_NAME, self.metadata)
                     writer.finish()
             except BaseException as err:
                 stack.__exit__(type(err), err, err.__traceback__)
@@ -263,6 +269,16 @@ class RecordingWriter:
             yield
         except OSError as err:
             raise output_error(self.path, err, "recording") from err
+
+    def update_metadata(self, entries: dict[str, str]) -> None:
+        """Add or change metadata entries; the full record is written again on closing."""
+        for key, value in entries.items():
+            if not isinstance(key, str) or not isinstance(value, str):
+                raise RecordingError(
+                    f"{self.path}: metadata {key!r} = {value!r} must map str to str"
+                )
+        self.metadata.update(entries)
+        self._metadata_changed = True
 
     # -- messages --
     def _require_open(self) -> McapWriter:
