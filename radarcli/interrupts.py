@@ -60,6 +60,12 @@ def deferred() -> Iterator[None]:
     check()
 
 
+def take_pending() -> int | None:
+    """The signal that arrived since the last check, consumed (None if none): for a loop
+    that stops cleanly on a signal (a live recording keeps what it received)."""
+    return _pending.pop() if _pending else None
+
+
 def check() -> None:
     """Raise :class:`Interrupted` if a signal arrived since the last check."""
     if _pending:

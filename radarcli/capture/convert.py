@@ -31,7 +31,7 @@ from radarcli.capture.dca1000 import (
     iter_frames,
     split_files,
 )
-from radarcli.capture.devices import get_device
+from radarcli.capture.devices import DeviceFamily, VirtualArray, get_device
 from radarcli.capture.pcap import DCA_DATA_PORT, iter_dca_chunks, scan
 from radarcli.capture.reassembly import PacketStats, add_to_runs, iter_stream_frames, runs_text
 from radarcli.capture.tiparams import TiProfile, load_ti_config, to_radar_config
@@ -152,7 +152,7 @@ def _refuse_as_raw(path: Path) -> None:
             raise UsageError(f"{path}: looks like {kind} file; use --from array")
 
 
-def _check_output(output: Path, force: bool, inputs: Sequence[Path]) -> None:
+def check_record_output(output: Path, force: bool, inputs: Sequence[Path]) -> None:
     """The output must be a new (or ``force``) ``.mcap`` file in an existing directory,
     and none of the ``inputs`` (not even with ``force``)."""
     from radarcli.io.atomic import check_not_input, check_output
@@ -299,7 +299,7 @@ def record_capture(
         if not p.is_file():
             raise UsageError(f"{p}: capture file not found")
     output = Path(output)
-    _check_output(output, force, [*paths, *([Path(config_path)] if config_path else [])])
+    check_record_output(output, force, [*paths, *([Path(config_path)] if config_path else [])])
     for p in paths:
         _refuse_recording(p)
     fmt = guess_format(paths[0]) if source_format is None else source_format
@@ -328,45 +328,12 @@ def record_capture(
             on_cycle,
         )
 
-    if device is not None:
-        try:
-            family = get_device(device, source="--device")
-        except CaptureError as err:
-            raise UsageError(str(err)) from None
-    profile = load_ti_config(cfg_path)
-    if device is None:
-        if profile.platform is None:
-            raise UsageError(
-                f"{cfg_path}: no device family: the file has no '% Platform:' comment; "
-                "pass --device (xwr12xx, xwr14xx, xwr16xx, xwr18xx, iwr6843, awr2243)"
-            )
-        family = get_device(profile.platform, source=str(cfg_path))
-    config, array = to_radar_config(profile, family)
-    if mirror:
-        array = array.mirrored()
-    layout = DcaLayout(
-        lanes=family.lanes,
-        is_complex=profile.is_complex,
-        iq_order=profile.iq_order,
-        chirps_per_frame=profile.num_loops * profile.chirps_per_loop,
-        num_rx=profile.num_rx,
-        samples_per_chirp=profile.samples_per_chirp,
-    )
+    family, profile, config, array, layout = ti_setup(cfg_path, device, mirror)
     num_frames, frames, stats = _ti_cycles(paths, fmt, profile, layout, port)
     metadata = {
         "source_format": fmt,
         "source_files": ", ".join(p.name for p in paths),
-        "ti_config": cfg_path.name,
-        "device": family.name,
-        "device_board": family.board,
-        "adc_format": profile.adc_format,
-        "iq_order": profile.iq_order,
-        "lanes": str(family.lanes),
-        "virtual_channels": " ".join(array.labels),
-        "channel_order": _channel_order(mirror),
-        "dropped_channels": " ".join(array.dropped) or "none",
-        "adc_start_time_s": repr(profile.adc_start_time_s),
-        "idle_time_s": repr(profile.idle_time_s),
+        **ti_metadata(cfg_path, family, profile, array, mirror),
         "time_source": (
             "pcap packet timestamps (capture time)"
             if fmt == "pcap"
@@ -399,6 +366,66 @@ def record_capture(
         lost_bytes=stats.get("lost_bytes", 0),
         mirrored=mirror,
     )
+
+
+def ti_setup(
+    cfg_path: Path, device: str | None, mirror: bool
+) -> tuple[DeviceFamily, TiProfile, RadarConfig, VirtualArray, DcaLayout]:
+    """The device family, profile, radar configuration, virtual array and DCA1000 layout
+    of a TI configuration file (``device`` overrides its ``% Platform:`` comment).
+
+    Raises
+    ------
+    UsageError
+        An unknown ``device``, or none given and none in the file.
+    CaptureError
+        The configuration is malformed or does not fit the device.
+    """
+    family: DeviceFamily
+    if device is not None:
+        try:
+            family = get_device(device, source="--device")
+        except CaptureError as err:
+            raise UsageError(str(err)) from None
+    profile = load_ti_config(cfg_path)
+    if device is None:
+        if profile.platform is None:
+            raise UsageError(
+                f"{cfg_path}: no device family: the file has no '% Platform:' comment; "
+                "pass --device (xwr12xx, xwr14xx, xwr16xx, xwr18xx, iwr6843, awr2243)"
+            )
+        family = get_device(profile.platform, source=str(cfg_path))
+    config, array = to_radar_config(profile, family)
+    if mirror:
+        array = array.mirrored()
+    layout = DcaLayout(
+        lanes=family.lanes,
+        is_complex=profile.is_complex,
+        iq_order=profile.iq_order,
+        chirps_per_frame=profile.num_loops * profile.chirps_per_loop,
+        num_rx=profile.num_rx,
+        samples_per_chirp=profile.samples_per_chirp,
+    )
+    return family, profile, config, array, layout
+
+
+def ti_metadata(
+    cfg_path: Path, family: DeviceFamily, profile: TiProfile, array: VirtualArray, mirror: bool
+) -> dict[str, str]:
+    """The recording metadata every TI source writes (device, ADC format, channels)."""
+    return {
+        "ti_config": cfg_path.name,
+        "device": family.name,
+        "device_board": family.board,
+        "adc_format": profile.adc_format,
+        "iq_order": profile.iq_order,
+        "lanes": str(family.lanes),
+        "virtual_channels": " ".join(array.labels),
+        "channel_order": _channel_order(mirror),
+        "dropped_channels": " ".join(array.dropped) or "none",
+        "adc_start_time_s": repr(profile.adc_start_time_s),
+        "idle_time_s": repr(profile.idle_time_s),
+    }
 
 
 def _clipped_components(adc: np.ndarray, volts_per_code: float, limit: int) -> int:

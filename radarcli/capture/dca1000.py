@@ -99,25 +99,51 @@ def decode_frame(words: np.ndarray, layout: DcaLayout) -> np.ndarray:
         raise CaptureError(
             f"DCA1000 frame: got {words.size} int16 words, layout needs {layout.words_per_frame}"
         )
-    c, r, s = layout.chirps_per_frame, layout.num_rx, layout.samples_per_chirp
     w = words.astype(np.float32)
     if not layout.is_complex:
-        if layout.lanes == 2:
-            return w.reshape(c, r, s)
-        return np.ascontiguousarray(w.reshape(c, s, r).transpose(0, 2, 1))
-    first, second = (0, 1) if layout.iq_order == "iq" else (1, 0)
-    if layout.lanes == 2:
-        g = w.reshape(c, r, s // 2, 2, 2)  # (..., I/Q, n/n+1)
-        i_part = g[:, :, :, first, :].reshape(c, r, s)
-        q_part = g[:, :, :, second, :].reshape(c, r, s)
-    else:
-        g = w.reshape(c, s, 2, r)  # (chirp, sample, I/Q, rx)
-        i_part = g[:, :, first, :].transpose(0, 2, 1)
-        q_part = g[:, :, second, :].transpose(0, 2, 1)
-    out = np.empty((c, r, s), dtype=np.complex64)
+        return _real_part(w, layout)
+    i_part, q_part = _iq_parts(w, layout)
+    out = np.empty(i_part.shape, dtype=np.complex64)
     out.real = i_part
     out.imag = q_part
     return out
+
+
+def decode_frame_codes(words: np.ndarray, layout: DcaLayout) -> np.ndarray:
+    """Like :func:`decode_frame`, but int16 codes, no float conversion (the live recorder's path).
+
+    Returns
+    -------
+    ndarray, int16
+        ``(chirps, rx, samples, 2)`` (I, Q last) for complex modes, ``(chirps, rx, samples)``
+        for real mode: the values of :func:`decode_frame`, as the recording stores them.
+    """
+    if words.shape != (layout.words_per_frame,):
+        raise CaptureError(
+            f"DCA1000 frame: got {words.size} int16 words, layout needs {layout.words_per_frame}"
+        )
+    w = words.astype(np.int16, copy=False)
+    if not layout.is_complex:
+        return np.ascontiguousarray(_real_part(w, layout))
+    return np.stack(_iq_parts(w, layout), axis=-1)
+
+
+def _real_part(w: np.ndarray, layout: DcaLayout) -> np.ndarray:
+    c, r, s = layout.chirps_per_frame, layout.num_rx, layout.samples_per_chirp
+    if layout.lanes == 2:
+        return w.reshape(c, r, s)
+    return np.ascontiguousarray(w.reshape(c, s, r).transpose(0, 2, 1))
+
+
+def _iq_parts(w: np.ndarray, layout: DcaLayout) -> tuple[np.ndarray, np.ndarray]:
+    """I and Q samples ``(chirps, rx, samples)`` of one complex frame (views where possible)."""
+    c, r, s = layout.chirps_per_frame, layout.num_rx, layout.samples_per_chirp
+    first, second = (0, 1) if layout.iq_order == "iq" else (1, 0)
+    if layout.lanes == 2:
+        g = w.reshape(c, r, s // 2, 2, 2)  # (..., I/Q, n/n+1)
+        return g[:, :, :, first, :].reshape(c, r, s), g[:, :, :, second, :].reshape(c, r, s)
+    g = w.reshape(c, s, 2, r)  # (chirp, sample, I/Q, rx)
+    return g[:, :, first, :].transpose(0, 2, 1), g[:, :, second, :].transpose(0, 2, 1)
 
 
 def frame_to_cycle(frame: np.ndarray, array: VirtualArray, chirps_per_loop: int) -> np.ndarray:
@@ -127,13 +153,14 @@ def frame_to_cycle(frame: np.ndarray, array: VirtualArray, chirps_per_loop: int)
     -------
     ndarray, shape (loops, K, samples), same dtype as ``frame``
         Channel ``k`` is ``array.channels[k]`` = (chirp in loop, RX slot); loops are snapshots.
+        Trailing axes after ``samples`` (the I/Q pair of int16 codes) are kept.
     """
-    chirps, num_rx, samples = frame.shape
+    chirps = frame.shape[0]
     if chirps % chirps_per_loop:
         raise CaptureError(
             f"DCA1000 frame: {chirps} chirps is not a multiple of {chirps_per_loop} chirps per loop"
         )
-    loops = frame.reshape(chirps // chirps_per_loop, chirps_per_loop, num_rx, samples)
+    loops = frame.reshape(chirps // chirps_per_loop, chirps_per_loop, *frame.shape[1:])
     c_idx = np.array([c for c, _ in array.channels])
     r_idx = np.array([r for _, r in array.channels])
     return np.ascontiguousarray(loops[:, c_idx, r_idx, :])
