@@ -35,7 +35,7 @@ from radarcli.capture.dca_control import (
     encode_response,
 )
 from radarcli.capture.pcap import PcapStream, scan
-from radarcli.errors import CaptureError
+from radarcli.errors import CaptureError, UsageError
 
 _PAYLOAD_BYTES = 1456  # what a real board sends (one_frame.pcap)
 _CONTROL_POLL_PACKETS = 64
@@ -279,3 +279,29 @@ def _child(cfg: EmulatorConfig, stop: _Flag, reply: Connection) -> None:
         serve(cfg, stop, ready=lambda: reply.send(""))
     except CaptureError as err:
         reply.send(f"emulator: {err}")
+
+
+def emulator_config(
+    source: Path,
+    config_path: Path,
+    address: DcaAddress,
+    *,
+    device: str | None = None,
+    rate_bytes_per_s: float = 75e6,
+    loss: float = 0.0,
+    seed: int = 0,
+) -> EmulatorConfig:
+    """The emulator for ``record --live --emulate``: frames of the profile's size."""
+    from radarcli.capture.convert import ti_setup
+
+    if not config_path.is_file():
+        raise UsageError(f"--config {config_path}: configuration file not found")
+    layout = ti_setup(config_path, device, False)[4]
+    return EmulatorConfig(
+        source=source,
+        frame_bytes=layout.bytes_per_frame,
+        address=address,
+        rate_bytes_per_s=rate_bytes_per_s,
+        loss=loss,
+        seed=seed,
+    )

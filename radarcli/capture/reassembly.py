@@ -198,9 +198,9 @@ class FrameAssembler:
         self._zero_filled = 0
         self._time = 0.0
 
-    def add(self, time_s: float, piece: bytes | memoryview | int) -> list[StreamFrame]:
-        """Append one piece; return the frames it completes."""
-        done: list[StreamFrame] = []
+    def add(self, time_s: float, piece: bytes | memoryview | int) -> Iterator[StreamFrame]:
+        """Append one piece, yielding each frame it completes as soon as it is complete
+        (the frame's buffer is reused by the rest of the piece: use it before the next one)."""
         size = piece if isinstance(piece, int) else len(piece)
         pos = 0
         while pos < size:
@@ -216,9 +216,8 @@ class FrameAssembler:
             self._fill += n
             pos += n
             if self._fill == self.frame_bytes:
-                done.append(StreamFrame(self._time, self._buf, self._zero_filled))
                 self._fill = 0
-        return done
+                yield StreamFrame(self._time, self._buf, self._zero_filled)
 
 
 def iter_stream_frames(pieces: Iterable[Piece], frame_bytes: int) -> Iterator[StreamFrame]:

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
+
+from radarcli.commands._record_live import live_options
 
 _DEVICES = ("xwr12xx", "xwr14xx", "xwr16xx", "xwr18xx", "iwr6843", "awr2243")
 
 
 @click.command("record")
-@click.argument("sources", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("sources", nargs=-1, type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
     "-o", "--output", required=True, type=click.Path(path_type=Path), help="Output .mcap file."
 )
@@ -70,6 +73,7 @@ _DEVICES = ("xwr12xx", "xwr14xx", "xwr16xx", "xwr18xx", "iwr6843", "awr2243")
     is_flag=True,
     help="array: samples in volts beyond full scale (ADC clipping) are an error, not a warning.",
 )
+@live_options
 def command(
     sources: tuple[Path, ...],
     output: Path,
@@ -84,6 +88,7 @@ def command(
     mirror: bool,
     force: bool,
     strict: bool,
+    **live: Any,
 ) -> None:
     """Convert real ADC captures SOURCE... into the MCAP recording OUT.
 
@@ -98,7 +103,25 @@ def command(
     Array samples in volts beyond adc_full_scale_v are clipped and reported
     once, at the end, with the cycles (--strict: an error, nothing written).
     The output can be none of the inputs, even with --force.
+
+    --live records a TI radar + DCA1000 straight into OUT (no SOURCE; --config
+    is the SDK .cfg the radar runs): until --frames cycles, --duration seconds
+    or Ctrl-C, keeping every complete cycle. --emulate FILE plays a capture
+    through an emulated board on localhost instead (docs/record.md).
     """
+    if live["live"]:
+        from radarcli.commands._record_live import run_live
+
+        if sources:
+            raise click.UsageError("--live records from the board: give no SOURCE files")
+        run_live(output, config_path, device, mirror, force, live)
+        return
+    live_only = [k for k in ("emulate", "frames", "duration", "raw_copy") if live[k] is not None]
+    if live_only:
+        flag = "--" + live_only[0].replace("_", "-")
+        raise click.UsageError(f"{flag} needs --live")
+    if not sources:
+        raise click.UsageError("give SOURCE files to convert (or --live to record from a board)")
     from radarcli.capture.arrays import ArrayOptions
     from radarcli.capture.convert import record_capture
 
