@@ -8,8 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _capture_synth import dca_packets, write_pcap
-from _live_helpers import FRAME_BYTES, FRAMES, PAYLOAD, address, board, cycles, make_capture
-from _live_helpers import packet_frames
+from _live_helpers import (
+    FRAME_BYTES,
+    FRAMES,
+    PAYLOAD,
+    address,
+    board,
+    cycles,
+    make_capture,
+    packet_frames,
+)
 
 from radarcli.capture import CaptureWarning
 from radarcli.capture.convert import record_capture
