@@ -125,7 +125,13 @@ def decode_frame_codes(words: np.ndarray, layout: DcaLayout) -> np.ndarray:
     w = words.astype(np.int16, copy=False)
     if not layout.is_complex:
         return np.ascontiguousarray(_real_part(w, layout))
-    return np.stack(_iq_parts(w, layout), axis=-1)
+    c, r, s = layout.chirps_per_frame, layout.num_rx, layout.samples_per_chirp
+    iq = slice(None) if layout.iq_order == "iq" else slice(None, None, -1)
+    if layout.lanes == 2:  # (chirp, rx, pair, I/Q, n/n+1) -> (chirp, rx, pair, n/n+1, I/Q)
+        g = w.reshape(c, r, s // 2, 2, 2)[:, :, :, iq, :]
+        return np.ascontiguousarray(g.transpose(0, 1, 2, 4, 3)).reshape(c, r, s, 2)
+    g = w.reshape(c, s, 2, r)[:, :, iq, :]  # (chirp, sample, I/Q, rx) -> (chirp, rx, sample, I/Q)
+    return np.ascontiguousarray(g.transpose(0, 3, 1, 2))
 
 
 def _real_part(w: np.ndarray, layout: DcaLayout) -> np.ndarray:

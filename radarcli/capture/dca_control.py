@@ -202,12 +202,25 @@ class DcaAddress:
         return f"DCA1000 at {self.fpga_ip}:{self.config_port}"
 
 
+def _large_rcvbuf(sock: socket.socket, size: int) -> None:
+    """Ask for a receive buffer of ``size`` bytes: beyond ``net.core.rmem_max`` where the
+    process may (SO_RCVBUFFORCE, CAP_NET_ADMIN), else up to it."""
+    force = getattr(socket, "SO_RCVBUFFORCE", None)
+    if force is not None:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, force, size)
+            return
+        except OSError:
+            pass
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+
+
 def bind_udp(ip: str, port: int, what: str, *, rcvbuf_bytes: int = 0) -> socket.socket:
     """A UDP socket bound to ``(ip, port)``; a host IP on no interface is one clear line."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         if rcvbuf_bytes:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf_bytes)
+            _large_rcvbuf(sock, rcvbuf_bytes)
         sock.bind((ip, port))
     except OSError as err:
         sock.close()

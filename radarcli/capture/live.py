@@ -7,8 +7,9 @@ and packet delay; start the receiver; record start; the profile's commands to
 the radar's serial CLI (unless another tool drives it); then receive until
 ``frames`` cycles, ``duration_s`` or a signal; sensorStop, record stop.
 
-The receiver is a thread that only moves datagrams from a socket with a large
-buffer into a preallocated ring. The main thread reassembles them by byte count
+The receiver (:mod:`radarcli.capture.receiver`, its own process) only moves
+datagrams from a socket with a large buffer into a preallocated shared ring. The
+main process reassembles them by byte count
 (:mod:`radarcli.capture.reassembly`, the pcap import's rules: lost packets
 zero-filled, counted, their cycles flagged), decodes each whole frame with the
 DCA1000 decoder and writes it at once: memory stays constant. Cycle times are
@@ -22,10 +23,8 @@ import contextlib
 import datetime
 import socket
 import struct
-import threading
 import time
 import warnings
-from array import array
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,10 +48,10 @@ from radarcli.capture.reassembly import (
     add_to_runs,
     runs_text,
 )
+from radarcli.capture.receiver import SLOT_BYTES, Receiver
 from radarcli.errors import CaptureError, UsageError
 from radarcli.radar import RadarConfig
 
-_SLOT_BYTES = 2048  # one datagram (a DCA1000 packet is at most 1,470 bytes)
 _HEADER = 10
 _SEQ = struct.Struct("<I")
 
@@ -168,57 +167,6 @@ class LiveResult:
         return self.stream_bytes / 1e6 / self.duration_s if self.duration_s > 0 else 0.0
 
 
-class Receiver:
-    """A thread moving datagrams from ``sock`` into a ring of slots, nothing else.
-
-    ``head`` counts datagrams written, ``tail`` (set by the consumer) those
-    consumed; slot ``i % slots`` holds datagram ``i`` with its size and its
-    receive time (``time.monotonic``). A full ring leaves datagrams in the
-    socket buffer.
-    """
-
-    def __init__(self, sock: socket.socket, slots: int) -> None:
-        self.sock = sock
-        self.slots = slots
-        self.ring = bytearray(slots * _SLOT_BYTES)
-        self.view = memoryview(self.ring)
-        self.sizes = array("l", bytes(8 * slots))
-        self.times = array("d", bytes(8 * slots))
-        self.head = 0
-        self.tail = 0
-        self.error: OSError | None = None
-        self._stopping = False
-        self._thread = threading.Thread(target=self._run, name="dca1000-receiver", daemon=True)
-
-    def start(self) -> None:
-        self.sock.settimeout(0.1)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stopping = True
-        self._thread.join()
-
-    def _run(self) -> None:
-        recv, clock, view, slots = self.sock.recv_into, time.monotonic, self.view, self.slots
-        sizes, times = self.sizes, self.times
-        try:
-            while not self._stopping:
-                head = self.head
-                if head - self.tail >= slots:
-                    time.sleep(0.0002)
-                    continue
-                slot = head % slots
-                try:
-                    n = recv(view[slot * _SLOT_BYTES : (slot + 1) * _SLOT_BYTES])
-                except TimeoutError:
-                    continue
-                sizes[slot] = n
-                times[slot] = clock()
-                self.head = head + 1
-        except OSError as err:
-            self.error = err
-
-
 class _CycleSink:
     """Whole frames into the recording (and the raw copy): decode, reorder, write, flag."""
 
@@ -270,26 +218,66 @@ class _Session:
 
 def _drain(s: _Session) -> bool:
     """Consume the datagrams in the ring; True when the cycle limit is reached."""
-    rx, stream, frames, sink, stats = s.rx, s.stream, s.frames, s.sink, s.stream.stats
-    head, view = rx.head, rx.view
-    for i in range(rx.tail, head):
-        slot = i % rx.slots
-        off, n = slot * _SLOT_BYTES, rx.sizes[slot]
-        stats.packets += 1
-        if n <= _HEADER:
+    rx, head = s.rx, s.rx.head
+    tail = rx.tail
+    if head != tail:
+        s.last_data = time.monotonic()
+    while tail < head:
+        start = tail % rx.slots
+        n = min(head - tail, rx.slots - start)  # slots start.. without wrapping round
+        s.stream.stats.packets += n
+        done = _run(s, start, n)
+        if done is None:
+            done = _each(s, start, n)
+        tail += n
+        rx.tail = tail
+        if done:
+            return True
+    return False
+
+
+def _run(s: _Session, start: int, n: int) -> bool | None:
+    """The common case at once: datagrams ``start..start+n`` all of one size, continuing the
+    stream exactly; None (nothing done) when they do not."""
+    rx, stream = s.rx, s.stream
+    sizes = rx.sizes[start : start + n]
+    size = int(sizes[0])
+    if n < 2 or stream.waiting or size <= _HEADER or not np.all(sizes == size):
+        return None
+    block = rx.block[start : start + n]
+    counts = np.zeros((n, 8), dtype=np.uint8)
+    counts[:, :6] = block[:, 4:_HEADER]
+    offsets = counts.view("<u8").ravel()
+    payload = size - _HEADER
+    if offsets[0] != stream.next_byte or np.any(np.diff(offsets) != payload):
+        return None
+    last_seq = int(block[n - 1, :4].view("<u4")[0])
+    stream.take_run(last_seq, int(offsets[-1]) + payload, payload)
+    data = np.ascontiguousarray(block[:, _HEADER:size]).reshape(-1).data
+    times = rx.times[start : start + n]
+    for frame in s.frames.add_run(data, payload, times):  # type: ignore[arg-type]
+        s.sink.write(frame)
+        if s.limit is not None and s.sink.count >= s.limit:
+            return True
+    return False
+
+
+def _each(s: _Session, start: int, n: int) -> bool:
+    """Datagrams ``start..start+n`` one by one through the reassembler (loss, reordering)."""
+    rx, stream, frames, sink = s.rx, s.stream, s.frames, s.sink
+    view = rx.view
+    for slot in range(start, start + n):
+        off, size = slot * SLOT_BYTES, int(rx.sizes[slot])
+        if size <= _HEADER:
             continue
         seq = _SEQ.unpack_from(view, off)[0]
         count = int.from_bytes(view[off + 4 : off + _HEADER], "little")
-        pieces = stream.push(rx.times[slot], seq, count, view[off + _HEADER : off + n])
+        pieces = stream.push(float(rx.times[slot]), seq, count, view[off + _HEADER : off + size])
         for time_s, piece in pieces:
             for frame in frames.add(time_s, piece):
                 sink.write(frame)
                 if s.limit is not None and sink.count >= s.limit:
-                    rx.tail = i + 1
                     return True
-    if head != rx.tail:
-        s.last_data = time.monotonic()
-    rx.tail = head
     return False
 
 
@@ -309,7 +297,7 @@ def _loop(s: _Session, timeout_s: float, on_progress: Callable[[LiveProgress], N
         if _drain(s):
             return f"{s.sink.count} cycles"
         if s.rx.error is not None:
-            raise CaptureError(f"data port: receive failed: {s.rx.error.strerror}")
+            raise CaptureError(f"data port: receive failed: {s.rx.error}")
         now = time.monotonic()
         signum = interrupts.take_pending()
         if signum is not None:
@@ -418,8 +406,8 @@ def _run_capture(
     on_progress: Callable[[LiveProgress], None] | None,
 ) -> str:
     """Record start, radar start, the loop; radar and record stopped whatever happens."""
-    s.rx.start()
     try:
+        s.rx.start()
         control.step(Command.RECORD_START)
         if radar is not None:
             radar.configure(commands)
@@ -488,7 +476,9 @@ def record_live(
             radar = RadarCli(port, options.radar_port, addr.timeout_s)
         base = ti_metadata(cfg_path, family, profile, array_, mirror)
         meta = _metadata(cfg_path, options, str(version), base)
-        writer = stack.enter_context(RecordingWriter(output, config, force=force, metadata=meta))
+        writer = stack.enter_context(
+            RecordingWriter(output, config, force=force, metadata=meta, zstd_level=1)
+        )
         writer.add_attachment(cfg_path.name, cfg_path.read_bytes(), "text/plain")
         raw = stack.enter_context(_raw_copy(options.raw_copy, force))
         offset = time.time() - time.monotonic()

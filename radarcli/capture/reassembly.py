@@ -17,7 +17,7 @@ One set of rules for a pcap file and for a live capture (``record --live``):
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 from radarcli.errors import CaptureError
@@ -120,6 +120,27 @@ class Reassembler:
         self._drain(out)
         return out
 
+    @property
+    def next_byte(self) -> int:
+        """The stream offset the next in-order packet starts at."""
+        return self._next_byte
+
+    @property
+    def waiting(self) -> int:
+        """Packets held back, waiting for a missing one."""
+        return len(self._waiting)
+
+    def take_run(self, last_seq: int, end_byte: int, packet_bytes: int) -> None:
+        """Take a run of packets that continue the stream exactly (the caller checked: the
+        first starts at :attr:`next_byte`, each where the one before ends, none waiting),
+        as :meth:`push` would one by one, without handling each; the caller copies their
+        samples to the stream."""
+        if self._waiting or end_byte < self._next_byte:
+            raise CaptureError(f"{self.source}: take_run while packets wait or going back")
+        self._largest = max(self._largest, packet_bytes)
+        self._next_seq = last_seq + 1
+        self._next_byte = self.stats.stream_bytes = end_byte
+
     def flush(self) -> list[Piece]:
         """The end of the stream: every hole before a waiting packet is lost."""
         out: list[Piece] = []
@@ -216,6 +237,24 @@ class FrameAssembler:
             self._fill += n
             pos += n
             if self._fill == self.frame_bytes:
+                self._fill = 0
+                yield StreamFrame(self._time, self._buf, self._zero_filled)
+
+    def add_run(
+        self, data: memoryview, packet_bytes: int, times: Sequence[float]
+    ) -> Iterator[StreamFrame]:
+        """Append the samples of a run of whole packets of ``packet_bytes`` each, received at
+        ``times``: :meth:`add` of each packet, in one copy per frame."""
+        size, pos, frame_bytes = len(data), 0, self.frame_bytes
+        while pos < size:
+            if self._fill == 0:
+                self._time = float(times[pos // packet_bytes])
+                self._zero_filled = 0
+            n = min(size - pos, frame_bytes - self._fill)
+            self._buf[self._fill : self._fill + n] = data[pos : pos + n]
+            self._fill += n
+            pos += n
+            if self._fill == frame_bytes:
                 self._fill = 0
                 yield StreamFrame(self._time, self._buf, self._zero_filled)
 

@@ -362,9 +362,11 @@ def encode_adc(index: int, time_ns: int, samples: np.ndarray, sample_format: Sam
         "timestamp": _timestamp(time_ns),
         "shape": shape,
         "sample_format": sample_format,
-        "data": base64.b64encode(raw.tobytes()).decode("ascii"),
     }
-    return json.dumps(msg).encode()
+    # The same bytes as json.dumps with "data" last, without scanning the base64 text for
+    # characters to escape (it has none): that scan took twice as long as the encoding.
+    head = json.dumps(msg)[:-1].encode()
+    return b"".join((head, b', "data": "', base64.b64encode(raw.data), b'"}'))
 
 
 def decode_adc(data: bytes, config: RadarConfig, *, source: str) -> tuple[int, int, np.ndarray]:

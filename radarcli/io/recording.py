@@ -164,6 +164,9 @@ class RecordingWriter:
         ``1 <= config.adc_bits <= 16``, else ``*f32_le`` volts; ``c`` for complex ADC.
     chunk_size_bytes : int
         Uncompressed size at which an MCAP chunk is closed (default 1 MiB).
+    zstd_level : int
+        Chunk compression level (default 3, as the mcap library; 1 is about twice as
+        fast, for a live capture that must keep up with the radar).
 
     Use as a context manager; on an exception nothing appears under ``path``.
     """
@@ -177,6 +180,7 @@ class RecordingWriter:
         metadata: dict[str, str] | None = None,
         sample_format: str | None = None,
         chunk_size_bytes: int = 1024 * 1024,
+        zstd_level: int = 3,
     ) -> None:
         self.path = Path(path)
         self._force = bool(force)
@@ -205,6 +209,9 @@ class RecordingWriter:
                 f"{self.path}: chunk_size_bytes = {chunk_size_bytes!r} must be an int >= 1024"
             )
         self._chunk_size = chunk_size_bytes
+        if not isinstance(zstd_level, int) or not 1 <= zstd_level <= 22:
+            raise RecordingError(f"{self.path}: zstd_level = {zstd_level!r} must be 1..22")
+        self._zstd_level = zstd_level
         self._stack: contextlib.ExitStack | None = None
         self._writer: McapWriter | None = None
         self._channels: dict[str, int] = {}
@@ -219,9 +226,11 @@ class RecordingWriter:
         try:
             tmp = stack.enter_context(atomic_path(self.path, force=self._force))
             stream = stack.enter_context(tmp.open("wb"))
-            # zstd level 3, as the mcap library writes: recordings are compressed once and
-            # read many times (process outputs use level 1)
-            writer = McapWriter(stream, chunk_size_bytes=self._chunk_size, zstd_level=3)
+            # zstd level 3 by default, as the mcap library writes: recordings are compressed
+            # once and read many times (process outputs use level 1)
+            writer = McapWriter(
+                stream, chunk_size_bytes=self._chunk_size, zstd_level=self._zstd_level
+            )
             writer.start(profile="", library=f"radarcli {__version__}")
             for topic, name in _SCHEMAS.items():
                 self._schema_ids[topic] = writer.register_schema(
@@ -346,6 +355,8 @@ class RecordingWriter:
                 raise RecordingError(
                     f"{src}: integer codes have shape {adc.shape}, expected {want}"
                 )
+            if adc.dtype == np.int16 and cfg.adc_bits == 16:
+                return adc.astype("<i2", copy=False)  # every int16 is a 16-bit code
             limit = 2 ** (cfg.adc_bits - 1)
             lo, hi = int(adc.min()), int(adc.max())
             if lo < -limit or hi > limit - 1:

@@ -135,3 +135,21 @@ def test_decode_inverts_packing_for_any_shape(
         codes = codes + 1j * rng.integers(-32768, 32768, shape)
     out = decode_frame(np.frombuffer(pack(setup, codes), "<i2"), _layout(setup))
     np.testing.assert_array_equal(out, codes[0, :, 0].astype(out.dtype))
+
+
+@pytest.mark.parametrize("lanes", [2, 4])
+@pytest.mark.parametrize("is_complex", [True, False])
+@pytest.mark.parametrize("iq_order", ["iq", "qi"])
+def test_decode_frame_codes_equals_decode_frame(
+    lanes: int, is_complex: bool, iq_order: str
+) -> None:
+    """The live recorder's int16 path gives the codes of the float decoder, in every layout."""
+    from radarcli.capture.dca1000 import decode_frame_codes
+
+    layout = DcaLayout(lanes, is_complex, iq_order, 6, 4 if lanes == 4 else 3, 8)  # type: ignore[arg-type]
+    words = np.random.default_rng(1).integers(-32768, 32767, layout.words_per_frame, dtype=np.int16)
+    ref = decode_frame(words, layout)
+    got = decode_frame_codes(words, layout)
+    assert got.dtype == np.int16 and got.flags.c_contiguous
+    want = np.stack([ref.real, ref.imag], axis=-1) if is_complex else ref
+    assert np.array_equal(got, want.astype(np.int16))
