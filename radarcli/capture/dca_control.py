@@ -21,7 +21,7 @@ import struct
 from dataclasses import dataclass
 
 from radarcli.capture.devices import Lanes
-from radarcli.errors import CaptureError
+from radarcli.errors import CaptureError, UsageError
 
 HEADER = 0xA55A
 FOOTER = 0xEEAA
@@ -186,16 +186,16 @@ class DcaAddress:
         for name in ("config_port", "data_port"):
             port = getattr(self, name)
             if not 1 <= port <= 65535:
-                raise CaptureError(f"--{name.replace('_', '-')} {port}: must be 1..65535")
+                raise UsageError(f"--{name.replace('_', '-')} {port}: must be 1..65535")
         for name in ("host_ip", "fpga_ip"):
             try:
                 socket.inet_aton(getattr(self, name))
             except OSError:
-                raise CaptureError(
+                raise UsageError(
                     f"--{name.replace('_', '-')} {getattr(self, name)!r}: not an IPv4 address"
                 ) from None
         if not self.timeout_s > 0:
-            raise CaptureError(f"DCA1000 timeout_s = {self.timeout_s}: must be > 0")
+            raise UsageError(f"DCA1000 timeout_s = {self.timeout_s}: must be > 0")
 
     @property
     def board(self) -> str:

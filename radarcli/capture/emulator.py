@@ -257,7 +257,10 @@ class EmulatorProcess:
         if not self._reply.poll(30):
             self.__exit__()
             raise CaptureError("emulator: the board process did not start within 30 s")
-        message = self._reply.recv()
+        try:
+            message = self._reply.recv()
+        except EOFError:
+            message = "emulator: the board process ended before it was ready"
         if message:
             self.__exit__()
             raise CaptureError(message)
