@@ -54,6 +54,8 @@ from radarcli.radar import RadarConfig
 
 _HEADER = 10
 _SEQ = struct.Struct("<I")
+_RUN_PACKETS = 4096  # datagrams looked at at once (about 6 MB)
+_EACH_PACKETS = 64  # datagrams taken one by one after a break in the stream
 
 
 @dataclass(frozen=True)
@@ -224,42 +226,45 @@ def _drain(s: _Session) -> bool:
         s.last_data = time.monotonic()
     while tail < head:
         start = tail % rx.slots
-        n = min(head - tail, rx.slots - start)  # slots start.. without wrapping round
-        s.stream.stats.packets += n
-        done = _run(s, start, n)
-        if done is None:
-            done = _each(s, start, n)
-        tail += n
+        n = min(head - tail, rx.slots - start, _RUN_PACKETS)  # no wrapping round the ring
+        taken, done = _run(s, start, n)
+        if not taken:  # a hole, reordering, an odd packet: one by one for a while
+            taken = min(n, _EACH_PACKETS)
+            done = _each(s, start, taken)
+        s.stream.stats.packets += taken
+        tail += taken
         rx.tail = tail
         if done:
             return True
     return False
 
 
-def _run(s: _Session, start: int, n: int) -> bool | None:
-    """The common case at once: datagrams ``start..start+n`` all of one size, continuing the
-    stream exactly; None (nothing done) when they do not."""
+def _run(s: _Session, start: int, n: int) -> tuple[int, bool]:
+    """The common case at once: the longest run of datagrams from ``start`` (of ``n``) of
+    one size that continue the stream exactly; ``(packets taken, cycle limit reached)``."""
     rx, stream = s.rx, s.stream
     sizes = rx.sizes[start : start + n]
     size = int(sizes[0])
-    if n < 2 or stream.waiting or size <= _HEADER or not np.all(sizes == size):
-        return None
+    if stream.waiting or size <= _HEADER:
+        return 0, False
     block = rx.block[start : start + n]
     counts = np.zeros((n, 8), dtype=np.uint8)
     counts[:, :6] = block[:, 4:_HEADER]
     offsets = counts.view("<u8").ravel()
     payload = size - _HEADER
-    if offsets[0] != stream.next_byte or np.any(np.diff(offsets) != payload):
-        return None
-    last_seq = int(block[n - 1, :4].view("<u4")[0])
-    stream.take_run(last_seq, int(offsets[-1]) + payload, payload)
-    data = np.ascontiguousarray(block[:, _HEADER:size]).reshape(-1).data
-    times = rx.times[start : start + n]
+    if offsets[0] != stream.next_byte:
+        return 0, False
+    breaks = np.flatnonzero((np.diff(offsets) != payload) | (sizes[1:] != size))
+    k = int(breaks[0]) + 1 if breaks.size else n
+    last_seq = int(block[k - 1, :4].view("<u4")[0])
+    stream.take_run(last_seq, int(offsets[k - 1]) + payload, payload)
+    data = np.ascontiguousarray(block[:k, _HEADER:size]).reshape(-1).data
+    times = rx.times[start : start + k]
     for frame in s.frames.add_run(data, payload, times):  # type: ignore[arg-type]
         s.sink.write(frame)
         if s.limit is not None and s.sink.count >= s.limit:
-            return True
-    return False
+            return k, True
+    return k, False
 
 
 def _each(s: _Session, start: int, n: int) -> bool:

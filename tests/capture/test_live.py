@@ -143,4 +143,4 @@ def test_duration_stops_the_capture_with_complete_cycles(tmp_path: Path) -> None
     idx, got, _ = cycles(out)
     assert idx == list(range(result.num_cycles))
     _, exact, _ = cycles(_exact_recording(tmp_path, source, cfg))
-    assert np.array_equal(got[:10], exact) and np.array_equal(got[10:20], exact)
+    assert all(np.array_equal(got[i], exact[i % 10]) for i in range(len(idx)))  # repeated
