@@ -39,6 +39,7 @@ from radarcli.errors import CaptureError, UsageError
 
 _PAYLOAD_BYTES = 1456  # what a real board sends (one_frame.pcap)
 _CONTROL_POLL_PACKETS = 64
+_MAX_LAG_S = 0.002  # a board sends at its rate: the emulator never catches up in a burst
 _RECORD_IMAGE = FpgaVersion(2, 8, False)  # what the real board in the test data reports
 
 
@@ -184,6 +185,8 @@ class _Board:
                 ahead = self.sent_bytes / rate - (time.perf_counter() - self.t0)
                 if ahead > 0.001:
                     time.sleep(ahead)
+                elif ahead < -_MAX_LAG_S:  # behind (no CPU): go on at the rate, no burst
+                    self.t0 += -ahead - _MAX_LAG_S
             chunk = next(self.chunks, None)
             if chunk is None:
                 self.chunks = None

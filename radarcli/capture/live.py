@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import queue
 import socket
 import struct
+import threading
 import time
 import warnings
 from collections.abc import Callable, Iterator
@@ -50,6 +52,7 @@ from radarcli.capture.reassembly import (
 )
 from radarcli.capture.receiver import SLOT_BYTES, Receiver
 from radarcli.errors import CaptureError, UsageError
+from radarcli.io.recording import RecordingWriter
 from radarcli.radar import RadarConfig
 
 _HEADER = 10
@@ -170,11 +173,13 @@ class LiveResult:
 
 
 class _CycleSink:
-    """Whole frames into the recording (and the raw copy): decode, reorder, write, flag."""
+    """Whole frames into the recording (and the raw copy): decode, reorder, flag here; the
+    recording is written by a writer thread (MCAP compression and checksums release the GIL,
+    so they run beside the next frames' reassembly), through a queue of a few cycles."""
 
     def __init__(
         self,
-        writer: object,
+        writer: RecordingWriter,
         layout: DcaLayout,
         array_: VirtualArray,
         chirps_per_loop: int,
@@ -190,18 +195,58 @@ class _CycleSink:
         self.count = 0
         self.flagged: list[tuple[int, int]] = []
         self._last = 0.0
+        self._queue: queue.Queue[tuple[int, float, np.ndarray] | None] = queue.Queue(8)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._write_all, name="mcap-writer", daemon=True)
+        self._thread.start()
 
     def write(self, frame: StreamFrame) -> None:
         words = np.frombuffer(frame.data, dtype="<i2")
         codes = decode_frame_codes(words, self.layout)
         cycle = frame_to_cycle(codes, self.array, self.chirps_per_loop)
         self._last = max(self._last, frame.time_s + self.offset)
-        self.writer.write_cycle(self.count, self._last, cycle)  # type: ignore[attr-defined]
+        self._put((self.count, self._last, cycle))
         if self.raw is not None:
             self.raw.write(frame.data)
         if frame.zero_filled_bytes:
             add_to_runs(self.flagged, self.count)
         self.count += 1
+
+    def _put(self, item: tuple[int, float, np.ndarray] | None) -> None:
+        while True:
+            if self._error is not None:
+                raise self._error
+            try:
+                self._queue.put(item, timeout=0.1)
+                return
+            except queue.Full:
+                continue
+
+    def _write_all(self) -> None:
+        while (item := self._queue.get()) is not None:
+            try:
+                self.writer.write_cycle(*item)
+            except BaseException as err:  # handed to the main thread at its next cycle
+                self._error = err
+                return
+
+    def close(self) -> None:
+        """Wait for every cycle to be written; raise the writer thread's error."""
+        if self._thread.is_alive():
+            self._put(None)
+            self._thread.join()
+        if self._error is not None:
+            raise self._error
+
+    def abandon(self) -> None:
+        """Stop the writer thread after an error elsewhere (its cycles are discarded)."""
+        if self._thread.is_alive():
+            with contextlib.suppress(BaseException):
+                while True:
+                    self._queue.get_nowait()
+            with contextlib.suppress(BaseException):
+                self._queue.put_nowait(None)
+            self._thread.join(timeout=5)
 
 
 @dataclass
@@ -462,8 +507,6 @@ def record_live(
         A step failed (board not answering, refused command, host IP on no
         interface, no data): one line naming it; nothing is written.
     """
-    from radarcli.io.recording import RecordingWriter
-
     output, cfg_path = Path(output), Path(config_path)
     _check_outputs(output, cfg_path, options, force)
     family, profile, config, array_, layout = ti_setup(cfg_path, device, mirror)
@@ -488,9 +531,11 @@ def record_live(
         raw = stack.enter_context(_raw_copy(options.raw_copy, force))
         offset = time.time() - time.monotonic()
         sink = _CycleSink(writer, layout, array_, profile.chirps_per_loop, raw, offset)
+        stack.callback(sink.abandon)  # on an error, before the writer removes its file
         s = _session(sock, options, layout, sink, limit)
         reason = _run_capture(s, control, radar, commands, options, on_progress)
         duration = time.monotonic() - s.start
+        sink.close()
         if sink.count == 0:
             raise CaptureError(f"no complete cycle received ({reason}): nothing written")
         result = _result(output, family.name, config, s, str(version), duration, reason)
