@@ -516,12 +516,13 @@ def record_live(
     with contextlib.ExitStack() as stack:
         sock = bind_udp(addr.host_ip, addr.data_port, "data", rcvbuf_bytes=options.rcvbuf_bytes)
         stack.callback(sock.close)
+        radar = None
+        if options.radar_port is not None:  # a wrong port fails before the board is touched
+            port = open_serial(options.radar_port, options.baud_rate, addr.timeout_s)
+            stack.callback(port.close)
+            radar = RadarCli(port, options.radar_port, addr.timeout_s)
         control = stack.enter_context(DcaControl(addr))
         version = control.connect(family.lanes, options.packet_delay_us)
-        radar = None
-        if options.radar_port is not None:
-            port = open_serial(options.radar_port, options.baud_rate, addr.timeout_s)
-            radar = RadarCli(port, options.radar_port, addr.timeout_s)
         base = ti_metadata(cfg_path, family, profile, array_, mirror)
         meta = _metadata(cfg_path, options, str(version), base)
         writer = stack.enter_context(

@@ -253,3 +253,26 @@ def test_a_signal_stops_the_capture_and_keeps_the_cycles(tmp_path: Path, signum:
     idx, _, meta = cycles(out)
     assert len(idx) >= 1 and idx == list(range(len(idx)))
     assert meta["stop_reason"] == f"stopped by {name}" and meta["lost_packets"] == "0"
+
+
+def test_a_wrong_radar_port_fails_before_the_board_is_touched(tmp_path: Path) -> None:
+    _, cfg = make_capture(tmp_path, frames=1)
+    addr = address()
+    out = tmp_path / "out.mcap"
+    args = ["record", "--live", "--config", str(cfg), "-o", str(out), "--timeout", "0.2"]
+    args += ["--host-ip", addr.host_ip, "--fpga-ip", addr.fpga_ip]
+    args += ["--config-port", str(addr.config_port), "--data-port", str(addr.data_port)]
+    result = CliRunner().invoke(main, [*args, "--radar-port", str(tmp_path / "ttyACM9")])
+    assert result.exit_code == 1
+    assert _one_line(result.stderr).startswith(f"--radar-port {tmp_path / 'ttyACM9'}: cannot open")
+    assert not out.exists()
+
+
+def test_radar_control_without_pyserial_says_how_to_install_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from radarcli.capture.radar_serial import open_serial
+
+    monkeypatch.setitem(sys.modules, "serial", None)  # import serial -> ImportError
+    with pytest.raises(CaptureError, match=r"needs pyserial: pip install 'radarcli\[live\]'"):
+        open_serial("/dev/ttyACM0", 115200, 1.0)
