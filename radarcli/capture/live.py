@@ -57,6 +57,9 @@ from radarcli.radar import RadarConfig
 
 _HEADER = 10
 _SEQ = struct.Struct("<I")
+# Cycles waiting for the writer thread, at most (about 0.8 s at 80 MB/s): the disk may stall
+# (page-cache writeback) while the board goes on sending.
+_WRITE_QUEUE_BYTES = 64 * 1024 * 1024
 _RUN_PACKETS = 4096  # datagrams looked at at once (about 6 MB)
 _EACH_PACKETS = 64  # datagrams taken one by one after a break in the stream
 
@@ -99,7 +102,7 @@ class LiveOptions:
     packet_delay_us: float = 25.0
     raw_copy: Path | None = None
     rcvbuf_bytes: int = 32 * 1024 * 1024
-    ring_packets: int = 16384
+    ring_packets: int = 32768
     data_timeout_s: float = 10.0
     reorder_window: int = REORDER_WINDOW
 
@@ -175,7 +178,7 @@ class LiveResult:
 class _CycleSink:
     """Whole frames into the recording (and the raw copy): decode, reorder, flag here; the
     recording is written by a writer thread (MCAP compression and checksums release the GIL,
-    so they run beside the next frames' reassembly), through a queue of a few cycles."""
+    so they run beside the next frames' reassembly), through a queue of up to 64 MiB."""
 
     def __init__(
         self,
@@ -195,7 +198,8 @@ class _CycleSink:
         self.count = 0
         self.flagged: list[tuple[int, int]] = []
         self._last = 0.0
-        self._queue: queue.Queue[tuple[int, float, np.ndarray] | None] = queue.Queue(8)
+        depth = max(8, _WRITE_QUEUE_BYTES // layout.bytes_per_frame)
+        self._queue: queue.Queue[tuple[int, float, np.ndarray] | None] = queue.Queue(depth)
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._write_all, name="mcap-writer", daemon=True)
         self._thread.start()
