@@ -278,8 +278,7 @@ def _drain(s: _Session) -> bool:
         n = min(head - tail, rx.slots - start, _RUN_PACKETS)  # no wrapping round the ring
         taken, done = _run(s, start, n)
         if not taken:  # a hole, reordering, an odd packet: one by one for a while
-            taken = min(n, _EACH_PACKETS)
-            done = _each(s, start, taken)
+            taken, done = _each(s, start, min(n, _EACH_PACKETS))
         s.stream.stats.packets += taken
         tail += taken
         rx.tail = tail
@@ -316,8 +315,9 @@ def _run(s: _Session, start: int, n: int) -> tuple[int, bool]:
     return k, False
 
 
-def _each(s: _Session, start: int, n: int) -> bool:
-    """Datagrams ``start..start+n`` one by one through the reassembler (loss, reordering)."""
+def _each(s: _Session, start: int, n: int) -> tuple[int, bool]:
+    """Datagrams ``start..start+n`` one by one through the reassembler (loss, reordering);
+    ``(datagrams taken, cycle limit reached)``."""
     rx, stream, frames, sink = s.rx, s.stream, s.frames, s.sink
     view = rx.view
     for slot in range(start, start + n):
@@ -331,8 +331,8 @@ def _each(s: _Session, start: int, n: int) -> bool:
             for frame in frames.add(time_s, piece):
                 sink.write(frame)
                 if s.limit is not None and sink.count >= s.limit:
-                    return True
-    return False
+                    return slot - start + 1, True
+    return n, False
 
 
 def _flush(s: _Session) -> None:

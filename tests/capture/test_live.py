@@ -51,6 +51,7 @@ def test_live_recording_equals_record_of_the_same_capture(tmp_path: Path, kind: 
     _, exact, _ = cycles(_exact_recording(tmp_path, tmp_path / "capture.bin", cfg))
     assert np.array_equal(wanted, exact)
     assert result.num_cycles == FRAMES and result.lost_packets == 0
+    assert result.received_packets == -(-FRAMES * FRAME_BYTES // PAYLOAD)  # 901, all of them
     assert result.stream_bytes == FRAMES * FRAME_BYTES
     assert meta["source_format"] == "live" and meta["fpga_version"] == "2.8"
     assert meta["zero_filled_cycles"] == "none" and meta["lost_packets"] == "0"
