@@ -463,6 +463,9 @@ def _run_capture(
     try:
         s.rx.start()
         control.step(Command.RECORD_START)
+        s.start = s.last_data = time.monotonic()  # durations count from record start
+        if options.duration_s is not None:
+            s.deadline = s.start + options.duration_s
         if radar is not None:
             radar.configure(commands)
         with interrupts.deferred():
