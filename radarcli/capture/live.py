@@ -535,7 +535,8 @@ def record_live(
         writer = stack.enter_context(
             RecordingWriter(output, config, force=force, metadata=meta, zstd_level=1)
         )
-        writer.add_attachment(cfg_path.name, cfg_path.read_bytes(), "text/plain")
+        media = "application/json" if cfg_path.suffix.lower() == ".json" else "text/plain"
+        writer.add_attachment(cfg_path.name, cfg_path.read_bytes(), media)
         raw = stack.enter_context(_raw_copy(options.raw_copy, force))
         offset = time.time() - time.monotonic()
         sink = _CycleSink(writer, layout, array_, profile.chirps_per_loop, raw, offset)
