@@ -45,7 +45,7 @@ class PacketStats:
     late_packets : int
         Duplicate packets, or packets later than the reorder window (dropped).
     reordered_packets : int
-        Packets that arrived after a later one and were placed right.
+        Packets that arrived after later ones (waiting for them) and were placed right.
     stream_bytes : int
         Length of the reassembled ADC byte stream.
     ports : set of int
@@ -105,7 +105,8 @@ class Reassembler:
             self._largest = len(data)
         if byte_count == self._next_byte:
             out: list[Piece] = [self._take(time_s, seq, byte_count, data)]
-            if self._waiting:
+            if self._waiting:  # it came after later packets: they follow it now
+                self.stats.reordered_packets += 1
                 self._drain(out)
             return out
         if byte_count < self._next_byte or byte_count in self._waiting:
@@ -158,7 +159,6 @@ class Reassembler:
     def _drain(self, out: list[Piece]) -> None:
         while self._next_byte in self._waiting:
             time_s, seq, data = self._waiting.pop(self._next_byte)
-            self.stats.reordered_packets += 1
             out.append(self._take(time_s, seq, self._next_byte, data))
 
     def _check_jump(self, seq: int, byte_count: int, packet: int) -> None:

@@ -75,6 +75,7 @@ def test_injected_loss_is_counted_zero_filled_and_flagged_like_the_pcap_import(
     result, out = _live(tmp_path, source, cfg, FRAMES, drop=frozenset(drop))
     assert result.lost_packets == len(drop)
     assert result.lost_bytes == len(drop) * PAYLOAD
+    assert result.reordered_packets == 0 and result.late_packets == 0
     flagged = sorted(packet_frames(drop))
     idx, got, meta = cycles(out)
     assert idx == list(range(FRAMES))

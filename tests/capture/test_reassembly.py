@@ -40,13 +40,14 @@ def test_reordered_packets_within_the_window_are_placed_right() -> None:
     data, stats = _stream([1, 3, 2, 5, 6, 4, 7])
     assert data == _want(list(range(1, 8)))
     assert stats.lost_packets == 0 and stats.late_packets == 0
-    assert stats.reordered_packets == 3  # 3, 5 and 6 waited
+    assert stats.reordered_packets == 2  # 2 and 4 came after later ones
 
 
 def test_a_hole_is_lost_when_the_window_is_full_and_a_late_packet_dropped() -> None:
     data, stats = _stream([1, 3, 4, 5, 6, 7, 2, 8], window=4)  # 2 comes after 5 waited
     assert data == _want(list(range(1, 9)), lost={2})
     assert stats.lost_packets == 1 and stats.lost_bytes == P and stats.late_packets == 1
+    assert stats.reordered_packets == 0  # those waiting behind a lost packet were not reordered
 
 
 def test_window_zero_is_the_strict_rule_and_flush_finds_holes_at_the_end() -> None:
