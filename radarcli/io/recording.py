@@ -9,7 +9,10 @@ embedded in the file:
 - ``/ground_truth/targets`` (``radarcli.GroundTruth``): simulated recordings only.
 
 Log time (and publish time) of every message is the cycle time. A metadata
-record named ``radarcli`` holds ``radarcli_version`` plus the writer's metadata.
+record named ``radarcli`` holds ``radarcli_version`` plus the writer's metadata;
+what is known only at the end (a live capture's lost packets) is added by
+:meth:`RecordingWriter.update_metadata`, which writes the whole record again
+before the summary: readers take the last ``radarcli`` record.
 
 Reading streams: :meth:`Recording.cycles` is a generator holding one MCAP chunk
 at a time. A file cut short (no summary) is read linearly up to its last
@@ -161,6 +164,9 @@ class RecordingWriter:
         ``1 <= config.adc_bits <= 16``, else ``*f32_le`` volts; ``c`` for complex ADC.
     chunk_size_bytes : int
         Uncompressed size at which an MCAP chunk is closed (default 1 MiB).
+    zstd_level : int
+        Chunk compression level (default 3, as the mcap library; 1 is about twice as
+        fast, for a live capture that must keep up with the radar).
 
     Use as a context manager; on an exception nothing appears under ``path``.
     """
@@ -174,6 +180,7 @@ class RecordingWriter:
         metadata: dict[str, str] | None = None,
         sample_format: str | None = None,
         chunk_size_bytes: int = 1024 * 1024,
+        zstd_level: int = 3,
     ) -> None:
         self.path = Path(path)
         self._force = bool(force)
@@ -202,11 +209,15 @@ class RecordingWriter:
                 f"{self.path}: chunk_size_bytes = {chunk_size_bytes!r} must be an int >= 1024"
             )
         self._chunk_size = chunk_size_bytes
+        if not isinstance(zstd_level, int) or not 1 <= zstd_level <= 22:
+            raise RecordingError(f"{self.path}: zstd_level = {zstd_level!r} must be 1..22")
+        self._zstd_level = zstd_level
         self._stack: contextlib.ExitStack | None = None
         self._writer: McapWriter | None = None
         self._channels: dict[str, int] = {}
         self._schema_ids: dict[str, int] = {}
         self._config_written = False
+        self._metadata_changed = False
         self._last: dict[str, tuple[int, int]] = {}  # topic -> (index, time_ns)
         self.num_cycles = 0
 
@@ -215,9 +226,11 @@ class RecordingWriter:
         try:
             tmp = stack.enter_context(atomic_path(self.path, force=self._force))
             stream = stack.enter_context(tmp.open("wb"))
-            # zstd level 3, as the mcap library writes: recordings are compressed once and
-            # read many times (process outputs use level 1)
-            writer = McapWriter(stream, chunk_size_bytes=self._chunk_size, zstd_level=3)
+            # zstd level 3 by default, as the mcap library writes: recordings are compressed
+            # once and read many times (process outputs use level 1)
+            writer = McapWriter(
+                stream, chunk_size_bytes=self._chunk_size, zstd_level=self._zstd_level
+            )
             writer.start(profile="", library=f"radarcli {__version__}")
             for topic, name in _SCHEMAS.items():
                 self._schema_ids[topic] = writer.register_schema(
@@ -248,6 +261,8 @@ class RecordingWriter:
             try:
                 with self._output_errors():
                     self._write_config(0)
+                    if self._metadata_changed:
+                        writer.add_metadata(METADATA_NAME, self.metadata)
                     writer.finish()
             except BaseException as err:
                 stack.__exit__(type(err), err, err.__traceback__)
@@ -263,6 +278,16 @@ class RecordingWriter:
             yield
         except OSError as err:
             raise output_error(self.path, err, "recording") from err
+
+    def update_metadata(self, entries: dict[str, str]) -> None:
+        """Add or change metadata entries; the full record is written again on closing."""
+        for key, value in entries.items():
+            if not isinstance(key, str) or not isinstance(value, str):
+                raise RecordingError(
+                    f"{self.path}: metadata {key!r} = {value!r} must map str to str"
+                )
+        self.metadata.update(entries)
+        self._metadata_changed = True
 
     # -- messages --
     def _require_open(self) -> McapWriter:
@@ -330,6 +355,8 @@ class RecordingWriter:
                 raise RecordingError(
                     f"{src}: integer codes have shape {adc.shape}, expected {want}"
                 )
+            if adc.dtype == np.int16 and cfg.adc_bits == 16:
+                return adc.astype("<i2", copy=False)  # every int16 is a 16-bit code
             limit = 2 ** (cfg.adc_bits - 1)
             lo, hi = int(adc.min()), int(adc.max())
             if lo < -limit or hi > limit - 1:
