@@ -13,6 +13,10 @@ class RadarcliError(Exception):
 
     #: exit code the CLI uses for this kind of error
     exit_code: int = 1
+    #: the field (configuration key, option) an error of :func:`radarcli.checks.invalid` is
+    #: about, and its message without the ``where:`` prefix; None for other errors
+    key: str | None = None
+    reason: str | None = None
 
 
 class UsageError(RadarcliError):

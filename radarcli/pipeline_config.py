@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, get_args
 
+from radarcli.checks import Rule, check_rules, int_in, invalid, is_real
 from radarcli.errors import ConfigError
 
 Method = Literal["music", "bf", "capon", "esprit", "root-music"]
@@ -65,19 +66,6 @@ def _valid_window(name: str) -> bool:
     except (ValueError, TypeError):
         return False
     return True
-
-
-def _check(cond: bool, source: str, name: str, value: Any, limit: str) -> None:
-    if not cond:
-        raise ConfigError(f"{source}: {name} = {value!r} is invalid: {limit}")
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_real(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 @dataclass(frozen=True)
@@ -151,92 +139,56 @@ class DetectionConfig:
         self.validate("pipeline")
 
     def validate(self, source: str) -> None:
-        s = f"{source}: detection"
-        _check(
-            self.cfar in get_args(CfarKind), s, "cfar", self.cfar, f"one of {get_args(CfarKind)}"
-        )
-        _check(
-            isinstance(self.guard_cells, int) and 0 <= self.guard_cells <= 1024,
-            s,
-            "guard_cells",
-            self.guard_cells,
-            "an integer in 0..1024",
-        )
-        _check(
-            isinstance(self.training_cells, int) and 1 <= self.training_cells <= 1024,
-            s,
-            "training_cells",
-            self.training_cells,
-            "an integer in 1..1024",
-        )
-        _check(
-            self.profile in get_args(DetectionProfile),
-            s,
-            "profile",
-            self.profile,
-            f"one of {get_args(DetectionProfile)}",
-        )
-        _check(0 <= self.alpha < 1, s, "alpha", self.alpha, "must satisfy 0 <= alpha < 1")
-        _check(
-            0 <= self.velocity_alpha < 1,
-            s,
-            "velocity_alpha",
-            self.velocity_alpha,
-            "must satisfy 0 <= velocity_alpha < 1",
-        )
-        _check(0 < self.pfa < 1, s, "pfa", self.pfa, "in (0, 1)")
-        _check(
-            1 <= self.beam_oversampling <= 16,
-            s,
-            "beam_oversampling",
-            self.beam_oversampling,
-            "in 1..16",
-        )
-        for name in (
+        check_rules(self, f"{source}: detection", self._rules())
+
+    def _rules(self) -> list[Rule]:
+        cluster = (
             "cluster_range_bins",
             "cluster_lateral_m",
             "cluster_velocity_mps",
             "cluster_trail_time_constants",
-        ):
-            value = getattr(self, name)
-            _check(math.isfinite(value) and value >= 0, s, name, value, "finite and >= 0")
-        _check(
-            0 < self.os_rank_fraction <= 1,
-            s,
-            "os_rank_fraction",
-            self.os_rank_fraction,
-            "in (0, 1]",
         )
-        _check(self.min_range_m >= 0, s, "min_range_m", self.min_range_m, ">= 0")
-        _check(
-            math.isfinite(self.min_wave_snr_db),
-            s,
-            "min_wave_snr_db",
-            self.min_wave_snr_db,
-            "finite",
-        )
-        _check(
-            isinstance(self.neighbour_bins, int) and 0 <= self.neighbour_bins <= 4,
-            s,
-            "neighbour_bins",
-            self.neighbour_bins,
-            "an integer in 0..4",
-        )
-        _check(self.merge_azimuth_deg >= 0, s, "merge_azimuth_deg", self.merge_azimuth_deg, ">= 0")
-        _check(
-            self.wave_dynamic_range_db > 0,
-            s,
-            "wave_dynamic_range_db",
-            self.wave_dynamic_range_db,
-            "> 0",
-        )
-        _check(
-            isinstance(self.max_detections, int) and 1 <= self.max_detections <= 1_000_000,
-            s,
-            "max_detections",
-            self.max_detections,
-            "an integer in 1..1000000",
-        )
+        return [
+            Rule("cfar", lambda v: v in get_args(CfarKind), f"one of {get_args(CfarKind)}"),
+            Rule(
+                "guard_cells",
+                lambda v: isinstance(v, int) and 0 <= v <= 1024,
+                "an integer in 0..1024",
+            ),
+            Rule(
+                "training_cells",
+                lambda v: isinstance(v, int) and 1 <= v <= 1024,
+                "an integer in 1..1024",
+            ),
+            Rule(
+                "profile",
+                lambda v: v in get_args(DetectionProfile),
+                f"one of {get_args(DetectionProfile)}",
+            ),
+            Rule("alpha", lambda v: 0 <= v < 1, "must satisfy 0 <= alpha < 1"),
+            Rule("velocity_alpha", lambda v: 0 <= v < 1, "must satisfy 0 <= velocity_alpha < 1"),
+            Rule("pfa", lambda v: 0 < v < 1, "in (0, 1)"),
+            Rule("beam_oversampling", lambda v: 1 <= v <= 16, "in 1..16"),
+            *(
+                Rule(name, lambda v: math.isfinite(v) and v >= 0, "finite and >= 0")
+                for name in cluster
+            ),
+            Rule("os_rank_fraction", lambda v: 0 < v <= 1, "in (0, 1]"),
+            Rule("min_range_m", lambda v: v >= 0, ">= 0"),
+            Rule("min_wave_snr_db", math.isfinite, "finite"),
+            Rule(
+                "neighbour_bins",
+                lambda v: isinstance(v, int) and 0 <= v <= 4,
+                "an integer in 0..4",
+            ),
+            Rule("merge_azimuth_deg", lambda v: v >= 0, ">= 0"),
+            Rule("wave_dynamic_range_db", lambda v: v > 0, "> 0"),
+            Rule(
+                "max_detections",
+                lambda v: isinstance(v, int) and 1 <= v <= 1_000_000,
+                "an integer in 1..1000000",
+            ),
+        ]
 
 
 @dataclass(frozen=True)
@@ -299,57 +251,38 @@ class TrackingConfig:
 
     def validate(self, source: str) -> None:
         """Raise ConfigError naming ``source``, the key and the value of the first bad field."""
-        s = f"{source}: tracking"
-        _check(
-            self.tracker in get_args(TrackerKind),
-            s,
-            "tracker",
-            self.tracker,
-            f"one of {get_args(TrackerKind)}",
-        )
-        _check(
-            _is_int(self.confirm_window) and 1 <= self.confirm_window <= MAX_CONFIRM_WINDOW,
-            s,
-            "confirm_window",
-            self.confirm_window,
-            f"an integer in 1..{MAX_CONFIRM_WINDOW}",
-        )
-        _check(
-            _is_int(self.confirm_hits) and 1 <= self.confirm_hits <= self.confirm_window,
-            s,
-            "confirm_hits",
-            self.confirm_hits,
-            f"an integer in 1..confirm_window ({self.confirm_window})",
-        )
-        _check(
-            _is_int(self.max_coast_cycles) and self.max_coast_cycles >= 0,
-            s,
-            "max_coast_cycles",
-            self.max_coast_cycles,
-            "an integer >= 0",
-        )
-        _check(
-            _is_real(self.gate_probability) and 0 < self.gate_probability < 1,
-            s,
-            "gate_probability",
-            self.gate_probability,
-            "in (0, 1)",
-        )
-        for name in ("accel_std_mps2", "initial_velocity_std_mps"):
-            value = getattr(self, name)
-            ok = _is_real(value) and math.isfinite(value) and value >= 0
-            _check(ok, s, name, value, "finite and >= 0")
-        for name in ("range_std_m", "azimuth_std_deg", "radial_velocity_std_mps"):
-            value = getattr(self, name)
-            ok = _is_real(value) and math.isfinite(value) and value > 0
-            _check(ok, s, name, value, "finite and > 0")
-        _check(
-            _is_real(self.max_gap_periods) and self.max_gap_periods > 1,
-            s,
-            "max_gap_periods",
-            self.max_gap_periods,
-            "a number > 1",
-        )
+        check_rules(self, f"{source}: tracking", self._rules())
+
+    def _rules(self) -> list[Rule]:
+        def finite(v: Any) -> bool:
+            return is_real(v) and math.isfinite(v)
+
+        return [
+            Rule(
+                "tracker", lambda v: v in get_args(TrackerKind), f"one of {get_args(TrackerKind)}"
+            ),
+            Rule(
+                "confirm_window",
+                int_in(1, MAX_CONFIRM_WINDOW),
+                f"an integer in 1..{MAX_CONFIRM_WINDOW}",
+            ),
+            Rule(
+                "confirm_hits",
+                int_in(1, self.confirm_window),
+                f"an integer in 1..confirm_window ({self.confirm_window})",
+            ),
+            Rule("max_coast_cycles", int_in(0), "an integer >= 0"),
+            Rule("gate_probability", lambda v: is_real(v) and 0 < v < 1, "in (0, 1)"),
+            *(
+                Rule(name, lambda v: finite(v) and v >= 0, "finite and >= 0")
+                for name in ("accel_std_mps2", "initial_velocity_std_mps")
+            ),
+            *(
+                Rule(name, lambda v: finite(v) and v > 0, "finite and > 0")
+                for name in ("range_std_m", "azimuth_std_deg", "radial_velocity_std_mps")
+            ),
+            Rule("max_gap_periods", lambda v: is_real(v) and v > 1, "a number > 1"),
+        ]
 
 
 @dataclass(frozen=True)
@@ -400,102 +333,86 @@ class PipelineConfig:
 
     def validate(self, source: str = "pipeline") -> None:
         s = f"{source} {self.name!r}"
-        _check(
-            self.method in get_args(Method), s, "method", self.method, f"one of {get_args(Method)}"
-        )
-        _check(isinstance(self.unitary, bool), s, "unitary", self.unitary, "true or false")
-        _check(
-            isinstance(self.alpha, int | float) and 0 <= self.alpha < 1,
-            s,
-            "alpha",
-            self.alpha,
-            "must satisfy 0 <= alpha < 1",
-        )
-        if isinstance(self.sources, str):
-            _check(
-                self.sources in get_args(SourceRule),
-                s,
-                "sources",
-                self.sources,
-                "an integer >= 1 or 'mdl' or 'aic'",
-            )
-        else:
-            _check(
-                isinstance(self.sources, int)
-                and not isinstance(self.sources, bool)
-                and self.sources >= 1,
-                s,
-                "sources",
-                self.sources,
-                "an integer >= 1 (a detected bin holds a wave) or 'mdl' or 'aic'",
-            )
-        for name in ("azimuth_min_deg", "azimuth_max_deg"):
-            value = getattr(self, name)
-            _check(
-                value is None or (isinstance(value, int | float) and -90 <= value <= 90),
-                s,
-                name,
-                value,
-                "an angle in -90..90 deg (omit it for the radar's field of view)",
-            )
-        if self.azimuth_min_deg is not None and self.azimuth_max_deg is not None:
-            _check(
-                self.azimuth_min_deg < self.azimuth_max_deg,
-                s,
-                "azimuth_min_deg/azimuth_max_deg",
-                (self.azimuth_min_deg, self.azimuth_max_deg),
-                "need -90 <= min < max <= 90",
-            )
-        self._check_grid(s)
-        _check(
-            isinstance(self.spatial_smoothing, int) and self.spatial_smoothing >= 0,
-            s,
-            "spatial_smoothing",
-            self.spatial_smoothing,
-            "an integer >= 0 (subarray size, 0 = off)",
-        )
-        _check(
-            self.reset_gap_factor > 1, s, "reset_gap_factor", self.reset_gap_factor, "must be > 1"
-        )
-        _check(
-            self.model_error_db is None
-            or (
-                isinstance(self.model_error_db, int | float)
-                and not isinstance(self.model_error_db, bool)
-                and -300 <= self.model_error_db <= 0
-            ),
-            s,
-            "model_error_db",
-            self.model_error_db,
-            "a number in -300..0 dB (omit it for no floor)",
-        )
-        _check(
-            isinstance(self.window, str) and _valid_window(self.window),
-            s,
-            "window",
-            self.window,
-            "not a scipy.signal.get_window window name",
-        )
+        check_rules(self, s, self._rules())
+        lo, hi = self.azimuth_min_deg, self.azimuth_max_deg
+        if lo is not None and hi is not None and not lo < hi:
+            limit = "need -90 <= min < max <= 90"
+            raise invalid(ConfigError, s, "azimuth_min_deg/azimuth_max_deg", (lo, hi), limit)
+        check_rules(self, s, self._grid_rules())
+        check_rules(self, s, self._array_rules())
         self.detection.validate(s)
         self.tracking.validate(s)
 
-    def _check_grid(self, s: str) -> None:
+    def _rules(self) -> list[Rule]:
+        """The checks of the fields before the azimuth grid, in order."""
+        if isinstance(self.sources, str):
+            sources = Rule(
+                "sources", lambda v: v in get_args(SourceRule), "an integer >= 1 or 'mdl' or 'aic'"
+            )
+        else:
+            sources = Rule(
+                "sources",
+                int_in(1),
+                "an integer >= 1 (a detected bin holds a wave) or 'mdl' or 'aic'",
+            )
+        azimuths = [
+            Rule(
+                name,
+                lambda v: v is None or (isinstance(v, int | float) and -90 <= v <= 90),
+                "an angle in -90..90 deg (omit it for the radar's field of view)",
+            )
+            for name in ("azimuth_min_deg", "azimuth_max_deg")
+        ]
+        return [
+            Rule("method", lambda v: v in get_args(Method), f"one of {get_args(Method)}"),
+            Rule("unitary", lambda v: isinstance(v, bool), "true or false"),
+            Rule(
+                "alpha",
+                lambda v: isinstance(v, int | float) and 0 <= v < 1,
+                "must satisfy 0 <= alpha < 1",
+            ),
+            sources,
+            *azimuths,
+        ]
+
+    def _grid_rules(self) -> list[Rule]:
         lo, hi = self.azimuth_limits_deg()
-        _check(
-            0 < self.azimuth_step_deg <= (hi - lo),
-            s,
-            "azimuth_step_deg",
-            self.azimuth_step_deg,
-            "must be > 0 and no wider than the grid",
-        )
-        _check(
-            self.num_azimuths <= MAX_AZIMUTHS,
-            s,
-            "azimuth_step_deg",
-            self.azimuth_step_deg,
-            f"the grid would have {self.num_azimuths} angles, more than {MAX_AZIMUTHS} "
-            "(each cycle's image is bins x angles float32)",
-        )
+        return [
+            Rule(
+                "azimuth_step_deg",
+                lambda v: 0 < v <= (hi - lo),
+                "must be > 0 and no wider than the grid",
+            ),
+            Rule(
+                "azimuth_step_deg",
+                lambda _: self.num_azimuths <= MAX_AZIMUTHS,
+                lambda: (
+                    f"the grid would have {self.num_azimuths} angles, more than "
+                    f"{MAX_AZIMUTHS} (each cycle's image is bins x angles float32)"
+                ),
+            ),
+        ]
+
+    def _array_rules(self) -> list[Rule]:
+        """The checks of the fields after the azimuth grid."""
+        return [
+            Rule(
+                "spatial_smoothing",
+                lambda v: isinstance(v, int) and v >= 0,
+                "an integer >= 0 (subarray size, 0 = off)",
+            ),
+            Rule("reset_gap_factor", lambda v: v > 1, "must be > 1"),
+            Rule(
+                "model_error_db",
+                lambda v: v is None or (is_real(v) and -300 <= v <= 0),
+                "a number in -300..0 dB (omit it for no floor)",
+            ),
+            Rule(
+                "window",
+                lambda v: isinstance(v, str) and _valid_window(v),
+                "not a scipy.signal.get_window window name",
+            ),
+        ]
 
     def azimuth_limits_deg(self, field_of_view_deg: float = 90.0) -> tuple[float, float]:
         """(min, max) of the azimuth grid, a missing bound from ``+-field_of_view_deg``."""
@@ -527,21 +444,17 @@ class PipelineConfig:
     def check_for_array(self, num_channels: int, source: str = "pipeline") -> None:
         """Raise ConfigError when the pipeline cannot run on a K-element array."""
         k_eff = self.spatial_smoothing or num_channels
-        _check(
-            self.spatial_smoothing == 0 or 2 <= self.spatial_smoothing <= num_channels,
-            f"{source} {self.name!r}",
-            "spatial_smoothing",
-            self.spatial_smoothing,
-            f"subarray size must be in 2..K = {num_channels}",
-        )
-        if isinstance(self.sources, int):
-            _check(
-                self.sources < k_eff,
-                f"{source} {self.name!r}",
-                "sources",
-                self.sources,
-                f"the number of waves must be < the (sub)array size K = {k_eff}",
+        rules = [
+            Rule(
+                "spatial_smoothing",
+                lambda v: v == 0 or 2 <= v <= num_channels,
+                f"subarray size must be in 2..K = {num_channels}",
             )
+        ]
+        if isinstance(self.sources, int):
+            limit = f"the number of waves must be < the (sub)array size K = {k_eff}"
+            rules.append(Rule("sources", lambda v: v < k_eff, limit))
+        check_rules(self, f"{source} {self.name!r}", rules)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -29,22 +29,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 import warnings
 from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
+from radarcli.checks import Rule, check_rules, is_finite_real, is_real
 from radarcli.errors import ConfigError
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
-BOLTZMANN_J_PER_K = 1.380649e-23
 
 AdcKind = Literal["complex", "real"]
-
-
-def _require(cond: bool, field: str, value: Any, limit: str) -> None:
-    if not cond:
-        raise ConfigError(f"radar config: {field} = {value!r} is invalid: {limit}")
 
 
 #: the float fields; each must be a finite real number (``None`` allowed where the type says
@@ -64,15 +58,15 @@ _FLOAT_FIELDS = (
     "noise_figure_db",
 )
 _OPTIONAL_FIELDS = ("noise_figure_db",)
-
-
-def _is_finite_real(value: Any) -> bool:
-    """A finite int or float (numpy scalars too), not a bool."""
-    return (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool)
-        and math.isfinite(float(value))
-    )
+#: the integer fields (a whole float in a file is taken as the integer)
+INT_FIELDS = ("samples_per_chirp", "chirps_per_cycle", "num_channels", "adc_bits")
+_INT_GE = "must be an integer >= {}"
+#: What a file (a scenario's [radar] table) must give for each field.
+FIELD_KINDS: dict[str, str] = {
+    **{name: "a number" for name in (*_FLOAT_FIELDS, "field_of_view_deg")},
+    **{name: "an integer" for name in INT_FIELDS},
+    "adc_kind": "a string",
+}
 
 
 @dataclass(frozen=True)
@@ -114,92 +108,7 @@ class RadarConfig:
     field_of_view_deg: float | None = None
 
     def __post_init__(self) -> None:
-        for name in _FLOAT_FIELDS:
-            value = getattr(self, name)
-            if value is None and name in _OPTIONAL_FIELDS:
-                continue
-            _require(_is_finite_real(value), name, value, "must be a finite number")
-        _require(self.carrier_hz > 0, "carrier_hz", self.carrier_hz, "must be > 0")
-        _require(self.bandwidth_hz != 0, "bandwidth_hz", self.bandwidth_hz, "must be non-zero")
-        _require(
-            self.chirp_duration_s > 0, "chirp_duration_s", self.chirp_duration_s, "must be > 0"
-        )
-        _require(
-            self.chirp_period_s >= self.chirp_duration_s,
-            "chirp_period_s",
-            self.chirp_period_s,
-            f"must be >= chirp_duration_s ({self.chirp_duration_s})",
-        )
-        _require(self.sample_rate_hz > 0, "sample_rate_hz", self.sample_rate_hz, "must be > 0")
-        _require(
-            isinstance(self.samples_per_chirp, int) and self.samples_per_chirp >= 2,
-            "samples_per_chirp",
-            self.samples_per_chirp,
-            "must be an integer >= 2",
-        )
-        _require(
-            self.samples_per_chirp / self.sample_rate_hz <= self.chirp_duration_s * (1 + 1e-9),
-            "samples_per_chirp",
-            self.samples_per_chirp,
-            f"sampling {self.samples_per_chirp} samples at {self.sample_rate_hz} Hz takes longer "
-            f"than chirp_duration_s = {self.chirp_duration_s}",
-        )
-        _require(
-            isinstance(self.chirps_per_cycle, int) and self.chirps_per_cycle >= 1,
-            "chirps_per_cycle",
-            self.chirps_per_cycle,
-            "must be an integer >= 1",
-        )
-        _require(
-            self.cycle_period_s >= self.chirps_per_cycle * self.chirp_period_s,
-            "cycle_period_s",
-            self.cycle_period_s,
-            f"must be >= chirps_per_cycle * chirp_period_s "
-            f"({self.chirps_per_cycle * self.chirp_period_s:g})",
-        )
-        _require(
-            isinstance(self.num_channels, int) and self.num_channels >= 2,
-            "num_channels",
-            self.num_channels,
-            "must be an integer >= 2",
-        )
-        _require(
-            self.element_spacing_wavelengths > 0,
-            "element_spacing_wavelengths",
-            self.element_spacing_wavelengths,
-            "must be > 0",
-        )
-        _require(
-            self.adc_kind in get_args(AdcKind),
-            "adc_kind",
-            self.adc_kind,
-            f"must be one of {get_args(AdcKind)}",
-        )
-        _require(
-            isinstance(self.adc_bits, int) and 0 <= self.adc_bits <= 32,
-            "adc_bits",
-            self.adc_bits,
-            "must be an integer in 0..32 (0 = float samples, no quantization)",
-        )
-        _require(
-            self.adc_full_scale_v > 0, "adc_full_scale_v", self.adc_full_scale_v, "must be > 0"
-        )
-        _require(self.ref_range_m > 0, "ref_range_m", self.ref_range_m, "must be > 0")
-        _require(
-            math.isfinite(self.snr_ref_db) and -200 <= self.snr_ref_db <= 300,
-            "snr_ref_db",
-            self.snr_ref_db,
-            "must be a finite number of dB in -200..300",
-        )
-        fov = self.field_of_view_deg
-        _require(
-            fov is None
-            or (isinstance(fov, int | float) and not isinstance(fov, bool) and 0 < fov <= 90),
-            "field_of_view_deg",
-            fov,
-            "must be a number of degrees, 0 < field_of_view_deg <= 90 (half-angle), or None "
-            "(the array's unambiguous region)",
-        )
+        check_rules(self, "radar config", self._rules())
         if self.element_spacing_wavelengths > 0.5 + 1e-12:
             warnings.warn(
                 f"radar config: element_spacing_wavelengths = {self.element_spacing_wavelengths} "
@@ -208,6 +117,65 @@ class RadarConfig:
                 GratingLobeWarning,
                 stacklevel=3,
             )
+
+    def _rules(self) -> list[Rule]:
+        """The checks of the fields, in order (a rule may rely on the ones before it)."""
+        finite = [
+            Rule(name, is_finite_real, "must be a finite number")
+            for name in _FLOAT_FIELDS
+            if not (name in _OPTIONAL_FIELDS and getattr(self, name) is None)
+        ]
+        return [
+            *finite,
+            Rule("carrier_hz", lambda v: v > 0, "must be > 0"),
+            Rule("bandwidth_hz", lambda v: v != 0, "must be non-zero"),
+            Rule("chirp_duration_s", lambda v: v > 0, "must be > 0"),
+            Rule(
+                "chirp_period_s",
+                lambda v: v >= self.chirp_duration_s,
+                f"must be >= chirp_duration_s ({self.chirp_duration_s})",
+            ),
+            Rule("sample_rate_hz", lambda v: v > 0, "must be > 0"),
+            Rule("samples_per_chirp", lambda v: isinstance(v, int) and v >= 2, _INT_GE.format(2)),
+            Rule(
+                "samples_per_chirp",
+                lambda v: v / self.sample_rate_hz <= self.chirp_duration_s * (1 + 1e-9),
+                f"sampling {self.samples_per_chirp} samples at {self.sample_rate_hz} Hz takes "
+                f"longer than chirp_duration_s = {self.chirp_duration_s}",
+            ),
+            Rule("chirps_per_cycle", lambda v: isinstance(v, int) and v >= 1, _INT_GE.format(1)),
+            Rule(
+                "cycle_period_s",
+                lambda v: v >= self.chirps_per_cycle * self.chirp_period_s,
+                lambda: (
+                    "must be >= chirps_per_cycle * chirp_period_s "
+                    f"({self.chirps_per_cycle * self.chirp_period_s:g})"
+                ),
+            ),
+            Rule("num_channels", lambda v: isinstance(v, int) and v >= 2, _INT_GE.format(2)),
+            Rule("element_spacing_wavelengths", lambda v: v > 0, "must be > 0"),
+            Rule(
+                "adc_kind", lambda v: v in get_args(AdcKind), f"must be one of {get_args(AdcKind)}"
+            ),
+            Rule(
+                "adc_bits",
+                lambda v: isinstance(v, int) and 0 <= v <= 32,
+                "must be an integer in 0..32 (0 = float samples, no quantization)",
+            ),
+            Rule("adc_full_scale_v", lambda v: v > 0, "must be > 0"),
+            Rule("ref_range_m", lambda v: v > 0, "must be > 0"),
+            Rule(
+                "snr_ref_db",
+                lambda v: math.isfinite(v) and -200 <= v <= 300,
+                "must be a finite number of dB in -200..300",
+            ),
+            Rule(
+                "field_of_view_deg",
+                lambda v: v is None or (is_real(v) and 0 < v <= 90),
+                "must be a number of degrees, 0 < field_of_view_deg <= 90 (half-angle), or None "
+                "(the array's unambiguous region)",
+            ),
+        ]
 
     # ---- derived values -------------------------------------------------
     @property
@@ -290,14 +258,13 @@ class RadarConfig:
                 f"{source}: unknown field {unknown[0]!r} (known: {', '.join(sorted(names))})"
             )
         kwargs = dict(data)
-        for f in dataclasses.fields(cls):
-            if f.name in kwargs and f.type in ("int",) and isinstance(kwargs[f.name], float):
-                if kwargs[f.name].is_integer():
-                    kwargs[f.name] = int(kwargs[f.name])
+        for name in INT_FIELDS:
+            if isinstance(kwargs.get(name), float) and kwargs[name].is_integer():
+                kwargs[name] = int(kwargs[name])
         try:
             return cls(**kwargs)
         except ConfigError as err:
-            raise ConfigError(f"{source}: {err}".replace("radar config: ", "")) from None
+            raise ConfigError(f"{source}: {err.reason or err}") from None
         except TypeError as err:
             raise ConfigError(f"{source}: {err}") from None
 

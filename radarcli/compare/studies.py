@@ -33,13 +33,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli import dsp
+from radarcli.checks import invalid
 from radarcli.errors import UsageError
 
 StudyMethod = Literal["music", "esprit", "root-music"]
 
 
 def _bad(name: str, value: Any, limit: str) -> UsageError:
-    return UsageError(f"--{name.replace('_', '-')} = {value!r} is invalid: {limit}")
+    return invalid(UsageError, "", name, value, limit, label=f"--{name.replace('_', '-')}")
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,7 @@
-"""Argument checks shared by the DSP modules (raise :class:`DspError`, never print)."""
+"""Argument checks shared by the DSP modules (raise :class:`DspError`, never print).
+
+Array checks (shape, dtype, finiteness) are here; a scalar's error is the one of
+:func:`radarcli.checks.invalid`, as every configuration field's."""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from radarcli.checks import invalid
 from radarcli.errors import DspError
 
 
@@ -71,7 +75,7 @@ def check_covariance(name: str, R: Any) -> NDArray[Any]:
 def check_channels(name: str, K: Any) -> int:
     """Validate a channel count: an integer >= 2."""
     if isinstance(K, bool) or not isinstance(K, int | np.integer) or int(K) < 2:
-        raise DspError(f"{name} = {K!r}: must be an integer >= 2")
+        raise invalid(DspError, "", name, K, "must be an integer >= 2")
     return int(K)
 
 
@@ -80,9 +84,9 @@ def check_alpha(alpha: Any) -> float:
     try:
         a = float(alpha)
     except (TypeError, ValueError):
-        raise DspError(f"alpha = {alpha!r}: must be a number in [0, 1)") from None
+        raise invalid(DspError, "", "alpha", alpha, "must be a number in [0, 1)") from None
     if not (0.0 <= a < 1.0):
-        raise DspError(f"alpha = {alpha!r}: must be in [0, 1)")
+        raise invalid(DspError, "", "alpha", alpha, "must be in [0, 1)")
     return a
 
 
@@ -102,9 +106,9 @@ def check_spacing(spacing_wavelengths: Any) -> float:
     try:
         d = float(spacing_wavelengths)
     except (TypeError, ValueError):
-        raise DspError(
-            f"spacing_wavelengths = {spacing_wavelengths!r}: must be a number > 0"
-        ) from None
+        limit = "must be a number > 0"
+        raise invalid(DspError, "", "spacing_wavelengths", spacing_wavelengths, limit) from None
     if not (d > 0 and np.isfinite(d)):
-        raise DspError(f"spacing_wavelengths = {spacing_wavelengths!r}: must be finite and > 0")
+        limit = "must be finite and > 0"
+        raise invalid(DspError, "", "spacing_wavelengths", spacing_wavelengths, limit)
     return d

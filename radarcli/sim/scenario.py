@@ -7,7 +7,6 @@ names the file, the line, the table and the key: ``file.toml:12: [[vehicle]] #2:
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 import tomllib
@@ -16,8 +15,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from radarcli.errors import ConfigError, ScenarioError
-from radarcli.radar import RadarConfig
+from radarcli.checks import describe, int_in, is_int, is_real
+from radarcli.errors import ConfigError, RadarcliError, ScenarioError
+from radarcli.radar import FIELD_KINDS, RadarConfig
 from radarcli.sim.scene import (
     AMPLITUDE_CODES,
     ConstantVelocity,
@@ -110,6 +110,14 @@ class _Ctx:
         loc = f"{self.source}:{line}" if line else self.source
         return ScenarioError(f"{loc}: {self.where}: {msg}")
 
+    def invalid(self, key: str, value: Any, limit: str) -> ScenarioError:
+        """``file:line: [table]: key 'k' = v is invalid: limit``, at the key's line."""
+        return self.error(describe(key, value, limit, label=f"key {key!r}"), key)
+
+    def located(self, err: RadarcliError) -> ScenarioError:
+        """A field error of a lower layer (radar, scene) with this table's file and line."""
+        return self.error(str(err), err.key)
+
     def keys(
         self, data: dict[str, Any], allowed: set[str], required: frozenset[str] = frozenset()
     ) -> None:
@@ -126,17 +134,15 @@ class _Ctx:
                 raise self.error(f"missing required key {key!r}")
             return default
         v = data[key]
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise self.error(f"key {key!r} = {v!r} is invalid: must be a number", key)
+        if not is_real(v):
+            raise self.invalid(key, v, "must be a number")
         return float(v)
 
     def int_(self, data: dict[str, Any], key: str, default: int, minimum: int) -> int:
         v = data.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
-            raise self.error(
-                f"key {key!r} = {v!r} is invalid: must be an integer >= {minimum}", key
-            )
-        return v
+        if not int_in(minimum)(v):
+            raise self.invalid(key, v, f"must be an integer >= {minimum}")
+        return int(v)
 
     def str_(self, data: dict[str, Any], key: str, default: str | None = None) -> str:
         if key not in data:
@@ -145,7 +151,7 @@ class _Ctx:
             return default
         v = data[key]
         if not isinstance(v, str) or not v:
-            raise self.error(f"key {key!r} = {v!r} is invalid: must be a non-empty string", key)
+            raise self.invalid(key, v, "must be a non-empty string")
         return v
 
     def table_of(self, data: dict[str, Any], key: str, kind: type) -> Any:
@@ -157,35 +163,26 @@ class _Ctx:
 
 
 # ---- sections -------------------------------------------------------------------------------
+#: How a value of each kind of [radar] field is checked (kinds: radar.FIELD_KINDS).
+_KIND_CHECKS = {"a number": is_real, "an integer": is_int, "a string": lambda v: isinstance(v, str)}
+
+
 def _radar(ctx: _Ctx, data: dict[str, Any]) -> RadarConfig:
-    fields = {f.name: f.type for f in dataclasses.fields(RadarConfig)}
-    ctx.keys(data, set(fields))
+    ctx.keys(data, set(FIELD_KINDS))
     for key, value in data.items():
-        kind = str(fields[key])
-        ok = {
-            "float": isinstance(value, int | float) and not isinstance(value, bool),
-            "float | None": isinstance(value, int | float) and not isinstance(value, bool),
-            "int": isinstance(value, int) and not isinstance(value, bool),
-            "AdcKind": isinstance(value, str),
-        }.get(kind, True)
-        if not ok:
-            want = {"AdcKind": "a string"}.get(kind, "an integer" if kind == "int" else "a number")
-            raise ctx.error(f"key {key!r} = {value!r} is invalid: must be {want}", key)
+        kind = FIELD_KINDS[key]
+        if not _KIND_CHECKS[kind](value):
+            raise ctx.invalid(key, value, f"must be {kind}")
     try:
         return RadarConfig(**data)
     except ConfigError as err:
-        msg = str(err).removeprefix("radar config: ")
-        m = re.match(r"(\w+) =", msg)
-        raise ctx.error(msg, m.group(1) if m else None) from None
+        raise ctx.error(err.reason or str(err), err.key) from None
 
 
 def _amplitude(ctx: _Ctx, data: dict[str, Any], default: str) -> Any:
     v = ctx.str_(data, "amplitude", default)
     if v not in AMPLITUDE_CODES:
-        raise ctx.error(
-            f"key 'amplitude' = {v!r} is invalid: must be one of {', '.join(AMPLITUDE_CODES)}",
-            "amplitude",
-        )
+        raise ctx.invalid("amplitude", v, f"must be one of {', '.join(AMPLITUDE_CODES)}")
     return v
 
 
@@ -208,7 +205,7 @@ def _point(ctx: _Ctx, data: dict[str, Any]) -> Target:
     if polar:
         r, az = ctx.num(data, "range_m"), math.radians(ctx.num(data, "azimuth_deg"))
         if r <= 0:
-            raise ctx.error(f"key 'range_m' = {r!r} is invalid: must be > 0", "range_m")
+            raise ctx.invalid("range_m", r, "must be > 0")
         x, y = r * math.cos(az), r * math.sin(az)
     else:
         x, y = ctx.num(data, "x_m"), ctx.num(data, "y_m")
@@ -265,7 +262,7 @@ def _vehicle(ctx: _Ctx, data: dict[str, Any]) -> Target:
         )
     gap = ctx.num(data, "min_gap_m") if "min_gap_m" in data else None
     if gap is not None and not gap > 0:
-        raise ctx.error(f"key 'min_gap_m' = {gap!r} is invalid: must be > 0", "min_gap_m")
+        raise ctx.invalid("min_gap_m", gap, "must be > 0")
     return Target(
         ctx.str_(data, "id"), traj, pts, _amplitude(ctx, data, "per-cycle"), min_gap_m=gap
     )
@@ -288,7 +285,7 @@ def _rail(ctx: _Ctx, data: dict[str, Any]) -> GuardRail:
 def _fov(ctx: _Ctx, data: dict[str, Any], default: float) -> float:
     fov_deg = ctx.num(data, "fov_deg", default)
     if not 0 < fov_deg <= 90:
-        raise ctx.error(f"key 'fov_deg' = {fov_deg!r} is invalid: must be in (0, 90]", "fov_deg")
+        raise ctx.invalid("fov_deg", fov_deg, "must be in (0, 90]")
     return fov_deg
 
 
@@ -339,8 +336,7 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
             except ScenarioError as err:
                 if str(err).startswith(source):
                     raise
-                m = re.search(r"(\w+) = ", str(err))
-                raise ctx.error(str(err), m.group(1) if m else None) from None
+                raise ctx.located(err) from None
             if table != "guard_rail":
                 oid = targets[-1].object_id
                 if oid in seen:
@@ -363,9 +359,7 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
         )
     noise_dbfs = top.num(doc, "noise_dbfs", DEFAULT_NOISE_DBFS)
     if not -200.0 <= noise_dbfs <= -20.0:
-        raise top.error(
-            f"key 'noise_dbfs' = {noise_dbfs!r} is invalid: must be in -200..-20", "noise_dbfs"
-        )
+        raise top.invalid("noise_dbfs", noise_dbfs, "must be in -200..-20")
     return Scenario(
         name=top.str_(doc, "name", default_name),
         description=top.str_(doc, "description", "(no description)"),

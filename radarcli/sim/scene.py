@@ -40,6 +40,7 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import NDArray
 
+from radarcli.checks import invalid
 from radarcli.errors import ScenarioError
 
 AmplitudeModel = Literal["constant", "per-chirp", "per-cycle"]
@@ -61,15 +62,13 @@ GAP_ACCEL_MPS2 = 1.0
 def _check_finite(owner: str, **values: float) -> None:
     for name, value in values.items():
         if not (isinstance(value, int | float) and math.isfinite(value)):
-            raise ScenarioError(f"{owner}: {name} = {value!r} is invalid: must be a finite number")
+            raise invalid(ScenarioError, owner, name, value, "must be a finite number")
 
 
 def _check_amplitude(owner: str, amplitude: str) -> None:
     if amplitude not in AMPLITUDE_CODES:
-        raise ScenarioError(
-            f"{owner}: amplitude = {amplitude!r} is invalid: must be one of "
-            f"{', '.join(AMPLITUDE_CODES)}"
-        )
+        limit = f"must be one of {', '.join(AMPLITUDE_CODES)}"
+        raise invalid(ScenarioError, owner, "amplitude", amplitude, limit)
 
 
 @dataclass(frozen=True)
@@ -114,8 +113,8 @@ class LaneChange:
         _check_finite("lane change", x_m=self.x_m, y_m=self.y_m, vx_mps=self.vx_mps)
         _check_finite("lane change", to_y_m=self.to_y_m, start_s=self.start_s)
         if not self.duration_s > 0:
-            raise ScenarioError(
-                f"lane change: duration_s = {self.duration_s!r} is invalid: must be > 0"
+            raise invalid(
+                ScenarioError, "lane change", "duration_s", self.duration_s, "must be > 0"
             )
 
     def state(self, time_s: float) -> tuple[float, float, float, float]:
@@ -172,16 +171,14 @@ class Target:
     def __post_init__(self) -> None:
         owner = f"object {self.object_id!r}"
         if not self.object_id:
-            raise ScenarioError("object: id = '' is invalid: must be a non-empty string")
+            raise invalid(ScenarioError, "object", "id", "", "must be a non-empty string")
         _check_amplitude(owner, self.amplitude)
         if not self.points:
-            raise ScenarioError(f"{owner}: points = [] is invalid: needs at least one point")
+            raise invalid(ScenarioError, owner, "points", [], "needs at least one point")
         if self.min_gap_m is not None:
             _check_finite(owner, min_gap_m=self.min_gap_m)
             if not self.min_gap_m > 0:
-                raise ScenarioError(
-                    f"{owner}: min_gap_m = {self.min_gap_m!r} is invalid: must be > 0"
-                )
+                raise invalid(ScenarioError, owner, "min_gap_m", self.min_gap_m, "must be > 0")
 
 
 @dataclass(frozen=True)
@@ -205,16 +202,13 @@ class GuardRail:
         _check_finite(owner, y_m=self.y_m, x_start_m=self.x_start_m, x_end_m=self.x_end_m)
         _check_finite(owner, rcs_dbsm=self.rcs_dbsm)
         if not self.x_end_m > self.x_start_m:
-            raise ScenarioError(
-                f"{owner}: x_end_m = {self.x_end_m!r} is invalid: must be > x_start_m "
-                f"({self.x_start_m})"
-            )
+            limit = f"must be > x_start_m ({self.x_start_m})"
+            raise invalid(ScenarioError, owner, "x_end_m", self.x_end_m, limit)
         if not self.spacing_m > 0:
-            raise ScenarioError(f"{owner}: spacing_m = {self.spacing_m!r} is invalid: must be > 0")
+            raise invalid(ScenarioError, owner, "spacing_m", self.spacing_m, "must be > 0")
         if (self.x_end_m - self.x_start_m) / self.spacing_m > 200_000:
-            raise ScenarioError(
-                f"{owner}: spacing_m = {self.spacing_m!r} is invalid: gives more than 200000 points"
-            )
+            limit = "gives more than 200000 points"
+            raise invalid(ScenarioError, owner, "spacing_m", self.spacing_m, limit)
         _check_amplitude(owner, self.amplitude)
 
     def x_points_m(self) -> NDArray[np.float64]:
@@ -293,7 +287,7 @@ class Scene:
     def __post_init__(self) -> None:
         _check_finite("host", speed_mps=self.host_speed_mps)
         if not 0 < self.fov_deg <= 90:
-            raise ScenarioError(f"scene: fov_deg = {self.fov_deg!r} is invalid: must be in (0, 90]")
+            raise invalid(ScenarioError, "scene", "fov_deg", self.fov_deg, "must be in (0, 90]")
         ids = [t.object_id for t in self.targets]
         dup = sorted({i for i in ids if ids.count(i) > 1})
         if dup:
@@ -301,9 +295,9 @@ class Scene:
         for t in self.targets:
             x0 = t.trajectory.state(0.0)[0]
             if t.min_gap_m is not None and not x0 > t.min_gap_m:
-                raise ScenarioError(
-                    f"object {t.object_id!r}: min_gap_m = {t.min_gap_m!r} is invalid: must be "
-                    f"less than its distance ahead of the host at t = 0 (x_m = {x0!r})"
+                limit = f"must be less than its distance ahead of the host at t = 0 (x_m = {x0!r})"
+                raise invalid(
+                    ScenarioError, f"object {t.object_id!r}", "min_gap_m", t.min_gap_m, limit
                 )
         object.__setattr__(self, "_rail_x", tuple(r.x_points_m() for r in self.rails))
 

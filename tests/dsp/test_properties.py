@@ -102,14 +102,15 @@ def test_time_average_is_a_convex_combination(alpha: float, seed: int) -> None:
 
 @pytest.mark.parametrize("alpha", [-1e-9, 1.0, 2.0, np.inf, np.nan])
 def test_alpha_outside_range_is_rejected(alpha: float) -> None:
-    with pytest.raises(DspError, match="alpha") as err:
+    with pytest.raises(DspError, match=r"^alpha = .+ is invalid: must be in \[0, 1\)$") as err:
         time_average(None, np.eye(3)[None], alpha)
     assert isinstance(err.value, ValueError) and isinstance(err.value, RadarcliError)
+    assert err.value.key == "alpha"
 
 
 @pytest.mark.parametrize("K", [0, 1, -3, 2.5, True])
 def test_too_few_channels(K: object) -> None:
-    with pytest.raises(DspError, match="K"):
+    with pytest.raises(DspError, match=r"^K = .+ is invalid: must be an integer >= 2$"):
         unitary_matrix(K)  # type: ignore[arg-type]
     with pytest.raises(DspError):
         steering_matrix(K, [0.0], 0.5)  # type: ignore[arg-type]
