@@ -4,15 +4,20 @@ One record type per product: :class:`TargetList` (the targets of one or more
 cycles as parallel arrays), :class:`TrackList` (the tracks of the tracker,
 :mod:`radarcli.tracker`, likewise) and :class:`CycleResult` (everything one
 cycle produced). Units of the fields are in :data:`TARGET_UNITS` and
-:data:`TRACK_UNITS`.
+:data:`TRACK_UNITS`; :class:`TruthObject` is the ground truth of one object at one
+cycle, as the simulator makes it and recordings and outputs carry it.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from radarcli.errors import ConfigError
 
 TARGET_FIELDS = (
     "cycle",
@@ -186,3 +191,67 @@ class TrackList:
 
     def as_dict(self) -> dict[str, NDArray[np.generic]]:
         return {name: getattr(self, name) for name in TRACK_FIELDS}
+
+
+#: The numeric fields of :class:`TruthObject`, in order.
+TRUTH_NUMBERS = ("x_m", "y_m", "range_m", "azimuth_deg", "radial_velocity_mps")
+
+
+@dataclass(frozen=True)
+class TruthObject:
+    """Ground truth of one simulated object at one cycle (radar frame, ROS REP 103).
+
+    The simulator makes it (:mod:`radarcli.sim.scene`), recordings and outputs carry it
+    (``/ground_truth/targets``, the HDF5 ``truth`` group), compare reads it.
+
+    Attributes
+    ----------
+    object_id : str
+        Identifier, stable across cycles.
+    x_m, y_m : float
+        Forward and left position, in metres.
+    range_m : float
+        Distance from the radar, in metres (>= 0).
+    azimuth_deg : float
+        Azimuth, positive to the left, in degrees (-180..180).
+    radial_velocity_mps : float
+        Range rate, positive receding, in m/s.
+    """
+
+    object_id: str
+    x_m: float
+    y_m: float
+    range_m: float
+    azimuth_deg: float
+    radial_velocity_mps: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.object_id, str) or not self.object_id:
+            raise ConfigError(
+                f"truth object: object_id = {self.object_id!r} must be a non-empty string"
+            )
+        for name in TRUTH_NUMBERS:
+            value = getattr(self, name)
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not math.isfinite(value)
+            ):
+                raise ConfigError(
+                    f"truth object {self.object_id!r}: {name} = {value!r} must be a finite number"
+                )
+        if self.range_m < 0:
+            raise ConfigError(
+                f"truth object {self.object_id!r}: range_m = {self.range_m} must be >= 0"
+            )
+        if not -180.0 <= self.azimuth_deg <= 180.0:
+            raise ConfigError(
+                f"truth object {self.object_id!r}: azimuth_deg = {self.azimuth_deg} "
+                "must be in -180..180"
+            )
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON object of ``/ground_truth/targets`` (schema ``radarcli.GroundTruth``)."""
+        out: dict[str, Any] = {"object_id": self.object_id}
+        out.update((name, float(getattr(self, name))) for name in TRUTH_NUMBERS)
+        return out

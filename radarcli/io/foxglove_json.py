@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli.io import foxglove_scene as scene
-from radarcli.io.mcap_codec import TruthObject
+from radarcli.products import TruthObject
 
 FRAME_ID = "radar"
 _FLOAT32 = 7  # foxglove.NumericType.FLOAT32

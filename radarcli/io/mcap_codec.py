@@ -17,12 +17,12 @@ import base64
 import binascii
 import json
 import math
-from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
 import numpy as np
 
 from radarcli.errors import ConfigError, RecordingError
+from radarcli.products import TRUTH_NUMBERS, TruthObject
 from radarcli.radar import RadarConfig
 
 CONFIG_TOPIC = "/radar/config"
@@ -40,57 +40,6 @@ _SCALAR_DTYPE: dict[str, str] = {
     "cf32_le": "<f4",
     "rf32_le": "<f4",
 }
-
-
-@dataclass(frozen=True)
-class TruthObject:
-    """One simulated object at one cycle (radar frame, ROS REP 103).
-
-    Attributes
-    ----------
-    object_id : str
-        Identifier, stable across cycles.
-    x_m, y_m : float
-        Forward and left position, in metres.
-    range_m : float
-        Distance from the radar, in metres (>= 0).
-    azimuth_deg : float
-        Azimuth, positive to the left, in degrees (-180..180).
-    radial_velocity_mps : float
-        Range rate, positive receding, in m/s.
-    """
-
-    object_id: str
-    x_m: float
-    y_m: float
-    range_m: float
-    azimuth_deg: float
-    radial_velocity_mps: float
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.object_id, str) or not self.object_id:
-            raise ConfigError(
-                f"truth object: object_id = {self.object_id!r} must be a non-empty string"
-            )
-        for name in ("x_m", "y_m", "range_m", "azimuth_deg", "radial_velocity_mps"):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, int | float)
-                or not math.isfinite(value)
-            ):
-                raise ConfigError(
-                    f"truth object {self.object_id!r}: {name} = {value!r} must be a finite number"
-                )
-        if self.range_m < 0:
-            raise ConfigError(
-                f"truth object {self.object_id!r}: range_m = {self.range_m} must be >= 0"
-            )
-        if not -180.0 <= self.azimuth_deg <= 180.0:
-            raise ConfigError(
-                f"truth object {self.object_id!r}: azimuth_deg = {self.azimuth_deg} "
-                "must be in -180..180"
-            )
 
 
 # ---- helpers -----------------------------------------------------------------------------
@@ -449,17 +398,7 @@ def encode_truth(index: int, time_ns: int, objects: tuple[TruthObject, ...]) -> 
     msg = {
         "cycle_index": int(index),
         "timestamp": _timestamp(time_ns),
-        "objects": [
-            {
-                "object_id": o.object_id,
-                "x_m": float(o.x_m),
-                "y_m": float(o.y_m),
-                "range_m": float(o.range_m),
-                "azimuth_deg": float(o.azimuth_deg),
-                "radial_velocity_mps": float(o.radial_velocity_mps),
-            }
-            for o in objects
-        ],
+        "objects": [o.as_dict() for o in objects],
     }
     return json.dumps(msg).encode()
 
@@ -477,7 +416,7 @@ def decode_truth(data: bytes, *, source: str) -> tuple[int, tuple[TruthObject, .
         if not isinstance(item, dict):
             raise RecordingError(f"{isrc} is a JSON {type(item).__name__}, expected an object")
         kwargs = {"object_id": _field(item, "object_id", str, source=isrc)}
-        for name in ("x_m", "y_m", "range_m", "azimuth_deg", "radial_velocity_mps"):
+        for name in TRUTH_NUMBERS:
             kwargs[name] = _field(item, name, (int, float), source=isrc)
         try:
             objects.append(TruthObject(**kwargs))

@@ -104,12 +104,6 @@ def _stamp(time_s: float) -> dict[str, int]:
     return scene.stamp_ns(round(time_s * 1e9))
 
 
-def _truth_fields(obj: Any) -> dict[str, Any]:
-    """A ground-truth object's fields, in order (flat scalars: no deep copy as in
-    ``asdict``; a dataclass's ``__dict__`` holds exactly its fields)."""
-    return dict(vars(obj))
-
-
 def _number_or_null(value: float) -> float | None:
     """A float for JSON, None (``null``) for NaN, which JSON cannot hold."""
     return None if math.isnan(value) else value
@@ -257,7 +251,7 @@ class McapProductWriter(ProductWriter):
                 {
                     "cycle_index": int(result.index),
                     "timestamp": stamp,
-                    "objects": [_truth_fields(o) for o in truth],
+                    "objects": [o.as_dict() for o in truth],
                 },
             )
             if self._truth_template is None:

@@ -61,7 +61,6 @@ from radarcli.io.mcap_codec import (
     PIPELINE_TOPIC,
     TRUTH_TOPIC,
     SampleFormat,
-    TruthObject,
     check_config_limits,
     check_sample_format,
     decode_adc,
@@ -78,6 +77,7 @@ from radarcli.io.mcap_codec import (
 )
 from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.schemas import schema_bytes
+from radarcli.products import TruthObject
 from radarcli.radar import RadarConfig
 
 __all__ = [

@@ -27,8 +27,9 @@ from numpy.typing import NDArray
 
 from radarcli import __version__
 from radarcli.errors import UsageError
+from radarcli.io.recording import RecordingWriter
+from radarcli.products import TruthObject
 from radarcli.sim.scenario import Scenario
-from radarcli.sim.scene import ObjectTruth
 from radarcli.sim.synth import ClippingWarning, sample_components, synthesize_cycle_counted
 
 MAX_CYCLES = 1_000_000
@@ -49,7 +50,7 @@ class SimCycle:
     index: int
     time_s: float
     adc: NDArray[np.complex64] | NDArray[np.float32]
-    truth: tuple[ObjectTruth, ...]
+    truth: tuple[TruthObject, ...]
     clipped_components: int = 0
 
 
@@ -179,8 +180,6 @@ def simulate_to_file(
         Once, after the recording is written, if any ADC sample was clipped: the number of
         cycles, which (runs of cycle indices) and how many sample components.
     """
-    from radarcli.io.recording import RecordingWriter, TruthObject
-
     n = scenario.cycles if cycles is None else cycles
     s = scenario.seed if seed is None else seed
     _check_counts(n, s)
@@ -211,16 +210,7 @@ def simulate_to_file(
                     runs.append((cyc.index, cyc.index))
             stamp_s = start_time_s + cyc.time_s
             writer.write_cycle(cyc.index, stamp_s, cyc.adc)
-            writer.write_truth(
-                cyc.index,
-                stamp_s,
-                [
-                    TruthObject(
-                        t.object_id, t.x_m, t.y_m, t.range_m, t.azimuth_deg, t.radial_velocity_mps
-                    )
-                    for t in cyc.truth
-                ],
-            )
+            writer.write_truth(cyc.index, stamp_s, cyc.truth)
             if on_cycle is not None:
                 on_cycle(cyc.index)
     cfg = scenario.radar

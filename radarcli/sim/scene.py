@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from radarcli.checks import invalid
 from radarcli.errors import ScenarioError
+from radarcli.products import TruthObject
 
 AmplitudeModel = Literal["constant", "per-chirp", "per-cycle"]
 """Echo amplitude model of a scatterer.
@@ -218,22 +219,6 @@ class GuardRail:
 
 
 @dataclass(frozen=True)
-class ObjectTruth:
-    """Ground truth of one object at one time, in the radar frame (relative to the host).
-
-    ``x_m``, ``y_m`` (m), ``range_m`` (m), ``azimuth_deg`` (deg, positive left),
-    ``radial_velocity_mps`` (m/s, > 0 receding, relative to the host).
-    """
-
-    object_id: str
-    x_m: float
-    y_m: float
-    range_m: float
-    azimuth_deg: float
-    radial_velocity_mps: float
-
-
-@dataclass(frozen=True)
 class ScattererSet:
     """Every scatterer of a scene at one time, as arrays of shape (P,).
 
@@ -332,7 +317,7 @@ class Scene:
         host_x = self.host_speed_mps * time_s
         return host_x + dx, y, self.host_speed_mps + dvx, vy
 
-    def _reference(self, time_s: float) -> list[tuple[ObjectTruth, float]]:
+    def _reference(self, time_s: float) -> list[tuple[TruthObject, float]]:
         """Every target's reference point in the radar frame, with its azimuth in rad."""
         out = []
         for t in self.targets:
@@ -341,22 +326,22 @@ class Scene:
             r, az, vr = _polar(
                 np.array([dx]), np.array([dy]), np.array([vx - self.host_speed_mps]), np.array([vy])
             )
-            obj = ObjectTruth(t.object_id, dx, dy, float(r[0]), math.degrees(az[0]), float(vr[0]))
+            obj = TruthObject(t.object_id, dx, dy, float(r[0]), math.degrees(az[0]), float(vr[0]))
             out.append((obj, float(az[0])))
         return out
 
-    def _visible(self, obj: ObjectTruth, azimuth_rad: float, max_range_m: float) -> bool:
+    def _visible(self, obj: TruthObject, azimuth_rad: float, max_range_m: float) -> bool:
         return (
             obj.x_m > 0
             and abs(azimuth_rad) <= math.radians(self.fov_deg)
             and obj.range_m < max_range_m
         )
 
-    def states(self, time_s: float) -> tuple[ObjectTruth, ...]:
+    def states(self, time_s: float) -> tuple[TruthObject, ...]:
         """Every target at ``time_s`` (s) in the radar frame, visible or not."""
         return tuple(obj for obj, _ in self._reference(time_s))
 
-    def truth(self, time_s: float, *, max_range_m: float = math.inf) -> tuple[ObjectTruth, ...]:
+    def truth(self, time_s: float, *, max_range_m: float = math.inf) -> tuple[TruthObject, ...]:
         """Ground truth at ``time_s`` (s): the visible targets, in the radar frame.
 
         A target is visible when its reference point is ahead (``x_m > 0``), inside the field

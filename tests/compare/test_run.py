@@ -110,8 +110,8 @@ def test_velocity_rmse_compares_the_target_list_with_the_recorded_truth(
     The RMSE is then exactly 1.5 and 0.5 m/s over the even cycles' matches."""
     from dataclasses import replace
 
-    from radarcli.io.mcap_codec import TruthObject
     from radarcli.io.recording import RecordingWriter
+    from radarcli.products import TruthObject
     from radarcli.sim.run import simulate_cycles
     from radarcli.sim.scenario import load_scenario
 

@@ -81,7 +81,7 @@ def test_truth_scene_and_tf_templates_are_the_json_encoding(lifetime_ns: int) ->
         truth_scene,
         truth_scene_json,
     )
-    from radarcli.io.mcap_codec import TruthObject
+    from radarcli.products import TruthObject
 
     truth = (
         TruthObject("car", 40.0, 2.0, 40.05, 2.86, 0.5),
@@ -212,7 +212,7 @@ def test_same_bytes_run_to_run(tmp_path: Path) -> None:
 
 
 def test_truth_scene_has_a_box_and_a_label_per_object(tmp_path: Path) -> None:
-    from radarcli.io.mcap_codec import TruthObject
+    from radarcli.products import TruthObject
 
     truth = (
         TruthObject("car", 40.0, 2.0, math.hypot(40.0, 2.0), math.degrees(math.atan2(2, 40)), 0.5),

@@ -12,8 +12,8 @@ import pytest
 from mcap.reader import make_reader
 
 from radarcli.errors import RecordingError
-from radarcli.io.mcap_codec import TruthObject
 from radarcli.io.schemas import SCHEMA_NAMES, load_schema, schema_bytes, schema_dir
+from radarcli.products import TruthObject
 from radarcli.radar import RadarConfig
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
