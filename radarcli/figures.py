@@ -9,12 +9,12 @@ written atomically (:func:`radarcli.io.atomic.atomic_path`).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
 from radarcli.errors import RadarcliError, UsageError
 from radarcli.io.atomic import atomic_path
+from radarcli.options import FigureFormat
 
-FigureFormat = Literal["png", "svg", "pdf"]
 FIGURE_FORMATS: tuple[str, ...] = get_args(FigureFormat)
 
 #: PNG resolution: 150 dpi, enough for a slide or a report at full width.

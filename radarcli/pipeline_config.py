@@ -40,12 +40,11 @@ from typing import Any, Literal, get_args
 
 from radarcli.checks import Rule, check_rules, int_in, invalid, is_real
 from radarcli.errors import ConfigError
+from radarcli.options import CfarKind, GridFreeMethod, Method, OrderRule
 
-Method = Literal["music", "bf", "capon", "esprit", "root-music"]
 #: Methods whose targets take grid-free directions; their image is the MUSIC spectrum.
-GRID_FREE_METHODS = ("esprit", "root-music")
-SourceRule = Literal["mdl", "aic"]
-CfarKind = Literal["ca", "os"]
+GRID_FREE_METHODS = get_args(GridFreeMethod)
+SourceRule = OrderRule
 DetectionProfile = Literal["both", "averaged", "cycle"]
 TrackerKind = Literal["gnn", "none"]
 

@@ -11,14 +11,14 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from radarcli.errors import RadarcliError, UsageError
+from radarcli.options import OutputKind
 from radarcli.pipeline import Pipeline, PipelineState
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.products import CycleResult
 
-OutputKind = Literal["h5", "mcap"]
 _SUFFIXES: dict[str, OutputKind] = {".h5": "h5", ".hdf5": "h5", ".mcap": "mcap"}
 
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import click
+
+from radarcli.options import FigureFormat, StudyMethod
 
 
 def _floats(name: str, text: str | None) -> tuple[float, ...] | None:
@@ -132,7 +134,7 @@ def _wrote(paths: list[Path]) -> None:
 )
 @click.option(
     "--plot-format",
-    type=click.Choice(["png", "svg", "pdf"]),
+    type=click.Choice(get_args(FigureFormat)),
     default="png",
     show_default=True,
     help="Figure format: PNG at 150 dpi, or SVG / PDF (vector, for papers).",
@@ -214,7 +216,7 @@ def _wrote(paths: list[Path]) -> None:
 @click.option("--coherent", is_flag=True, help="Study: the waves are fully coherent (same signal).")
 @click.option(
     "--method",
-    type=click.Choice(["music", "esprit", "root-music"]),
+    type=click.Choice(get_args(StudyMethod)),
     default="music",
     show_default=True,
     help="Snapshot/SNR study: the DOA estimator (spectral MUSIC, unitary ESPRIT, root-MUSIC).",

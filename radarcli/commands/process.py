@@ -6,9 +6,11 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import click
+
+from radarcli.options import OutputKind
 
 
 def check_not_inputs(items: Any) -> None:
@@ -165,7 +167,7 @@ def _db_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
 @click.option(
     "--format",
     "fmt",
-    type=click.Choice(["h5", "mcap"]),
+    type=click.Choice(get_args(OutputKind)),
     default="h5",
     show_default=True,
     help="Output kind when -o is a directory (several inputs).",

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,8 +35,7 @@ from numpy.typing import NDArray
 from radarcli import dsp
 from radarcli.checks import invalid
 from radarcli.errors import UsageError
-
-StudyMethod = Literal["music", "esprit", "root-music"]
+from radarcli.options import StudyMethod
 
 
 def _bad(name: str, value: Any, limit: str) -> UsageError:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any, Literal
+from typing import Any, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,8 +34,7 @@ from scipy import optimize, special, stats
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.steering import steering_matrix
 from radarcli.errors import DspError
-
-CfarKind = Literal["ca", "os"]
+from radarcli.options import CfarKind
 
 #: Squared correlation of the noise power of two range bins below which they count as
 #: independent training cells (Hann: 0.44 one bin apart, 0.028 two bins apart).
@@ -335,7 +334,7 @@ def cfar_factor(
     """
     if not 0 < pfa < 1:
         raise DspError(f"pfa = {pfa!r} must be in (0, 1)")
-    if kind not in ("ca", "os"):
+    if kind not in get_args(CfarKind):
         raise DspError(f"kind = {kind!r} must be 'ca' or 'os'")
     if not 1 <= rank <= num_training:
         raise DspError(f"rank = {rank} must be in 1..num_training = {num_training}")

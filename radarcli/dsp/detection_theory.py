@@ -41,13 +41,14 @@ weights: :func:`steady_state_weights`. Pure functions: no I/O.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import optimize, special, stats
 
 from radarcli.errors import DspError
+from radarcli.options import CfarKind
 
 Swerling = Literal[0, 1]
 
@@ -337,7 +338,7 @@ def snr_for_pd(
 
 
 def cfar_noise_nodes(
-    kind: Literal["ca", "os"],
+    kind: CfarKind,
     num_training: int,
     rank: int,
     looks: int,
@@ -353,7 +354,7 @@ def cfar_noise_nodes(
     """
     w = np.asarray(weights, dtype=np.float64)
     _check(looks, w, 0, 0.0)
-    if kind not in ("ca", "os"):
+    if kind not in get_args(CfarKind):
         raise DspError(f"kind = {kind!r} must be 'ca' or 'os'")
     if not 1 <= rank <= num_training:
         raise DspError(f"rank = {rank} must be in 1..num_training = {num_training}")

@@ -18,7 +18,7 @@ guarded Newton iteration in ``mu`` (grid-free, no interpolation bias).
 
 from __future__ import annotations
 
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,8 +28,7 @@ from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.order import OrderRule, estimate_num_sources, estimate_num_sources_partial
 from radarcli.dsp.peaks import refine_peaks, select_peaks
 from radarcli.errors import DspError
-
-Method = Literal["bf", "capon", "music"]
+from radarcli.options import SpectrumMethod as Method
 
 
 def _coefficient_map(K: int, unitary: bool) -> NDArray[np.float64]:

@@ -33,7 +33,7 @@ The roots are the eigenvalues of the companion matrices, batched over bins.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,8 +42,7 @@ from radarcli.dsp._validate import check_covariance, check_spacing, float_dtype
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.doa import _row_product
 from radarcli.errors import DspError
-
-GridFreeMethod = Literal["esprit", "root-music"]
+from radarcli.options import GridFreeMethod
 
 
 @lru_cache(maxsize=32)

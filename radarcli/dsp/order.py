@@ -6,15 +6,14 @@ Rank-aware (only the eigenvalues the snapshots support), in the complex or the r
 
 from __future__ import annotations
 
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 
 from radarcli.dsp._validate import as_array
 from radarcli.errors import DspError
-
-OrderRule = Literal["mdl", "aic"]
+from radarcli.options import OrderRule
 
 
 def estimate_num_sources(
