@@ -7,6 +7,8 @@ Messages name the file or argument, the field, the bad value and the limit, so
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 
 class RadarcliError(Exception):
     """Base class of every error radarcli raises on purpose."""
@@ -55,8 +57,25 @@ class OutputError(RadarcliError):
     """An output file cannot be written (disk full, I/O error); nothing is left behind."""
 
 
+class WriterClosedError(RadarcliError, RuntimeError):
+    """A writer was written to outside its ``with`` block (a programming error)."""
+
+
 class CaptureError(RadarcliError):
     """A real capture (TI DCA1000, pcap, array) cannot be converted."""
+
+
+E = TypeVar("E", bound=BaseException)
+
+
+def with_context(err: E, context: str) -> E:
+    """``err`` itself with ``context: `` before its message (``raise with_context(err, path)``).
+
+    The same object, so its type, attributes and exit code stay, whatever its
+    constructor takes (``type(err)(message)`` would not).
+    """
+    err.args = (f"{context}: {err}",)
+    return err
 
 
 def describe_os_error(err: OSError, path: object = None) -> str:

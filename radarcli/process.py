@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from radarcli.errors import RadarcliError, UsageError
+from radarcli.errors import RadarcliError, UsageError, with_context
 from radarcli.options import OutputKind
 from radarcli.pipeline import Pipeline, PipelineState
 from radarcli.pipeline_config import PipelineConfig
@@ -199,7 +199,7 @@ def process_recording(
         try:
             pipeline = Pipeline(rec.config, config, image=image)
         except RadarcliError as err:
-            raise type(err)(f"{input_path}: {err}") from None
+            raise with_context(err, str(input_path)) from None
         writer_cls: Any
         extra: dict[str, Any] = {}
         if kind == "h5":

@@ -1,4 +1,4 @@
-"""The one field-check style (radarcli.checks): message, key and reason, rule order."""
+"""The one field-check style (radarcli.checks) and error context (errors.with_context)."""
 
 from __future__ import annotations
 
@@ -46,3 +46,18 @@ def test_a_radar_error_names_its_field() -> None:
         RadarConfig(num_channels=1)
     assert err.value.key == "num_channels"
     assert err.value.reason == "num_channels = 1 is invalid: must be an integer >= 2"
+
+
+def test_with_context_keeps_the_error_whatever_its_constructor() -> None:
+    from radarcli.errors import RadarcliError, with_context
+
+    class Odd(RadarcliError):
+        def __init__(self, value: int, limit: int) -> None:
+            super().__init__(f"value {value} over {limit}")
+            self.value = value
+
+    err = Odd(3, 2)
+    err.key = "value"
+    same = with_context(err, "rec.mcap: cycle 4")
+    assert same is err and str(err) == "rec.mcap: cycle 4: value 3 over 2"
+    assert err.value == 3 and err.key == "value"

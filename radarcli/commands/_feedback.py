@@ -29,18 +29,17 @@ def progress(label: str) -> Iterator[Callable[[int, int | None], None]]:
 
     For runs that take over a second: a recording's cycles, the detection study's points.
     """
-    bar: Any = None
+    with contextlib.ExitStack() as stack:
+        bar: Any = None
 
-    def on_cycle(done: int, total: int | None) -> None:
-        nonlocal bar
-        if not sys.stderr.isatty():
-            return
-        if bar is None:
-            bar = click.progressbar(length=total or 0, label=label, file=sys.stderr).__enter__()
-        bar.update(done - bar.pos)
+        def on_cycle(done: int, total: int | None) -> None:
+            nonlocal bar
+            if not sys.stderr.isatty():
+                return
+            if bar is None:
+                bar = stack.enter_context(
+                    click.progressbar(length=total or 0, label=label, file=sys.stderr)
+                )
+            bar.update(done - bar.pos)
 
-    try:
         yield on_cycle
-    finally:
-        if bar is not None:
-            bar.__exit__(None, None, None)

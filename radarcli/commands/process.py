@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
@@ -252,22 +253,58 @@ def command(
     """
     import json
 
-    from radarcli.batch import BatchItem, BatchOptions, default_jobs, read_list, run_batch
-    from radarcli.commands._feedback import warning_line
+    from radarcli.batch import BatchOptions, default_jobs, read_list, run_batch
     from radarcli.errors import UsageError
-    from radarcli.process import output_directory, output_kind
 
     cfg = resolve_config(pipeline_spec, alpha, sources)
     default_jobs(jobs)  # validate before any work
     if show_config:
         click.echo(json.dumps(cfg.to_dict(), indent=2))
-    paths = [str(p) for p in inputs]
-    if from_list is not None:
-        paths += read_list(from_list)
+    paths = [str(p) for p in inputs] + ([] if from_list is None else read_list(from_list))
     if not paths:
         if show_config:
             return
         raise UsageError("process: no INPUT recording given")
+    items = _plan_outputs(paths, output_arg, fmt, keep_tree)
+    if report is not None and report != "-":
+        read = [p for p in (pipeline_spec, from_list) if p is not None and Path(p).is_file()]
+        check_report(report, items, read)
+    options = BatchOptions(
+        config=cfg,
+        image=not no_image,
+        force=force,
+        strict=strict,
+        image_db_range=_db_range(image_db_range),
+    )
+    single = len(items) == 1
+    with contextlib.ExitStack() as stack:
+        feedback = _Feedback(stack, items, _open_report(stack, report))
+        results = run_batch(
+            items,
+            options,
+            jobs=jobs,
+            skip_existing=skip_existing,
+            dask_scheduler=dask_scheduler,
+            on_result=feedback.on_result,
+            on_cycle=feedback.on_cycle if single else None,
+            reraise=bool(ctx.obj and ctx.obj.get("debug")),
+        )
+    failed = [r for r in results if r.status == "failed"]
+    if not single:
+        click.echo(batch_summary(results, time.perf_counter() - feedback.t0), err=True)
+    if failed:
+        if not single:
+            click.echo(f"radarcli: {len(failed)} of {len(items)} inputs failed", err=True)
+        ctx.exit(failed[0].exit_code if single else 1)
+
+
+def _plan_outputs(paths: list[str], output_arg: str | None, fmt: str, keep_tree: bool) -> list[Any]:
+    """The batch items: one output file for one input, else one per input in a directory
+    (created, with the folders below it for --keep-tree); refuses an output that is an input."""
+    from radarcli.batch import BatchItem
+    from radarcli.errors import UsageError
+    from radarcli.process import output_directory, output_kind
+
     if output_arg is None:
         raise UsageError("process: -o/--output is required")
     output = Path(output_arg)
@@ -282,44 +319,67 @@ def command(
         output_directory(output)
         for it in items:  # --keep-tree: the folders below -o
             Path(it.output).parent.mkdir(parents=True, exist_ok=True)
-    if report is not None and report != "-":
-        read = [p for p in (pipeline_spec, from_list) if p is not None and Path(p).is_file()]
-        check_report(report, items, read)
+    return items
 
-    report_file: Any = None
+
+def _open_report(stack: contextlib.ExitStack, report: str | None) -> Any:
+    """The --report stream (stdout for '-', a file appended to, closed with ``stack``) or None."""
+    from radarcli.errors import UsageError
+
+    if report is None:
+        return None
     if report == "-":
-        report_file = sys.stdout
-    elif report is not None:
-        try:
-            # Appended: a resumed batch job keeps the lines of its earlier runs.
-            report_file = open(report, "a", encoding="utf-8")
-        except OSError as err:
-            raise UsageError(f"{report}: cannot write the --report file: {err.strerror}") from None
-    single = len(items) == 1
-    tty = sys.stderr.isatty()
-    debug = bool(ctx.obj and ctx.obj.get("debug"))
-    bars: dict[str, Any] = {}
-    t0 = time.perf_counter()
-    totals = {"cycles": 0}
+        return sys.stdout
+    try:
+        # Appended: a resumed batch job keeps the lines of its earlier runs.
+        return stack.enter_context(open(report, "a", encoding="utf-8"))
+    except OSError as err:
+        raise UsageError(f"{report}: cannot write the --report file: {err.strerror}") from None
 
-    def on_cycle(done: int, total: int | None) -> None:  # one file, in this process
-        if not tty:
+
+class _Feedback:
+    """What a batch shows while it runs: a cycle bar (one input) or a file bar (several),
+    one line per result on stderr, the --report lines. The bars close with ``stack``."""
+
+    def __init__(self, stack: contextlib.ExitStack, items: list[Any], report_file: Any) -> None:
+        self.items, self.report_file = items, report_file
+        self.tty = sys.stderr.isatty()
+        self.t0 = time.perf_counter()
+        self.cycles = 0
+        self.cycle_bar: Any = None
+        self.cycle_bar_stack = stack.enter_context(contextlib.ExitStack())
+        self.file_bar: Any = None
+        if self.tty and len(items) > 1:
+            self.file_bar = stack.enter_context(
+                click.progressbar(
+                    length=len(items),
+                    label="files",
+                    file=sys.stderr,
+                    item_show_func=lambda _: self._rate(),
+                )
+            )
+
+    def _rate(self) -> str:
+        el = max(time.perf_counter() - self.t0, 1e-9)
+        return f"{self.cycles / el:.0f} cycles/s"
+
+    def on_cycle(self, done: int, total: int | None) -> None:  # one file, in this process
+        if not self.tty:
             return
-        if "cycles" not in bars:
-            bars["cycles"] = click.progressbar(
-                length=total or 0, label=Path(items[0].input).name, file=sys.stderr
-            ).__enter__()
-        bars["cycles"].update(1)
+        if self.cycle_bar is None:
+            label = Path(self.items[0].input).name
+            self.cycle_bar = self.cycle_bar_stack.enter_context(
+                click.progressbar(length=total or 0, label=label, file=sys.stderr)
+            )
+        self.cycle_bar.update(1)
 
-    def file_bar_label() -> str:
-        el = max(time.perf_counter() - t0, 1e-9)
-        return f"{totals['cycles'] / el:.0f} cycles/s"
+    def on_result(self, res: Any) -> None:
+        from radarcli.commands._feedback import warning_line
 
-    def on_result(res: Any) -> None:
-        totals["cycles"] += res.cycles
-        if report_file is not None:
-            report_file.write(res.to_json() + "\n")
-            report_file.flush()
+        self.cycles += res.cycles
+        if self.report_file is not None:
+            self.report_file.write(res.to_json() + "\n")
+            self.report_file.flush()
         for text in res.warnings:
             warning_line(text)
         if res.status == "failed":
@@ -327,8 +387,8 @@ def command(
         elif res.status == "skipped":
             click.echo(f"{res.input}: skipped ({res.output} exists)", err=True)
         else:
-            if "cycles" in bars:
-                bars.pop("cycles").__exit__(None, None, None)
+            self.cycle_bar_stack.close()  # the bar ends before its line
+            self.cycle_bar = None
             rate = res.cycles / res.seconds if res.seconds > 0 else float("inf")
             click.echo(
                 f"{res.input} -> {res.output}: {res.cycles} cycles, {res.targets} targets, "
@@ -336,42 +396,5 @@ def command(
                 + (" (truncated input)" if res.truncated else ""),
                 err=True,
             )
-        if "files" in bars:
-            bars["files"].update(1)
-
-    if tty and not single:
-        bars["files"] = click.progressbar(
-            length=len(items),
-            label="files",
-            file=sys.stderr,
-            item_show_func=lambda _: file_bar_label(),
-        ).__enter__()
-    try:
-        results = run_batch(
-            items,
-            BatchOptions(
-                config=cfg,
-                image=not no_image,
-                force=force,
-                strict=strict,
-                image_db_range=_db_range(image_db_range),
-            ),
-            jobs=jobs,
-            skip_existing=skip_existing,
-            dask_scheduler=dask_scheduler,
-            on_result=on_result,
-            on_cycle=on_cycle if single else None,
-            reraise=debug,
-        )
-    finally:
-        for bar in bars.values():
-            bar.__exit__(None, None, None)
-        if report_file is not None and report_file is not sys.stdout:
-            report_file.close()
-    failed = [r for r in results if r.status == "failed"]
-    if not single:
-        click.echo(batch_summary(results, time.perf_counter() - t0), err=True)
-    if failed:
-        if not single:
-            click.echo(f"radarcli: {len(failed)} of {len(items)} inputs failed", err=True)
-        ctx.exit(failed[0].exit_code if single else 1)
+        if self.file_bar is not None:
+            self.file_bar.update(1)

@@ -33,7 +33,7 @@ from radarcli.compare.metrics import (
     truth_metrics,
 )
 from radarcli.compare.track_metrics import TrackingMetrics, TrackScorer
-from radarcli.errors import RadarcliError, RecordingError, UsageError
+from radarcli.errors import RadarcliError, RecordingError, UsageError, with_context
 from radarcli.pipeline_config import PRESETS, PipelineConfig
 
 
@@ -208,7 +208,7 @@ def compare_recording(
         try:
             pipes = [Pipeline(radar, c, image=images) for c in configs]
         except RadarcliError as err:
-            raise type(err)(f"{path}: {err}") from None
+            raise with_context(err, str(path)) from None
         states: list[Any] = [p.initial_state() for p in pipes]
         seconds = [0.0] * len(pipes)
         n_targets = [0] * len(pipes)
@@ -235,9 +235,8 @@ def compare_recording(
                 try:
                     res, states[k] = p.step(cyc.index, cyc.time_s, cyc.adc, states[k])
                 except RadarcliError as err:
-                    raise type(err)(
-                        f"{path}: cycle {cyc.index}: pipeline {p.config.name!r}: {err}"
-                    ) from None
+                    where = f"{path}: cycle {cyc.index}: pipeline {p.config.name!r}"
+                    raise with_context(err, where) from None
                 seconds[k] += time.perf_counter() - t0
                 results.append(res)
                 n_targets[k] += len(res.targets)

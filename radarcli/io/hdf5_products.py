@@ -534,8 +534,7 @@ class Hdf5ProductWriter(ProductWriter):
         ``truth``: the input's ground truth of this cycle (TruthObjects) or None;
         the ``truth`` group is created at the first cycle that has some.
         """
-        if self._f is None:
-            raise RuntimeError("use Hdf5ProductWriter as a context manager")
+        assert self._f is not None  # write() checked require_open()
         if self._origin_s is None:
             units, self._origin_s = time_units(result.time_s)
             for name in ("time", "targets/time", "tracks/time"):

@@ -187,7 +187,7 @@ class McapProductWriter(ProductWriter):
         self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...] | bytes
     ) -> None:
         """Add one message: a dict to encode as JSON, or its bytes (or their pieces)."""
-        assert self._writer is not None, "write() outside the with block"
+        assert self._writer is not None  # write() checked require_open()
         ns = round(time_s * 1e9)
         self._writer.add_message(
             channel_id=self._channels[topic],

@@ -1,21 +1,23 @@
 """What the two ``process`` output writers share: their arguments and atomic lifecycle.
 
-A product writer is a context manager: ``__enter__`` opens a temporary file
-beside the target (:func:`radarcli.io.atomic.atomic_path`), ``write(result,
-truth)`` appends one cycle, and ``__exit__`` finishes the file and renames it
-into place on success, or removes it on any exception, so nothing partial ever
-appears under the output name.
+A product writer is a context manager: entering opens a temporary file beside
+the target (:func:`radarcli.io.atomic.atomic_path`), ``write(result, truth)``
+appends one cycle, and leaving finishes the file and renames it into place on
+success, or removes it on any exception, so nothing partial ever appears under
+the output name. The two steps are one ``ExitStack`` (the temporary, then the
+file's own finish), kept open between ``__enter__`` and ``__exit__``.
 """
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from radarcli.errors import output_error
+from radarcli.errors import WriterClosedError, output_error
 from radarcli.io.atomic import atomic_path
 from radarcli.products import CycleResult
 
@@ -54,7 +56,7 @@ class ProductWriter:
         self.source = source
         self.image = image
         self.force = force
-        self._ctx: Any = None
+        self._stack: contextlib.ExitStack | None = None
 
     # -- what subclasses implement -----------------------------------------
     def _open(self, tmp: Path) -> None:
@@ -73,6 +75,7 @@ class ProductWriter:
         A file-system error (disk full...) becomes an :class:`OutputError` naming
         the output.
         """
+        self.require_open()
         try:
             self._write(result, truth)
         except OSError as err:
@@ -80,26 +83,35 @@ class ProductWriter:
 
     # -- the shared lifecycle ------------------------------------------------
     def __enter__(self) -> ProductWriter:
-        self._ctx = atomic_path(self.path, force=self.force)
-        tmp = self._ctx.__enter__()
-        try:
+        with contextlib.ExitStack() as stack:
+            tmp = stack.enter_context(atomic_path(self.path, force=self.force))
+            stack.push(self._finish)  # before the rename (or removal) of the temporary
             self._open(tmp)
-        except BaseException as err:
-            try:
-                self._close(False)
-            finally:
-                self._ctx.__exit__(type(err), err, err.__traceback__)
-            raise
+            self._stack = stack.pop_all()
         return self
 
-    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+    def __exit__(self, *exc_info: Any) -> None:
+        stack, self._stack = self._stack, None
+        if stack is not None:
+            stack.__exit__(*exc_info)  # the ExitStack idiom of a class's own with block
+
+    def _finish(self, exc_type: Any, exc: Any, tb: Any) -> bool:
+        """Finish the file, or only release it when an error is on its way (which then
+        stays the one reported: an error of the release is dropped)."""
         try:
             self._close(exc_type is None)
-        except BaseException as err:
-            self._ctx.__exit__(type(err), err, err.__traceback__)
-            if isinstance(err, OSError) and exc_type is None:
+        except OSError as err:
+            if exc_type is None:
                 raise output_error(self.path, err) from err
-            if exc_type is not None:
-                return  # the original error is the one to report
-            raise
-        self._ctx.__exit__(exc_type, exc, tb)
+        except BaseException:
+            if exc_type is None:
+                raise
+        return False
+
+    def require_open(self) -> None:
+        """Raise :class:`WriterClosedError` outside the ``with`` block."""
+        if self._stack is None:
+            raise WriterClosedError(
+                f"{self.path}: write() outside the with block (use "
+                f"{type(self).__name__} as a context manager)"
+            )

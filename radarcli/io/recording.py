@@ -52,7 +52,12 @@ from mcap.records import Message
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from radarcli import __version__
-from radarcli.errors import RecordingError, TruncatedRecordingError, output_error
+from radarcli.errors import (
+    RecordingError,
+    TruncatedRecordingError,
+    WriterClosedError,
+    output_error,
+)
 from radarcli.io import mcap_scan
 from radarcli.io.atomic import atomic_path, check_output
 from radarcli.io.mcap_codec import (
@@ -211,8 +216,7 @@ class RecordingWriter:
         self.num_cycles = 0
 
     def __enter__(self) -> RecordingWriter:
-        stack = contextlib.ExitStack()
-        try:
+        with contextlib.ExitStack() as stack:
             tmp = stack.enter_context(atomic_path(self.path, force=self._force))
             stream = stack.enter_context(tmp.open("wb"))
             # zstd level 3, as the mcap library writes: recordings are compressed once and
@@ -228,10 +232,8 @@ class RecordingWriter:
                     topic, MessageEncoding.JSON, self._schema_ids[topic]
                 )
             writer.add_metadata(METADATA_NAME, self.metadata)
-        except BaseException:
-            stack.close()
-            raise
-        self._stack, self._writer = stack, writer
+            stack.push(self._finish)  # before the stream closes and the temporary is renamed
+            self._stack, self._writer = stack.pop_all(), writer
         return self
 
     def __exit__(
@@ -240,21 +242,20 @@ class RecordingWriter:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        stack, writer = self._stack, self._writer
-        self._stack = self._writer = None
-        if stack is None or writer is None:
-            return
-        if exc_type is None:
-            try:
+        stack, self._stack = self._stack, None
+        if stack is not None:
+            stack.__exit__(exc_type, exc, tb)  # the ExitStack idiom of a class's own with block
+
+    def _finish(self, exc_type: type[BaseException] | None, *_: object) -> bool:
+        """Finish the MCAP file unless an error is on its way (then it is only closed)."""
+        try:
+            if exc_type is None:
                 with self._output_errors():
-                    self._write_config(0)
-                    writer.finish()
-            except BaseException as err:
-                stack.__exit__(type(err), err, err.__traceback__)
-                raise
-            stack.close()
-        else:
-            stack.__exit__(exc_type, exc, tb)
+                    self._write_config(0)  # a recording without cycles still has its config
+                    self._require_open().finish()
+        finally:
+            self._writer = None
+        return False
 
     @contextlib.contextmanager
     def _output_errors(self) -> Iterator[None]:
@@ -267,7 +268,10 @@ class RecordingWriter:
     # -- messages --
     def _require_open(self) -> McapWriter:
         if self._writer is None:
-            raise RecordingError(f"{self.path}: writer is not open (use it as a context manager)")
+            raise WriterClosedError(
+                f"{self.path}: write outside the with block (use RecordingWriter as a context "
+                "manager)"
+            )
         return self._writer
 
     def _write_config(self, time_ns: int) -> None:
