@@ -80,7 +80,7 @@ def _tune_malloc() -> None:
 
     With that variable set, glibc stops adapting its mmap threshold, so every
     array of 128 KiB or more (a cycle's image, its covariances) is mmapped and
-    unmapped again each cycle: measured, a recording took 2.2 s instead of 1.5 s.
+    unmapped again each cycle, which slows a recording down by half as much again.
     Large thresholds restore heap reuse; memory stays bounded by the pipeline's
     constant working set. Linux/glibc only; a no-op elsewhere.
     """

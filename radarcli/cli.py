@@ -21,10 +21,9 @@ from radarcli.interrupts import Interrupted
 
 # One BLAS/OpenMP thread per process, set before numpy is first imported (the
 # commands import it lazily). radarcli works on many small matrices (8 x 8
-# covariances, 256 x 401 images), where BLAS threads only contend: measured on
-# the 2-core machine, the MUSIC image of one cycle took 20 ms with OpenBLAS
-# threads and 4.6 ms with one. Parallelism comes from --jobs, one recording per
-# worker; one thread also makes every output bit-identical whatever runs it
+# covariances, 256 x 401 images), where BLAS threads only contend (measured: the
+# README's "Speed" section). Parallelism comes from --jobs, one recording
+# per worker; one thread also makes every output bit-identical whatever runs it
 # (in process, a worker pool, a Dask worker). Set the variables to override.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")

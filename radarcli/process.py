@@ -34,10 +34,6 @@ class ProcessSummary:
     truncated: bool
     resets: int
 
-    @property
-    def cycles_per_s(self) -> float:
-        return self.cycles / self.seconds if self.seconds > 0 else float("inf")
-
 
 def output_kind(path: str | Path) -> OutputKind:
     """The output kind from the file extension (``.mcap``, ``.h5``, ``.hdf5``)."""

@@ -10,16 +10,7 @@ _NAMES = ["simulate", "info", "process", "compare", "record", "targets", "plot",
 
 
 def _load() -> list[click.Command]:
-    cmds = []
-    for name in _NAMES:
-        try:
-            mod = importlib.import_module(f"radarcli.commands.{name}")
-        except ModuleNotFoundError as err:
-            if err.name == f"radarcli.commands.{name}":
-                continue  # command not built yet
-            raise
-        cmds.append(mod.command)
-    return cmds
+    return [importlib.import_module(f"radarcli.commands.{name}").command for name in _NAMES]
 
 
 COMMANDS = _load()

@@ -38,7 +38,7 @@ LEVELS = 256
 DEFAULT_LOW_DB = 0.0
 DEFAULT_HIGH_DB = 50.0
 #: zlib level of the PNG: 0, "stored" (deflate blocks without compression): in radarcli's
-#: MCAP output the chunk's zstd compresses the PNG better and 5x faster than deflate
+#: MCAP output the chunk's zstd compresses the PNG better and much faster than deflate
 #: would (:mod:`radarcli.io.foxglove_proto`); any PNG decoder reads it.
 PNG_ZLIB_LEVEL = 0
 _PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -15,17 +15,12 @@ from typing import Any
 
 from radarcli.errors import RecordingError
 
-#: The first bytes of every HDF5 file (at offset 0 for files radarcli writes).
-HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
-
 
 def is_hdf5(path: str | os.PathLike[str]) -> bool:
-    """Whether ``path`` starts with the HDF5 signature (False when unreadable or short)."""
-    try:
-        with open(path, "rb") as f:
-            return f.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE
-    except OSError:
-        return False
+    """Whether ``path`` is an HDF5 file (:func:`h5py.is_hdf5`; False when unreadable)."""
+    import h5py
+
+    return bool(h5py.is_hdf5(os.fspath(path)))
 
 
 def _json_attr(path: Path, attrs: Any, name: str) -> dict[str, Any]:

@@ -91,10 +91,10 @@ FLUSH_CYCLES = 64
 
 #: zlib strategy for each byte plane of a shuffled float32 image chunk, least
 #: significant byte first. Z_RLE only codes runs of the previous byte, with no
-#: match search. On the 256 x 401 highway images with 12 mantissa bits (plane 0
-#: all zero, plane 3 the exponent) it takes 1.2 ms per image instead of 2.35 ms
-#: for level 1 over the whole chunk, for 1.12x the size; level 1 on plane 2
-#: would give 0.93x the size for 0.4 ms more.
+#: match search: with 12 mantissa bits plane 0 is all zero and plane 3 (the
+#: exponent) is mostly runs, so it is about twice as fast as level 1 over the
+#: whole chunk for a slightly larger file (measured: README, "Speed";
+#: docs/process.md).
 PLANE_STRATEGIES: tuple[int, ...] = (zlib.Z_RLE, zlib.Z_RLE, zlib.Z_RLE, zlib.Z_RLE)
 
 #: RFC 1950 header: deflate with a 32 KiB window, no dictionary, level "fastest"
@@ -398,14 +398,13 @@ def _scale(
     dtype: Any,
     units: str,
     long_name: str,
-    maxshape: tuple[int | None, ...] | None = None,
 ) -> h5py.Dataset:
     if data is None:
         ds = group.create_dataset(
             name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(1024,), fill_time=FILL_TIME
         )
     else:
-        ds = group.create_dataset(name, data=data, dtype=dtype, maxshape=maxshape)
+        ds = group.create_dataset(name, data=data, dtype=dtype)
     ds.make_scale(name)
     ds.attrs["units"] = units
     ds.attrs["long_name"] = long_name

@@ -151,7 +151,7 @@ class McapProductWriter(ProductWriter):
             topics["/tf"] = "foxglove.FrameTransform"
         for topic, schema in topics.items():
             if topic in _IMAGE_TOPICS:
-                from radarcli.io import foxglove_proto  # protobuf: 45 ms to import
+                from radarcli.io import foxglove_proto  # protobuf is slow to import
 
                 data = foxglove_proto.schema_data(schema)
                 sid = w.register_schema(schema, encoding="protobuf", data=data)

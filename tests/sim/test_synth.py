@@ -16,6 +16,7 @@ from radarcli.sim.synth import (
     noise_power_v2,
     quantize,
     synthesize_cycle,
+    synthesize_cycle_counted,
 )
 
 
@@ -189,7 +190,11 @@ def test_clipping_at_full_scale_warns() -> None:
 
 def test_no_clipping_for_close_strong_target_at_default() -> None:
     # a 20 dBsm target at 5 m is 61 dB above the reference echo: still below full scale
-    synthesize_cycle(CFG, make_scatterers([5.0], [0.0], rcs_dbsm=[20.0]), np.random.default_rng(0))
+    scat = make_scatterers([5.0], [0.0], rcs_dbsm=[20.0])
+    adc, clipped = synthesize_cycle_counted(CFG, scat, np.random.default_rng(0))
+    assert clipped == 0
+    peak = max(np.max(np.abs(adc.real)), np.max(np.abs(adc.imag)))
+    assert 0.1 * CFG.adc_full_scale_v < peak < CFG.adc_full_scale_v  # strong, yet not clipped
 
 
 def test_quantize_rounds_and_clips_codes() -> None:
