@@ -197,7 +197,6 @@ def compare_recording(
         ``total`` is None for a truncated recording).
     """
     from radarcli.io.recording import open_recording
-    from radarcli.pipeline import Pipeline
 
     gate = Gate() if gate is None else gate
     names = [c.name for c in configs]
@@ -205,138 +204,169 @@ def compare_recording(
         raise UsageError(f"compare: pipeline names {names} must be non-empty and unique")
     with open_recording(path, strict=strict) as rec:
         radar = rec.config
-        try:
-            pipes = [Pipeline(radar, c, image=images) for c in configs]
-        except RadarcliError as err:
-            raise with_context(err, str(path)) from None
-        states: list[Any] = [p.initial_state() for p in pipes]
-        seconds = [0.0] * len(pipes)
-        n_targets = [0] * len(pipes)
-        evals: list[list[CycleEvaluation]] = [[] for _ in pipes]
-        xs: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
-        scorers = [TrackScorer(gate) for _ in pipes]
-        track_parts: list[list[TrackPoints]] = [[] for _ in pipes]
-        ys: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
-        ts: list[list[NDArray[np.float64]]] = [[] for _ in pipes]
-        first_time_s: float | None = None
-        last_time_s = 0.0
-        pairs = [(i, j) for i in range(len(pipes)) for j in range(i + 1, len(pipes))]
+        runs = _runs(radar, configs, images, gate, path)
+        pairs = [(i, j) for i in range(len(runs)) for j in range(i + 1, len(runs))]
         agree: dict[tuple[int, int], list[AgreementCycle]] = {p: [] for p in pairs}
-        tracks: dict[str, tuple[list[float], list[float]]] = {}
-        truth_times: dict[str, list[float]] = {}
+        truth = _TruthLog()
         snapshot: PlotSnapshot | None = None
-        n_cycles = 0
-        has_truth = False
+        times: list[float] = []
         for cyc in rec.cycles():
-            n_cycles += 1
-            results = []
-            for k, p in enumerate(pipes):
-                t0 = time.perf_counter()
-                try:
-                    res, states[k] = p.step(cyc.index, cyc.time_s, cyc.adc, states[k])
-                except RadarcliError as err:
-                    where = f"{path}: cycle {cyc.index}: pipeline {p.config.name!r}"
-                    raise with_context(err, where) from None
-                seconds[k] += time.perf_counter() - t0
-                results.append(res)
-                n_targets[k] += len(res.targets)
-                xs[k].append(res.targets.x)
-                ys[k].append(res.targets.y)
-                ts[k].append(np.full(len(res.targets), cyc.time_s))
-                track_parts[k].append(TrackPoints.of(res.tracks))
-            first_time_s = cyc.time_s if first_time_s is None else first_time_s
-            last_time_s = cyc.time_s
-            truth = cyc.truth
-            if truth is not None:
-                has_truth = True
-                ids = [o.object_id for o in truth]
-                tr = [o.range_m for o in truth]
-                ta = [o.azimuth_deg for o in truth]
-                tv = [o.radial_velocity_mps for o in truth]
-                for o in truth:
-                    tx, ty = tracks.setdefault(o.object_id, ([], []))
-                    tx.append(o.x_m)
-                    ty.append(o.y_m)
-                    truth_times.setdefault(o.object_id, []).append(cyc.time_s)
-                for k, res in enumerate(results):
-                    scorers[k].add(
-                        ids,
-                        cyc.time_s,
-                        [o.x_m for o in truth],
-                        [o.y_m for o in truth],
-                        tr,
-                        ta,
-                        res.tracks,
-                    )
-                    t = res.targets
-                    evals[k].append(
-                        evaluate_cycle(
-                            cyc.index,
-                            ids,
-                            tr,
-                            ta,
-                            t.range,
-                            t.azimuth,
-                            gate,
-                            truth_radial_velocity_mps=tv,
-                            target_radial_velocity_mps=t.radial_velocity,
-                        )
-                    )
+            results = [run.step(cyc, path) for run in runs]
+            times.append(cyc.time_s)
+            if cyc.truth is not None:
+                truth.add(cyc.index, cyc.time_s, cyc.truth, runs, results, gate)
             for i, j in pairs:
                 a, b = results[i].targets, results[j].targets
                 agree[(i, j)].append(agreement_cycle(a.range, a.azimuth, b.range, b.azimuth, gate))
             if images and (plot_cycle is None or cyc.index == plot_cycle):
-                snapshot = PlotSnapshot(
-                    index=cyc.index,
-                    time_s=cyc.time_s,
-                    range_m=pipes[0].range_m,
-                    azimuth_deg={p.config.name: p.azimuth_deg for p in pipes},
-                    image_db={
-                        p.config.name: r.image_db
-                        for p, r in zip(pipes, results, strict=True)
-                        if r.image_db is not None
-                    },
-                    targets={
-                        p.config.name: (r.targets.range, r.targets.azimuth)
-                        for p, r in zip(pipes, results, strict=True)
-                    },
-                    truth=None
-                    if truth is None
-                    else tuple((o.object_id, o.range_m, o.azimuth_deg) for o in truth),
-                )
+                snapshot = _snapshot(cyc, [run.pipeline for run in runs], results)
             if on_cycle is not None:
-                on_cycle(n_cycles, rec.num_cycles)
-    if n_cycles == 0:
+                on_cycle(len(times), rec.num_cycles)
+    if not times:
         raise RecordingError(f"{path}: the recording has no ADC cycles to compare")
     if images and snapshot is None:
         raise UsageError(f"--plot-cycle = {plot_cycle}: no cycle with that index in {path}")
-    runs = tuple(
-        PipelineRun(
-            config=p.config,
-            cycles=n_cycles,
-            targets=n_targets[k],
-            seconds=seconds[k],
-            truth=truth_metrics(evals[k], radar.range_resolution_m) if has_truth else None,
-            target_x_m=np.concatenate(xs[k]).astype(np.float64),
-            target_y_m=np.concatenate(ys[k]).astype(np.float64),
-            tracking=scorers[k].result()
-            if has_truth and p.config.tracking.tracker != "none"
-            else None,
-            tracks=TrackPoints.concatenate(track_parts[k]),
-            target_time_s=np.concatenate(ts[k]).astype(np.float64),
-        )
-        for k, p in enumerate(pipes)
-    )
     return Comparison(
         recording=str(path),
-        cycles=n_cycles,
-        has_truth=has_truth,
+        cycles=len(times),
+        has_truth=truth.seen,
         gate=gate,
         range_resolution_m=radar.range_resolution_m,
-        runs=runs,
+        runs=tuple(run.result(len(times), truth.seen, radar.range_resolution_m) for run in runs),
         agreements=tuple(agreement(names[i], names[j], agree[(i, j)]) for i, j in pairs),
-        truth_tracks={k: (np.asarray(v[0]), np.asarray(v[1])) for k, v in tracks.items()},
-        truth_times={k: np.asarray(v, dtype=np.float64) for k, v in truth_times.items()},
+        truth_tracks={k: (np.asarray(v[0]), np.asarray(v[1])) for k, v in truth.tracks.items()},
+        truth_times={k: np.asarray(v, dtype=np.float64) for k, v in truth.times.items()},
         snapshot=snapshot,
-        time_span_s=(last_time_s if first_time_s is None else first_time_s, last_time_s),
+        time_span_s=(times[0], times[-1]),
+    )
+
+
+@dataclass
+class _Run:
+    """One pipeline over the recording: its state, time and what it gathers per cycle."""
+
+    pipeline: Any
+    state: Any
+    scorer: TrackScorer
+    seconds: float = 0.0
+    targets: int = 0
+    evals: list[CycleEvaluation] = field(default_factory=list)
+    x_m: list[NDArray[np.float64]] = field(default_factory=list)
+    y_m: list[NDArray[np.float64]] = field(default_factory=list)
+    time_s: list[NDArray[np.float64]] = field(default_factory=list)
+    tracks: list[TrackPoints] = field(default_factory=list)
+
+    def step(self, cyc: Any, path: str | Path) -> Any:
+        """Run one cycle (timed) and keep its targets and confirmed tracks."""
+        t0 = time.perf_counter()
+        try:
+            res, self.state = self.pipeline.step(cyc.index, cyc.time_s, cyc.adc, self.state)
+        except RadarcliError as err:
+            where = f"{path}: cycle {cyc.index}: pipeline {self.pipeline.config.name!r}"
+            raise with_context(err, where) from None
+        self.seconds += time.perf_counter() - t0
+        self.targets += len(res.targets)
+        self.x_m.append(res.targets.x)
+        self.y_m.append(res.targets.y)
+        self.time_s.append(np.full(len(res.targets), cyc.time_s))
+        self.tracks.append(TrackPoints.of(res.tracks))
+        return res
+
+    def result(self, cycles: int, has_truth: bool, range_resolution_m: float) -> PipelineRun:
+        config = self.pipeline.config
+        return PipelineRun(
+            config=config,
+            cycles=cycles,
+            targets=self.targets,
+            seconds=self.seconds,
+            truth=truth_metrics(self.evals, range_resolution_m) if has_truth else None,
+            target_x_m=np.concatenate(self.x_m).astype(np.float64),
+            target_y_m=np.concatenate(self.y_m).astype(np.float64),
+            tracking=self.scorer.result()
+            if has_truth and config.tracking.tracker != "none"
+            else None,
+            tracks=TrackPoints.concatenate(self.tracks),
+            target_time_s=np.concatenate(self.time_s).astype(np.float64),
+        )
+
+
+def _runs(
+    radar: Any, configs: Sequence[PipelineConfig], images: bool, gate: Gate, path: str | Path
+) -> list[_Run]:
+    from radarcli.pipeline import Pipeline
+
+    try:
+        pipes = [Pipeline(radar, c, image=images) for c in configs]
+    except RadarcliError as err:
+        raise with_context(err, str(path)) from None
+    return [_Run(p, p.initial_state(), TrackScorer(gate)) for p in pipes]
+
+
+@dataclass
+class _TruthLog:
+    """The ground truth seen so far: each object's positions and their times; every
+    pipeline's targets and tracks scored against it cycle by cycle."""
+
+    seen: bool = False
+    tracks: dict[str, tuple[list[float], list[float]]] = field(default_factory=dict)
+    times: dict[str, list[float]] = field(default_factory=dict)
+
+    def add(
+        self,
+        index: int,
+        time_s: float,
+        truth: Any,
+        runs: list[_Run],
+        results: list[Any],
+        gate: Gate,
+    ) -> None:
+        self.seen = True
+        ids = [o.object_id for o in truth]
+        tr = [o.range_m for o in truth]
+        ta = [o.azimuth_deg for o in truth]
+        tv = [o.radial_velocity_mps for o in truth]
+        for o in truth:
+            tx, ty = self.tracks.setdefault(o.object_id, ([], []))
+            tx.append(o.x_m)
+            ty.append(o.y_m)
+            self.times.setdefault(o.object_id, []).append(time_s)
+        tx_m, ty_m = [o.x_m for o in truth], [o.y_m for o in truth]
+        for run, res in zip(runs, results, strict=True):
+            run.scorer.add(ids, time_s, tx_m, ty_m, tr, ta, res.tracks)
+            t = res.targets
+            run.evals.append(
+                evaluate_cycle(
+                    index,
+                    ids,
+                    tr,
+                    ta,
+                    t.range,
+                    t.azimuth,
+                    gate,
+                    truth_radial_velocity_mps=tv,
+                    target_radial_velocity_mps=t.radial_velocity,
+                )
+            )
+
+
+def _snapshot(cyc: Any, pipes: list[Any], results: list[Any]) -> PlotSnapshot:
+    """What the pictures of cycle ``cyc`` need from every pipeline's result."""
+    truth = cyc.truth
+    return PlotSnapshot(
+        index=cyc.index,
+        time_s=cyc.time_s,
+        range_m=pipes[0].range_m,
+        azimuth_deg={p.config.name: p.azimuth_deg for p in pipes},
+        image_db={
+            p.config.name: r.image_db
+            for p, r in zip(pipes, results, strict=True)
+            if r.image_db is not None
+        },
+        targets={
+            p.config.name: (r.targets.range, r.targets.azimuth)
+            for p, r in zip(pipes, results, strict=True)
+        },
+        truth=None
+        if truth is None
+        else tuple((o.object_id, o.range_m, o.azimuth_deg) for o in truth),
     )
