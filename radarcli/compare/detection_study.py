@@ -58,7 +58,7 @@ from numpy.typing import NDArray
 from scipy import stats
 
 from radarcli import dsp
-from radarcli.detector import DetectorState
+from radarcli.detector import Detector, DetectorState
 from radarcli.dsp import detection as ddet
 from radarcli.dsp import detection_theory as theory
 from radarcli.errors import UsageError
@@ -519,6 +519,130 @@ def default_snr_grid(ideal_snr_at_pd90_db: float) -> tuple[float, ...]:
     return tuple(base + 0.5 * i for i in range(-4, 6))
 
 
+@dataclass(frozen=True)
+class _Setup:
+    """The study's pipeline and the ideal detector's numbers, shared by every SNR point."""
+
+    pcfg: PipelineConfig
+    radar: RadarConfig
+    pipe: Pipeline
+    warmup: int
+    test: str
+    weights: NDArray[np.float64]
+    threshold: float
+    split: float
+    nodes: tuple[NDArray[np.float64], NDArray[np.float64]]
+
+    @property
+    def det(self) -> Detector:
+        return self.pipe.detector
+
+    @property
+    def looks(self) -> int:
+        return self.radar.chirps_per_cycle
+
+
+#: Cycles averaged of the detector's steady-state factor.
+_STEADY = 10**6
+
+
+def _setup(cfg: DetectionStudyConfig) -> _Setup:
+    pcfg = cfg.resolved_pipeline()
+    radar = study_radar(cfg.num_range_bins)
+    pipe = Pipeline(radar, pcfg, image=False)
+    det = pipe.detector
+    n = radar.chirps_per_cycle
+    test, weights = ideal_statistic(pipe)
+    return _Setup(
+        pcfg=pcfg,
+        radar=radar,
+        pipe=pipe,
+        warmup=_warmup(det.config.alpha),
+        test=test,
+        weights=weights,
+        threshold=theory.ideal_threshold(det.config.pfa, n, weights),
+        split=theory.ideal_threshold(det.pfa_per_test, n, weights),
+        nodes=theory.cfar_noise_nodes(det.config.cfar, det.num_training, det.rank, n, weights),
+    )
+
+
+def _cfar_model(su: _Setup) -> dict[str, float]:
+    """Each test's exceedance probability of the CFAR model in noise (steady state)."""
+    det, n = su.det, su.looks
+    model: dict[str, float] = {}
+    for t in det.tests:
+        w_t = su.weights if t == su.test else np.ones(1)
+        nodes_t = (
+            su.nodes
+            if t == su.test
+            else theory.cfar_noise_nodes(det.config.cfar, det.num_training, det.rank, n, w_t)
+        )
+        model[t] = theory.cfar_exceedance_probability(det.factor(t, _STEADY), nodes_t, n, w_t)
+    return model
+
+
+def _snr_grids(
+    cfg: DetectionStudyConfig, su: _Setup
+) -> tuple[dict[int, tuple[float, ...]], dict[int, float]]:
+    """Per Swerling model: the SNR points (dB) and the ideal detector's SNR at Pd 0.9."""
+    grids: dict[int, tuple[float, ...]] = {}
+    ideal90s: dict[int, float] = {}
+    pfa, n, k = su.det.config.pfa, su.looks, su.radar.num_channels
+    for m in cfg.swerling:
+        sw: theory.Swerling = 0 if m == 0 else 1
+        ideal90 = theory.snr_for_pd(PD_REFERENCE, pfa, n, su.weights, k, sw, threshold=su.threshold)
+        if cfg.snr_db is not None:
+            grids[m] = tuple(cfg.snr_db)
+        elif cfg.snr_offsets_db is not None:
+            grids[m] = tuple(ideal90 + o for o in cfg.snr_offsets_db)
+        else:
+            grids[m] = default_snr_grid(ideal90)
+        ideal90s[m] = ideal90
+    return grids, ideal90s
+
+
+def _curve(
+    cfg: DetectionStudyConfig,
+    su: _Setup,
+    m: int,
+    grid: tuple[float, ...],
+    ideal90: float,
+    step: Callable[[], None],
+) -> DetectionCurve:
+    """The pipeline's Pd over ``grid`` for Swerling model ``m``, beside the ideal's."""
+    sw: theory.Swerling = 0 if m == 0 else 1
+    det, pfa, n, k, weights = su.det, su.det.config.pfa, su.looks, su.radar.num_channels, su.weights
+    range_m = cfg.target_bin * su.radar.range_resolution_m
+    pd, err, ideal = [], [], []
+    for j, snr in enumerate(grid):
+        rcs = rcs_for_snr_dbsm(su.radar, su.pcfg.window, range_m, snr)
+        scene = target_scene(su.radar, range_m, rcs, sw)
+        rng = np.random.default_rng([cfg.seed, m, j])
+        hits = pipeline_hits(su.pipe, scene, rng, su.warmup, cfg.cycles, cfg.target_bin)
+        pd.append(float(hits.mean()))
+        err.append(batch_stderr(hits, su.warmup))
+        ideal.append(
+            theory.detection_probability(snr, pfa, n, weights, k, sw, threshold=su.threshold)
+        )
+        step()
+    return DetectionCurve(
+        label=_LABELS[m],
+        swerling=m,
+        snr_db=grid,
+        pd=tuple(pd),
+        pd_stderr=tuple(err),
+        pd_ideal=tuple(ideal),
+        snr_at_pd90_db=snr_at_pd(grid, tuple(pd), cfg.cycles),
+        ideal_snr_at_pd90_db=ideal90,
+        ideal_split_snr_at_pd90_db=theory.snr_for_pd(
+            PD_REFERENCE, det.pfa_per_test, n, weights, k, sw, threshold=su.split
+        ),
+        cfar_model_snr_at_pd90_db=theory.cfar_snr_for_pd(
+            PD_REFERENCE, det.factor(su.test, _STEADY), su.nodes, n, weights, k, sw
+        ),
+    )
+
+
 def detection_study(
     cfg: DetectionStudyConfig, on_step: Callable[[int, int], None] | None = None
 ) -> DetectionStudy:
@@ -528,88 +652,30 @@ def detection_study(
     false-alarm run (progress: the study takes tens of seconds).
     """
     t0 = time.perf_counter()
-    pcfg = cfg.resolved_pipeline()
-    radar = study_radar(cfg.num_range_bins)
-    pipe = Pipeline(radar, pcfg, image=False)
-    det = pipe.detector
-    warmup = _warmup(det.config.alpha)
-    pfa = det.config.pfa
-    n, k = radar.chirps_per_cycle, radar.num_channels
-    test, weights = ideal_statistic(pipe)
-    threshold = theory.ideal_threshold(pfa, n, weights)
-    split = theory.ideal_threshold(det.pfa_per_test, n, weights)
-    steady = 10**6  # cycles averaged: the detector's steady-state factor
-    nodes = theory.cfar_noise_nodes(det.config.cfar, det.num_training, det.rank, n, weights)
-    model: dict[str, float] = {}
-    for t in det.tests:
-        w_t = weights if t == test else np.ones(1)
-        nodes_t = (
-            nodes
-            if t == test
-            else theory.cfar_noise_nodes(det.config.cfar, det.num_training, det.rank, n, w_t)
-        )
-        model[t] = theory.cfar_exceedance_probability(det.factor(t, steady), nodes_t, n, w_t)
-    range_m = cfg.target_bin * radar.range_resolution_m
-    curves = []
-    grids: dict[int, tuple[float, ...]] = {}
-    ideal90s: dict[int, float] = {}
-    for m in cfg.swerling:
-        sw: theory.Swerling = 0 if m == 0 else 1
-        ideal90 = theory.snr_for_pd(PD_REFERENCE, pfa, n, weights, k, sw, threshold=threshold)
-        if cfg.snr_db is not None:
-            grids[m] = tuple(cfg.snr_db)
-        elif cfg.snr_offsets_db is not None:
-            grids[m] = tuple(ideal90 + o for o in cfg.snr_offsets_db)
-        else:
-            grids[m] = default_snr_grid(ideal90)
-        ideal90s[m] = ideal90
+    su = _setup(cfg)
+    det, pfa, warmup = su.det, su.det.config.pfa, su.warmup
+    model = _cfar_model(su)
+    grids, ideal90s = _snr_grids(cfg, su)
     total, done = sum(len(g) for g in grids.values()) + 1, 0
-    for m in cfg.swerling:
-        sw = 0 if m == 0 else 1
-        grid, ideal90 = grids[m], ideal90s[m]
-        pd, err, ideal = [], [], []
-        for j, snr in enumerate(grid):
-            rcs = rcs_for_snr_dbsm(radar, pcfg.window, range_m, snr)
-            scene = target_scene(radar, range_m, rcs, sw)
-            rng = np.random.default_rng([cfg.seed, m, j])
-            hits = pipeline_hits(pipe, scene, rng, warmup, cfg.cycles, cfg.target_bin)
-            pd.append(float(hits.mean()))
-            err.append(batch_stderr(hits, warmup))
-            ideal.append(
-                theory.detection_probability(snr, pfa, n, weights, k, sw, threshold=threshold)
-            )
-            done += 1
-            if on_step is not None:
-                on_step(done, total)
-        curves.append(
-            DetectionCurve(
-                label=_LABELS[m],
-                swerling=m,
-                snr_db=grid,
-                pd=tuple(pd),
-                pd_stderr=tuple(err),
-                pd_ideal=tuple(ideal),
-                snr_at_pd90_db=snr_at_pd(grid, tuple(pd), cfg.cycles),
-                ideal_snr_at_pd90_db=ideal90,
-                ideal_split_snr_at_pd90_db=theory.snr_for_pd(
-                    PD_REFERENCE, det.pfa_per_test, n, weights, k, sw, threshold=split
-                ),
-                cfar_model_snr_at_pd90_db=theory.cfar_snr_for_pd(
-                    PD_REFERENCE, det.factor(test, steady), nodes, n, weights, k, sw
-                ),
-            )
-        )
+
+    def step() -> None:
+        nonlocal done
+        done += 1
+        if on_step is not None:
+            on_step(done, total)
+
+    curves = [_curve(cfg, su, m, grids[m], ideal90s[m], step) for m in cfg.swerling]
     cells = cfg.noise_cells if cfg.noise_cells is not None else default_noise_cells(pfa)
     fa = false_alarms(
-        pipe, np.random.default_rng([cfg.seed, 2]), warmup, cells, min_cycles=20 * warmup
+        su.pipe, np.random.default_rng([cfg.seed, 2]), warmup, cells, min_cycles=20 * warmup
     )
     if on_step is not None:
         on_step(total, total)
-    alpha = det.config.alpha if test == "averaged" else 0.0
+    alpha = det.config.alpha if su.test == "averaged" else 0.0
     return DetectionStudy(
         config=cfg,
-        pipeline=pcfg,
-        radar=radar,
+        pipeline=su.pcfg,
+        radar=su.radar,
         beams=int(det.beam_azimuth_deg.size),
         tests=tuple(det.tests),
         pfa_configured=pfa,
@@ -622,9 +688,9 @@ def detection_study(
         false_detections_per_cycle=fa.detections / fa.cycles,
         noise_cells=fa.cells,
         noise_cycles=fa.cycles,
-        looks_per_cycle=n,
-        looks=ddet.effective_looks(ddet.cell_cumulants(n, alpha, steady)),
-        ideal_threshold=threshold,
+        looks_per_cycle=su.looks,
+        looks=ddet.effective_looks(ddet.cell_cumulants(su.looks, alpha, _STEADY)),
+        ideal_threshold=su.threshold,
         cycles=cfg.cycles,
         warmup_cycles=warmup,
         curves=tuple(curves),

@@ -82,90 +82,40 @@ def table(
 
 
 # ---- recordings ---------------------------------------------------------------------------
-def comparison_rows(c: Comparison) -> list[tuple[str, Sequence[float | None], str, Better]]:
+Row = tuple[str, Sequence[float | None], str, Better]
+
+#: The rows against the truth, in order: (label, value, format, which is better). A label
+#: with ``{id}`` is one row per true object, its value taken of that object's metrics;
+#: the others take the pipeline's :class:`~radarcli.compare.metrics.TruthMetrics`.
+_TRUTH_ROWS: tuple[tuple[str, Callable[[Any], float], str, Better], ...] = (
+    ("detection rate (all objects)", lambda t: t.detection_rate, ".3f", "higher"),
+    ("  detection rate {id}", lambda o: o.detection_rate, ".3f", "higher"),
+    ("azimuth bias (deg)", lambda t: t.azimuth_bias_deg, "+.3f", "abs-lower"),
+    ("azimuth RMSE (deg)", lambda t: t.azimuth_rmse_deg, ".3f", "lower"),
+    ("  azimuth RMSE {id} (deg)", lambda o: o.azimuth_rmse_deg, ".3f", "lower"),
+    ("range RMSE (m)", lambda t: t.range_rmse_m, ".3f", "lower"),
+    ("radial velocity RMSE (m/s)", lambda t: t.radial_velocity_rmse_mps, ".3f", "lower"),
+    ("  radial velocity RMSE {id} (m/s)", lambda o: o.radial_velocity_rmse_mps, ".3f", "lower"),
+    ("false targets per cycle", lambda t: t.false_targets_per_cycle, ".2f", "lower"),
+    (
+        "  of which duplicates of a detected object",
+        lambda t: t.duplicate_targets_per_cycle,
+        ".2f",
+        "lower",
+    ),
+    (
+        "pairs at same range resolved ({pairs} pair-cycles)",
+        lambda t: t.pair_resolution_rate,
+        ".3f",
+        "higher",
+    ),
+    ("longest run held {id} (cycles)", lambda o: float(o.longest_run_cycles), ".0f", "higher"),
+)
+
+
+def comparison_rows(c: Comparison) -> list[Row]:
     runs = c.runs
-    rows: list[tuple[str, Sequence[float | None], str, Better]] = []
-    if c.has_truth:
-        tm = [r.truth for r in runs]
-        assert all(t is not None for t in tm)
-        t0 = tm[0]
-        assert t0 is not None
-        rows.append(
-            ("detection rate (all objects)", [t.detection_rate for t in tm if t], ".3f", "higher")
-        )
-        for j, obj in enumerate(t0.objects):
-            rows.append(
-                (
-                    f"  detection rate {obj.object_id}",
-                    [t.objects[j].detection_rate for t in tm if t],
-                    ".3f",
-                    "higher",
-                )
-            )
-        rows.append(
-            ("azimuth bias (deg)", [t.azimuth_bias_deg for t in tm if t], "+.3f", "abs-lower")
-        )
-        rows.append(("azimuth RMSE (deg)", [t.azimuth_rmse_deg for t in tm if t], ".3f", "lower"))
-        for j, obj in enumerate(t0.objects):
-            rows.append(
-                (
-                    f"  azimuth RMSE {obj.object_id} (deg)",
-                    [t.objects[j].azimuth_rmse_deg for t in tm if t],
-                    ".3f",
-                    "lower",
-                )
-            )
-        rows.append(("range RMSE (m)", [t.range_rmse_m for t in tm if t], ".3f", "lower"))
-        rows.append(
-            (
-                "radial velocity RMSE (m/s)",
-                [t.radial_velocity_rmse_mps for t in tm if t],
-                ".3f",
-                "lower",
-            )
-        )
-        for j, obj in enumerate(t0.objects):
-            rows.append(
-                (
-                    f"  radial velocity RMSE {obj.object_id} (m/s)",
-                    [t.objects[j].radial_velocity_rmse_mps for t in tm if t],
-                    ".3f",
-                    "lower",
-                )
-            )
-        rows.append(
-            (
-                "false targets per cycle",
-                [t.false_targets_per_cycle for t in tm if t],
-                ".2f",
-                "lower",
-            )
-        )
-        rows.append(
-            (
-                "  of which duplicates of a detected object",
-                [t.duplicate_targets_per_cycle for t in tm if t],
-                ".2f",
-                "lower",
-            )
-        )
-        rows.append(
-            (
-                f"pairs at same range resolved ({t0.pair_cycles} pair-cycles)",
-                [t.pair_resolution_rate for t in tm if t],
-                ".3f",
-                "higher",
-            )
-        )
-        for j, obj in enumerate(t0.objects):
-            rows.append(
-                (
-                    f"longest run held {obj.object_id} (cycles)",
-                    [float(t.objects[j].longest_run_cycles) for t in tm if t],
-                    ".0f",
-                    "higher",
-                )
-            )
+    rows = _truth_rows(c) if c.has_truth else []
     rows += _tracking_rows(c)
     rows.append(("targets per cycle", [r.targets_per_cycle for r in runs], ".2f", "none"))
     rows.append(
@@ -176,6 +126,22 @@ def comparison_rows(c: Comparison) -> list[tuple[str, Sequence[float | None], st
             "lower",
         )
     )
+    return rows
+
+
+def _truth_rows(c: Comparison) -> list[Row]:
+    """The rows of :data:`_TRUTH_ROWS` for every pipeline."""
+    tm = [r.truth for r in c.runs if r.truth]
+    assert len(tm) == len(c.runs)
+    t0 = tm[0]
+    rows: list[Row] = []
+    for label, value, fmt, better in _TRUTH_ROWS:
+        if "{id}" not in label:
+            rows.append((label.format(pairs=t0.pair_cycles), [value(t) for t in tm], fmt, better))
+            continue
+        for j, obj in enumerate(t0.objects):
+            values = [value(t.objects[j]) for t in tm]
+            rows.append((label.format(id=obj.object_id), values, fmt, better))
     return rows
 
 
