@@ -159,6 +159,21 @@ def _host_speed_mps(metadata: dict[str, str]) -> float | None:
     return speed if math.isfinite(speed) else None
 
 
+def _writer(
+    kind: OutputKind, metadata: dict[str, str], image_db_range: tuple[float, float] | None
+) -> tuple[Any, dict[str, Any]]:
+    """The product writer class of ``kind`` and its own arguments."""
+    if kind == "h5":
+        from radarcli.io.hdf5_products import Hdf5ProductWriter
+
+        return Hdf5ProductWriter, {}
+    from radarcli.io.foxglove_image import ColourScale
+    from radarcli.io.mcap_products import McapProductWriter
+
+    scale = ColourScale() if image_db_range is None else ColourScale(*image_db_range)
+    return McapProductWriter, {"colour_scale": scale, "host_speed_mps": _host_speed_mps(metadata)}
+
+
 def process_recording(
     input_path: str | Path,
     output_path: str | Path,
@@ -196,17 +211,7 @@ def process_recording(
             pipeline = Pipeline(rec.config, config, image=image)
         except RadarcliError as err:
             raise with_context(err, str(input_path)) from None
-        writer_cls: Any
-        extra: dict[str, Any] = {}
-        if kind == "h5":
-            from radarcli.io.hdf5_products import Hdf5ProductWriter as writer_cls
-        else:
-            from radarcli.io.foxglove_image import ColourScale
-            from radarcli.io.mcap_products import McapProductWriter as writer_cls
-
-            scale = ColourScale() if image_db_range is None else ColourScale(*image_db_range)
-            extra["colour_scale"] = scale
-            extra["host_speed_mps"] = _host_speed_mps(rec.metadata)
+        writer_cls, extra = _writer(kind, rec.metadata, image_db_range)
         n_cycles = n_targets = 0
         state: PipelineState | None = None
         with writer_cls(

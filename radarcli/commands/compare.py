@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, get_args
 
@@ -267,70 +268,105 @@ def command(
 
     Exit codes: 0 the comparison ran; 1 a recording or plotting error; 2 bad usage.
     """
-    import json
-
     from radarcli.errors import UsageError
 
     if study_opts["method"] != "music" and study not in ("snapshots", "snr"):
         raise UsageError("compare --method is for --study snapshots|snr (a pipeline sets its own)")
+    plot = None if plot_dir is None else _Plot(plot_dir, plot_format, force)
     if study is not None:
         if recording is not None:
             raise UsageError("compare --study takes no RECORDING")
         if pipelines and study != "detection":
             raise UsageError(f"compare --study {study} takes no --pipeline")
-        if plot_dir is not None:
-            from radarcli.compare.plots import require_matplotlib
-
-            require_matplotlib()  # fail before the study runs
-        if study == "detection":
-            text, obj, result = run_detection_study(study_opts, pipelines)
-        else:
-            text, obj, result = run_study(study, study_opts)
-        if plot_dir is not None:
-            from radarcli.compare import plots
-
-            if study == "snapshots":
-                path = plots.plot_snapshot_study(result, plot_dir, force=force, fmt=plot_format)
-            elif study == "snr":
-                path = plots.plot_snr_study(result, plot_dir, force=force, fmt=plot_format)
-            else:
-                path = plots.plot_detection_study(result, plot_dir, force=force, fmt=plot_format)
-            _wrote([path])
-        click.echo(json.dumps(obj, indent=2, allow_nan=False) if as_json else text)
+        _study(study, study_opts, pipelines, plot, as_json)
         return
+    if recording is None:
+        raise UsageError("compare: give a RECORDING (.mcap) or --study snapshots|snr|detection")
+    _compare(
+        recording, pipelines, (gate_range_m, gate_azimuth_deg), plot_cycle, strict, plot, as_json
+    )
 
+
+@dataclass(frozen=True)
+class _Plot:
+    """Where and how the figures go (--plot, --plot-format, --force)."""
+
+    folder: Path
+    fmt: str
+    force: bool
+
+    def check(self) -> None:
+        """Fail before the work when matplotlib is missing."""
+        from radarcli.compare.plots import require_matplotlib
+
+        require_matplotlib()
+
+
+def _study(
+    study: str, opts: dict[str, Any], pipelines: tuple[str, ...], plot: _Plot | None, as_json: bool
+) -> None:
+    """Run one --study, write its figure, print its table or JSON."""
+    import json
+
+    if plot is not None:
+        plot.check()
+    if study == "detection":
+        text, obj, result = run_detection_study(opts, pipelines)
+    else:
+        text, obj, result = run_study(study, opts)
+    if plot is not None:
+        from radarcli.compare import plots
+
+        where: dict[str, Any] = {"force": plot.force, "fmt": plot.fmt}
+        if study == "snapshots":
+            path = plots.plot_snapshot_study(result, plot.folder, **where)
+        elif study == "snr":
+            path = plots.plot_snr_study(result, plot.folder, **where)
+        else:
+            path = plots.plot_detection_study(result, plot.folder, **where)
+        _wrote([path])
+    click.echo(json.dumps(obj, indent=2, allow_nan=False) if as_json else text)
+
+
+def _compare(
+    recording: Path,
+    pipelines: tuple[str, ...],
+    gate_m_deg: tuple[float, float],
+    plot_cycle: int | None,
+    strict: bool,
+    plot: _Plot | None,
+    as_json: bool,
+) -> None:
+    """Compare the pipelines on the recording, write its figures, print its table or JSON."""
+    import json
+
+    from radarcli.commands._feedback import progress
     from radarcli.compare import report
     from radarcli.compare.matching import Gate
     from radarcli.compare.run import compare_recording, load_pipelines
-    from radarcli.errors import ConfigError
+    from radarcli.errors import ConfigError, UsageError
 
-    if recording is None:
-        raise UsageError("compare: give a RECORDING (.mcap) or --study snapshots|snr|detection")
     configs = load_pipelines(pipelines or ("conventional", "proposed"))
     try:
-        gate = Gate(gate_range_m, gate_azimuth_deg)
+        gate = Gate(*gate_m_deg)
     except ConfigError as err:
         raise UsageError(f"--gate-range-m/--gate-azimuth-deg: {err}") from None
-    if plot_dir is not None:
-        from radarcli.compare.plots import require_matplotlib
-
-        require_matplotlib()  # fail before the recording is processed
-    from radarcli.commands._feedback import progress
-
+    if plot is not None:
+        plot.check()  # before the recording is processed
     with progress(recording.name) as on_cycle:
         result = compare_recording(
             recording,
             configs,
             gate,
-            images=plot_dir is not None,
+            images=plot is not None,
             plot_cycle=plot_cycle,
             strict=strict,
             on_cycle=on_cycle,
         )
-    if plot_dir is not None:
+    if plot is not None:
         from radarcli.compare.plots import plot_comparison
 
-        _wrote(plot_comparison(result, plot_dir, force=force, fmt=plot_format))
+        _wrote(plot_comparison(result, plot.folder, force=plot.force, fmt=plot.fmt))
     if as_json:
         click.echo(json.dumps(report.comparison_json(result), indent=2, allow_nan=False))
     else:

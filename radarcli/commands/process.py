@@ -269,12 +269,9 @@ def command(
     if report is not None and report != "-":
         read = [p for p in (pipeline_spec, from_list) if p is not None and Path(p).is_file()]
         check_report(report, items, read)
+    db_range = _db_range(image_db_range)
     options = BatchOptions(
-        config=cfg,
-        image=not no_image,
-        force=force,
-        strict=strict,
-        image_db_range=_db_range(image_db_range),
+        cfg, image=not no_image, force=force, strict=strict, image_db_range=db_range
     )
     single = len(items) == 1
     with contextlib.ExitStack() as stack:
@@ -289,12 +286,18 @@ def command(
             on_cycle=feedback.on_cycle if single else None,
             reraise=bool(ctx.obj and ctx.obj.get("debug")),
         )
+    _finish(ctx, results, len(items), time.perf_counter() - feedback.t0)
+
+
+def _finish(ctx: click.Context, results: list[Any], inputs: int, seconds: float) -> None:
+    """A batch's summary line, and the exit code when an input failed."""
+    single = inputs == 1
     failed = [r for r in results if r.status == "failed"]
     if not single:
-        click.echo(batch_summary(results, time.perf_counter() - feedback.t0), err=True)
+        click.echo(batch_summary(results, seconds), err=True)
     if failed:
         if not single:
-            click.echo(f"radarcli: {len(failed)} of {len(items)} inputs failed", err=True)
+            click.echo(f"radarcli: {len(failed)} of {inputs} inputs failed", err=True)
         ctx.exit(failed[0].exit_code if single else 1)
 
 

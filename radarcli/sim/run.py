@@ -143,6 +143,29 @@ def clipping_message(
     )
 
 
+def _metadata(scenario: Scenario, cycles: int, seed: int, start_time_s: float) -> dict[str, str]:
+    """The recording's metadata record: what made it, so it can be made again."""
+    return {
+        "scenario": scenario.name,
+        "seed": str(seed),
+        "cycles": str(cycles),
+        "source": scenario.source,
+        "simulator": f"radarcli.sim {__version__}",
+        "noise_dbfs": repr(scenario.noise_dbfs),
+        "start_time_s": repr(float(start_time_s)),
+        "host_speed_mps": repr(float(scenario.scene.host_speed_mps)),
+        "time_source": "simulated (start_time_s + cycle index * cycle_period_s)",
+    }
+
+
+def _add_to_runs(runs: list[tuple[int, int]], index: int) -> None:
+    """Add cycle ``index`` to runs ``(first, last)`` of consecutive indices (in place)."""
+    if runs and runs[-1][1] == index - 1:
+        runs[-1] = (runs[-1][0], index)
+    else:
+        runs.append((index, index))
+
+
 def simulate_to_file(
     scenario: Scenario,
     path: str | os.PathLike[str],
@@ -183,17 +206,7 @@ def simulate_to_file(
     n = scenario.cycles if cycles is None else cycles
     s = scenario.seed if seed is None else seed
     _check_counts(n, s)
-    metadata = {
-        "scenario": scenario.name,
-        "seed": str(s),
-        "cycles": str(n),
-        "source": scenario.source,
-        "simulator": f"radarcli.sim {__version__}",
-        "noise_dbfs": repr(scenario.noise_dbfs),
-        "start_time_s": repr(float(start_time_s)),
-        "host_speed_mps": repr(float(scenario.scene.host_speed_mps)),
-        "time_source": "simulated (start_time_s + cycle index * cycle_period_s)",
-    }
+    metadata = _metadata(scenario, n, s, start_time_s)
     runs: list[tuple[int, int]] = []  # cycles with clipping, as runs (first, last)
     clipped = 0
     with RecordingWriter(path, scenario.radar, force=force, metadata=metadata) as writer:
@@ -204,10 +217,7 @@ def simulate_to_file(
         for cyc in simulate_cycles(scenario, n, s):
             if cyc.clipped_components:
                 clipped += cyc.clipped_components
-                if runs and runs[-1][1] == cyc.index - 1:
-                    runs[-1] = (runs[-1][0], cyc.index)
-                else:
-                    runs.append((cyc.index, cyc.index))
+                _add_to_runs(runs, cyc.index)
             stamp_s = start_time_s + cyc.time_s
             writer.write_cycle(cyc.index, stamp_s, cyc.adc)
             writer.write_truth(cyc.index, stamp_s, cyc.truth)

@@ -289,37 +289,42 @@ def _fov(ctx: _Ctx, data: dict[str, Any], default: float) -> float:
     return fov_deg
 
 
-def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
-    """Parse and validate a scenario from TOML ``text``; ``source`` names it in errors."""
+def _load_toml(text: str, source: str) -> dict[str, Any]:
+    """The TOML document; a syntax error names the file and line."""
     try:
-        doc = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
+        # tomllib gives the line only in its message (its lineno attribute is Python 3.14+)
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(err))
         loc = f"{source}:{m.group(1)}" if m else source
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(err))
         raise ScenarioError(f"{loc}: malformed TOML: {msg}") from None
     except (RecursionError, MemoryError):
         raise ScenarioError(f"{source}: malformed TOML: nested too deeply") from None
-    lines = _Lines(text)
-    top = _Ctx(source, lines, None)
-    tables = {"radar", "host", "scene", "point", "vehicle", "guard_rail"}
-    top.keys(doc, {"name", "description", "cycles", "seed", "noise_dbfs"} | tables)
-    radar_ctx = _Ctx(source, lines, "radar")
-    radar_tbl = radar_ctx.table_of(doc, "radar", dict)
-    host_ctx = _Ctx(source, lines, "host")
-    host = host_ctx.table_of(doc, "host", dict)
-    host_ctx.keys(host, {"speed_mps"})
-    scene_ctx = _Ctx(source, lines, "scene")
+
+
+def _radar_and_fov(
+    radar_ctx: _Ctx, radar_tbl: dict[str, Any], doc: dict[str, Any]
+) -> tuple[RadarConfig, float]:
+    """The [radar] configuration and the [scene] field of view (deg).
+
+    [scene] fov_deg limits the echoes and is the recording's radar field_of_view_deg,
+    unless [radar] sets field_of_view_deg itself (which is then the default of fov_deg).
+    """
+    scene_ctx = _Ctx(radar_ctx.source, radar_ctx.lines, "scene")
     scene_tbl = scene_ctx.table_of(doc, "scene", dict)
     scene_ctx.keys(scene_tbl, {"fov_deg"})
-    # [scene] fov_deg limits the echoes and is the recording's radar field_of_view_deg, unless
-    # [radar] sets field_of_view_deg itself (which is then the default of fov_deg)
     if "field_of_view_deg" in radar_tbl:
         radar = _radar(radar_ctx, radar_tbl)
-        fov_deg = _fov(scene_ctx, scene_tbl, float(radar.field_of_view_deg or 60.0))
-    else:
-        fov_deg = _fov(scene_ctx, scene_tbl, 60.0)
-        radar = _radar(radar_ctx, radar_tbl | {"field_of_view_deg": fov_deg})
+        return radar, _fov(scene_ctx, scene_tbl, float(radar.field_of_view_deg or 60.0))
+    fov_deg = _fov(scene_ctx, scene_tbl, 60.0)
+    return _radar(radar_ctx, radar_tbl | {"field_of_view_deg": fov_deg}), fov_deg
+
+
+def _objects(
+    doc: dict[str, Any], source: str, lines: _Lines, top: _Ctx
+) -> tuple[list[Target], list[GuardRail]]:
+    """The [[point]], [[vehicle]] and [[guard_rail]] tables; object ids must be unique."""
     targets: list[Target] = []
     rails: list[GuardRail] = []
     seen: dict[str, str] = {}
@@ -344,6 +349,23 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
                         f"object id {oid!r} is used more than once (also by {seen[oid]})", "id"
                     )
                 seen[oid] = ctx.where
+    return targets, rails
+
+
+def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
+    """Parse and validate a scenario from TOML ``text``; ``source`` names it in errors."""
+    doc = _load_toml(text, source)
+    lines = _Lines(text)
+    top = _Ctx(source, lines, None)
+    tables = {"radar", "host", "scene", "point", "vehicle", "guard_rail"}
+    top.keys(doc, {"name", "description", "cycles", "seed", "noise_dbfs"} | tables)
+    radar_ctx = _Ctx(source, lines, "radar")
+    radar_tbl = radar_ctx.table_of(doc, "radar", dict)
+    host_ctx = _Ctx(source, lines, "host")
+    host = host_ctx.table_of(doc, "host", dict)
+    host_ctx.keys(host, {"speed_mps"})
+    radar, fov_deg = _radar_and_fov(radar_ctx, radar_tbl, doc)
+    targets, rails = _objects(doc, source, lines, top)
     try:
         scene = Scene(
             host_speed_mps=host_ctx.num(host, "speed_mps", 0.0),
