@@ -113,6 +113,18 @@ _TRUTH_ROWS: tuple[tuple[str, Callable[[Any], float], str, Better], ...] = (
 )
 
 
+#: The rows of two pipelines' agreement, in order: (label, value, format).
+_AGREEMENT_ROWS: tuple[tuple[str, Callable[[Any], float], str], ...] = (
+    ("matched targets", lambda a: float(a.matched), ".0f"),
+    ("matched fraction of first", lambda a: a.matched_fraction_a, ".3f"),
+    ("matched fraction of second", lambda a: a.matched_fraction_b, ".3f"),
+    ("azimuth diff mean (deg)", lambda a: a.azimuth_diff_mean_deg, "+.3f"),
+    ("azimuth diff RMS (deg)", lambda a: a.azimuth_diff_rms_deg, ".3f"),
+    ("azimuth diff max (deg)", lambda a: a.azimuth_diff_max_deg, ".3f"),
+    ("range diff RMS (m)", lambda a: a.range_diff_rms_m, ".3f"),
+)
+
+
 def comparison_rows(c: Comparison) -> list[Row]:
     runs = c.runs
     rows = _truth_rows(c) if c.has_truth else []
@@ -225,39 +237,9 @@ def format_comparison(c: Comparison) -> str:
     )
     out = [head, "", table(["metric", *[r.name for r in c.runs]], comparison_rows(c))]
     if c.agreements:
-        rows: list[tuple[str, Sequence[float | None], str, Better]] = [
-            ("matched targets", [float(a.matched) for a in c.agreements], ".0f", "none"),
-            (
-                "matched fraction of first",
-                [a.matched_fraction_a for a in c.agreements],
-                ".3f",
-                "none",
-            ),
-            (
-                "matched fraction of second",
-                [a.matched_fraction_b for a in c.agreements],
-                ".3f",
-                "none",
-            ),
-            (
-                "azimuth diff mean (deg)",
-                [a.azimuth_diff_mean_deg for a in c.agreements],
-                "+.3f",
-                "none",
-            ),
-            (
-                "azimuth diff RMS (deg)",
-                [a.azimuth_diff_rms_deg for a in c.agreements],
-                ".3f",
-                "none",
-            ),
-            (
-                "azimuth diff max (deg)",
-                [a.azimuth_diff_max_deg for a in c.agreements],
-                ".3f",
-                "none",
-            ),
-            ("range diff RMS (m)", [a.range_diff_rms_m for a in c.agreements], ".3f", "none"),
+        rows: list[Row] = [
+            (label, [value(a) for a in c.agreements], fmt, "none")
+            for label, value, fmt in _AGREEMENT_ROWS
         ]
         header = ["agreement (second - first)", *[f"{a.a} vs {a.b}" for a in c.agreements]]
         out += ["", table(header, rows)]

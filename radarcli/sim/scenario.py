@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -128,15 +129,21 @@ class _Ctx:
             if key not in data:
                 raise self.error(f"missing required key {key!r}")
 
-    def num(self, data: dict[str, Any], key: str, default: float | None = None) -> float:
+    def _get(
+        self, data: dict[str, Any], key: str, default: Any, ok: Callable[[Any], bool], limit: str
+    ) -> Any:
+        """``data[key]`` checked by ``ok``; ``default`` when missing (None: required)."""
         if key not in data:
             if default is None:
                 raise self.error(f"missing required key {key!r}")
             return default
         v = data[key]
-        if not is_real(v):
-            raise self.invalid(key, v, "must be a number")
-        return float(v)
+        if not ok(v):
+            raise self.invalid(key, v, limit)
+        return v
+
+    def num(self, data: dict[str, Any], key: str, default: float | None = None) -> float:
+        return float(self._get(data, key, default, is_real, "must be a number"))
 
     def int_(self, data: dict[str, Any], key: str, default: int, minimum: int) -> int:
         v = data.get(key, default)
@@ -145,14 +152,10 @@ class _Ctx:
         return int(v)
 
     def str_(self, data: dict[str, Any], key: str, default: str | None = None) -> str:
-        if key not in data:
-            if default is None:
-                raise self.error(f"missing required key {key!r}")
-            return default
-        v = data[key]
-        if not isinstance(v, str) or not v:
-            raise self.invalid(key, v, "must be a non-empty string")
-        return v
+        def ok(v: Any) -> bool:
+            return isinstance(v, str) and bool(v)
+
+        return str(self._get(data, key, default, ok, "must be a non-empty string"))
 
     def table_of(self, data: dict[str, Any], key: str, kind: type) -> Any:
         v = data.get(key, kind())
