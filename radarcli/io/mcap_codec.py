@@ -22,6 +22,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 
 from radarcli.errors import ConfigError, RecordingError
+from radarcli.io.foxglove_scene import stamp_ns
 from radarcli.products import TRUTH_NUMBERS, TruthObject
 from radarcli.radar import RadarConfig
 
@@ -101,10 +102,6 @@ def time_to_ns(time_s: float, *, source: str) -> int:
     if not math.isfinite(time_s) or time_s < 0 or time_s * 1e9 >= 2**64:
         raise RecordingError(f"{source}: time_s = {time_s!r} must be finite and in 0..1.8e10 s")
     return round(float(time_s) * 1e9)
-
-
-def _timestamp(time_ns: int) -> dict[str, int]:
-    return {"sec": time_ns // 1_000_000_000, "nsec": time_ns % 1_000_000_000}
 
 
 def _parse_json(data: bytes, *, source: str) -> dict[str, Any]:
@@ -308,7 +305,7 @@ def encode_adc(index: int, time_ns: int, samples: np.ndarray, sample_format: Sam
     shape = list(samples.shape[:3])
     msg = {
         "cycle_index": int(index),
-        "timestamp": _timestamp(time_ns),
+        "timestamp": stamp_ns(time_ns),
         "shape": shape,
         "sample_format": sample_format,
         "data": base64.b64encode(raw.tobytes()).decode("ascii"),
@@ -397,7 +394,7 @@ def encode_truth(index: int, time_ns: int, objects: tuple[TruthObject, ...]) -> 
     """JSON bytes of a ``radarcli.GroundTruth`` message."""
     msg = {
         "cycle_index": int(index),
-        "timestamp": _timestamp(time_ns),
+        "timestamp": stamp_ns(time_ns),
         "objects": [o.as_dict() for o in objects],
     }
     return json.dumps(msg).encode()
