@@ -270,6 +270,26 @@ def _angles(cfg: StudyConfig) -> str:
     return ", ".join(f"{a:g}" for a in cfg.azimuth_deg)
 
 
+def _study_axes(
+    ax: Any,
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    *,
+    ylim: tuple[float, float] | None = None,
+    grid: str = "major",
+    legend: tuple[str, int] = ("lower right", 8),
+) -> None:
+    """Labels, limits, grid, legend and title of a study's figure."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    ax.grid(True, which=grid, alpha=0.3)
+    ax.legend(loc=legend[0], fontsize=legend[1])
+    ax.set_title(title, fontsize=9)
+
+
 def plot_snapshot_study(
     s: SnapshotStudy, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
 ) -> Path:
@@ -291,15 +311,13 @@ def plot_snapshot_study(
         )
     ax.set_xscale("log")
     ax.set_xticks(s.snapshots, [str(n) for n in s.snapshots])
-    ax.set_xlabel("snapshots per estimate N (chirps)")
-    ax.set_ylabel("probability of resolving both waves")
-    ax.set_ylim(-0.02, 1.05)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
-    ax.set_title(
+    _study_axes(
+        ax,
+        "snapshots per estimate N (chirps)",
+        "probability of resolving both waves",
         f"Snapshot study (paper Fig. 4/5): K={cfg.num_channels}, waves at {_angles(cfg)} deg, "
         f"{cfg.snr_db:g} dB, {cfg.trials} trials",
-        fontsize=9,
+        ylim=(-0.02, 1.05),
     )
     return _save(fig, d / f"study_snapshots.{check_format(fmt)}", force)
 
@@ -318,13 +336,13 @@ def plot_snr_study(
         ax.semilogy(
             s.snr_db, cv.crb_deg, "--", color=color, label=f"CRB, {cv.crb_snapshots:g} snapshots"
         )
-    ax.set_xlabel("per-element SNR (dB)")
-    ax.set_ylabel("azimuth RMSE (deg)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="lower left", fontsize=8)
-    ax.set_title(
+    _study_axes(
+        ax,
+        "per-element SNR (dB)",
+        "azimuth RMSE (deg)",
         f"SNR study: K={cfg.num_channels}, waves at {_angles(cfg)} deg, {cfg.trials} trials",
-        fontsize=9,
+        grid="both",
+        legend=("lower left", 8),
     )
     return _save(fig, d / f"study_snr.{check_format(fmt)}", force)
 
@@ -351,15 +369,14 @@ def plot_detection_study(
             f"({c.loss_at_pd90_db:+.2f} dB at Pd {PD_REFERENCE:g})",
         )
     ax.axhline(PD_REFERENCE, color="k", linewidth=0.8, linestyle=":")
-    ax.set_xlabel("per-element SNR after the windowed range FFT (dB)")
-    ax.set_ylabel("probability of detection")
-    ax.set_ylim(-0.02, 1.02)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right", fontsize=7)
-    ax.set_title(
+    _study_axes(
+        ax,
+        "per-element SNR after the windowed range FFT (dB)",
+        "probability of detection",
         f"Detection study: K={s.radar.num_channels}, N={s.radar.chirps_per_cycle}, "
         f"Pfa {s.pfa_configured:.0e} (measured {s.pfa_measured:.2e}), looks {s.looks:.0f}, "
         f"{s.cycles} cycles/point",
-        fontsize=9,
+        ylim=(-0.02, 1.02),
+        legend=("lower right", 7),
     )
     return _save(fig, d / f"study_detection.{check_format(fmt)}", force)
