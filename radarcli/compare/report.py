@@ -413,12 +413,18 @@ def format_snr_study(s: SnrStudy) -> str:
                 _fmt(cv.crb_deg[j], ".3f"),
             ]
         cells.append(row)
-    widths = [max(len(r[i]) for r in [header, *cells]) for i in range(len(header))]
-    lines.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
-    lines.append("  ".join("-" * w for w in widths))
-    lines += ["  ".join(v.rjust(w) for v, w in zip(r, widths, strict=True)) for r in cells]
+    lines += _right_aligned(header, cells)
     lines += ["", f"({s.seconds:.2f} s)"]
     return "\n".join(lines)
+
+
+def _right_aligned(header: list[str], cells: list[list[str]]) -> list[str]:
+    """The lines of a text table, every column right-aligned, a rule below the header."""
+    widths = [max(len(r[i]) for r in [header, *cells]) for i in range(len(header))]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(v.rjust(w) for v, w in zip(r, widths, strict=True)) for r in cells]
+    return lines
 
 
 def snr_study_json(s: SnrStudy) -> dict[str, Any]:
@@ -495,11 +501,7 @@ def format_detection_study(s: DetectionStudy) -> str:
             [f"{x:.2f}", _fmt(p, ".3f"), _fmt(e, ".3f"), _fmt(i, ".3f")]
             for x, p, e, i in zip(c.snr_db, c.pd, c.pd_stderr, c.pd_ideal, strict=True)
         ]
-        widths = [max(len(row[i]) for row in [header, *cells]) for i in range(len(header))]
-        out += ["", c.label]
-        out.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
-        out.append("  ".join("-" * w for w in widths))
-        out += ["  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
+        out += ["", c.label, *_right_aligned(header, cells)]
     out += ["", f"({s.seconds:.1f} s)"]
     return "\n".join(out)
 
