@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import Literal
 
+#: Complex (I/Q) or real ADC samples (:class:`radarcli.radar.RadarConfig`, the range FFT).
+AdcKind = Literal["complex", "real"]
 #: Spectra on an azimuth grid (:mod:`radarcli.dsp.doa`).
 SpectrumMethod = Literal["bf", "capon", "music"]
 #: Grid-free directions (:mod:`radarcli.dsp.gridfree`).

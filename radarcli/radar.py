@@ -31,14 +31,13 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
 from radarcli.checks import Rule, check_rules, is_finite_real, is_real
 from radarcli.errors import ConfigError
+from radarcli.options import AdcKind
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
-
-AdcKind = Literal["complex", "real"]
 
 
 #: the float fields; each must be a finite real number (``None`` allowed where the type says

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
 import numpy as np
 import scipy.fft
@@ -11,8 +11,7 @@ from numpy.typing import NDArray
 
 from radarcli.dsp._validate import as_array, complex_dtype, float_dtype
 from radarcli.errors import DspError
-
-AdcKind = Literal["complex", "real"]
+from radarcli.options import AdcKind
 
 
 def range_fft(
