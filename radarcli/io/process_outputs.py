@@ -144,27 +144,42 @@ def output_format(path: Path) -> str:
 # ---- public readers, one backend per format ---------------------------------------------
 
 
+def _blocks(path: Path, group: str, columns: Any, select: CycleSelection) -> Iterator[Columns]:
+    """The columns of one product (HDF5 group ``group``, its MCAP channel), in blocks."""
+    from radarcli.io import hdf5_outputs, mcap_outputs
+
+    if output_format(path) == "hdf5":
+        return hdf5_outputs.group_blocks(path, group, columns, select)
+    mcap_reader = {
+        "targets": mcap_outputs.targets,
+        "tracks": mcap_outputs.tracks,
+        "truth": mcap_outputs.truth,
+    }[group]
+    return mcap_reader(path, select)
+
+
+def _has(path: Path, group: str) -> bool:
+    """Whether the output holds the product ``group`` (``tracks`` or ``truth``)."""
+    from radarcli.io import hdf5_outputs, mcap_outputs
+
+    if output_format(path) == "hdf5":
+        return hdf5_outputs.has_group(path, group)
+    if group == "tracks":
+        return mcap_outputs.has_tracks(path)
+    return mcap_outputs.has_topic(path, mcap_outputs.TRUTH_TOPIC)
+
+
 def read_targets(path: str | os.PathLike[str], select: CycleSelection) -> Iterator[Columns]:
     """The target list of a process output, in blocks (see the module docstring).
 
     Columns: :data:`TARGET_COLUMNS`, plus ``track_id`` when the output has it.
     """
-    from radarcli.io import hdf5_outputs, mcap_outputs
-
-    p = Path(path)
-    if output_format(p) == "hdf5":
-        return hdf5_outputs.group_blocks(p, "targets", TARGET_COLUMNS, select)
-    return mcap_outputs.targets(p, select)
+    return _blocks(Path(path), "targets", TARGET_COLUMNS, select)
 
 
 def has_tracks(path: str | os.PathLike[str]) -> bool:
     """Whether the output holds tracks (HDF5 group ``tracks``, MCAP channel /radar/tracks)."""
-    from radarcli.io import hdf5_outputs, mcap_outputs
-
-    p = Path(path)
-    if output_format(p) == "hdf5":
-        return hdf5_outputs.has_group(p, "tracks")
-    return mcap_outputs.has_tracks(p)
+    return _has(Path(path), "tracks")
 
 
 def read_tracks(path: str | os.PathLike[str], select: CycleSelection) -> Iterator[Columns]:
@@ -175,7 +190,7 @@ def read_tracks(path: str | os.PathLike[str], select: CycleSelection) -> Iterato
     UsageError
         When the output has no tracks (check first with :func:`has_tracks`).
     """
-    from radarcli.io import hdf5_outputs, mcap_outputs
+    from radarcli.io import mcap_outputs
 
     p = Path(path)
     if not has_tracks(p):
@@ -183,29 +198,17 @@ def read_tracks(path: str | os.PathLike[str], select: CycleSelection) -> Iterato
             f"{p}: has no tracks (no HDF5 group 'tracks' / MCAP channel "
             f"{mcap_outputs.TRACKS_TOPIC}): process it with tracking"
         )
-    if output_format(p) == "hdf5":
-        return hdf5_outputs.group_blocks(p, "tracks", TRACK_COLUMNS, select)
-    return mcap_outputs.tracks(p, select)
+    return _blocks(p, "tracks", TRACK_COLUMNS, select)
 
 
 def has_truth(path: str | os.PathLike[str]) -> bool:
     """Whether the output carries ground truth (HDF5 group ``truth``, MCAP ground-truth channel)."""
-    from radarcli.io import hdf5_outputs, mcap_outputs
-
-    p = Path(path)
-    if output_format(p) == "hdf5":
-        return hdf5_outputs.has_group(p, "truth")
-    return mcap_outputs.has_topic(p, mcap_outputs.TRUTH_TOPIC)
+    return _has(Path(path), "truth")
 
 
 def read_truth(path: str | os.PathLike[str], select: CycleSelection) -> Iterator[Columns]:
     """The ground truth carried by a process output, in blocks; columns :data:`TRUTH_COLUMNS`."""
-    from radarcli.io import hdf5_outputs, mcap_outputs
-
-    p = Path(path)
-    if output_format(p) == "hdf5":
-        return hdf5_outputs.group_blocks(p, "truth", TRUTH_COLUMNS, select)
-    return mcap_outputs.truth(p, select)
+    return _blocks(Path(path), "truth", TRUTH_COLUMNS, select)
 
 
 def cycles_of(path: str | os.PathLike[str]) -> NDArray[np.int64]:
