@@ -82,90 +82,52 @@ def table(
 
 
 # ---- recordings ---------------------------------------------------------------------------
-def comparison_rows(c: Comparison) -> list[tuple[str, Sequence[float | None], str, Better]]:
+Row = tuple[str, Sequence[float | None], str, Better]
+
+#: The rows against the truth, in order: (label, value, format, which is better). A label
+#: with ``{id}`` is one row per true object, its value taken of that object's metrics;
+#: the others take the pipeline's :class:`~radarcli.compare.metrics.TruthMetrics`.
+_TRUTH_ROWS: tuple[tuple[str, Callable[[Any], float], str, Better], ...] = (
+    ("detection rate (all objects)", lambda t: t.detection_rate, ".3f", "higher"),
+    ("  detection rate {id}", lambda o: o.detection_rate, ".3f", "higher"),
+    ("azimuth bias (deg)", lambda t: t.azimuth_bias_deg, "+.3f", "abs-lower"),
+    ("azimuth RMSE (deg)", lambda t: t.azimuth_rmse_deg, ".3f", "lower"),
+    ("  azimuth RMSE {id} (deg)", lambda o: o.azimuth_rmse_deg, ".3f", "lower"),
+    ("range RMSE (m)", lambda t: t.range_rmse_m, ".3f", "lower"),
+    ("radial velocity RMSE (m/s)", lambda t: t.radial_velocity_rmse_mps, ".3f", "lower"),
+    ("  radial velocity RMSE {id} (m/s)", lambda o: o.radial_velocity_rmse_mps, ".3f", "lower"),
+    ("false targets per cycle", lambda t: t.false_targets_per_cycle, ".2f", "lower"),
+    (
+        "  of which duplicates of a detected object",
+        lambda t: t.duplicate_targets_per_cycle,
+        ".2f",
+        "lower",
+    ),
+    (
+        "pairs at same range resolved ({pairs} pair-cycles)",
+        lambda t: t.pair_resolution_rate,
+        ".3f",
+        "higher",
+    ),
+    ("longest run held {id} (cycles)", lambda o: float(o.longest_run_cycles), ".0f", "higher"),
+)
+
+
+#: The rows of two pipelines' agreement, in order: (label, value, format).
+_AGREEMENT_ROWS: tuple[tuple[str, Callable[[Any], float], str], ...] = (
+    ("matched targets", lambda a: float(a.matched), ".0f"),
+    ("matched fraction of first", lambda a: a.matched_fraction_a, ".3f"),
+    ("matched fraction of second", lambda a: a.matched_fraction_b, ".3f"),
+    ("azimuth diff mean (deg)", lambda a: a.azimuth_diff_mean_deg, "+.3f"),
+    ("azimuth diff RMS (deg)", lambda a: a.azimuth_diff_rms_deg, ".3f"),
+    ("azimuth diff max (deg)", lambda a: a.azimuth_diff_max_deg, ".3f"),
+    ("range diff RMS (m)", lambda a: a.range_diff_rms_m, ".3f"),
+)
+
+
+def comparison_rows(c: Comparison) -> list[Row]:
     runs = c.runs
-    rows: list[tuple[str, Sequence[float | None], str, Better]] = []
-    if c.has_truth:
-        tm = [r.truth for r in runs]
-        assert all(t is not None for t in tm)
-        t0 = tm[0]
-        assert t0 is not None
-        rows.append(
-            ("detection rate (all objects)", [t.detection_rate for t in tm if t], ".3f", "higher")
-        )
-        for j, obj in enumerate(t0.objects):
-            rows.append(
-                (
-                    f"  detection rate {obj.object_id}",
-                    [t.objects[j].detection_rate for t in tm if t],
-                    ".3f",
-                    "higher",
-                )
-            )
-        rows.append(
-            ("azimuth bias (deg)", [t.azimuth_bias_deg for t in tm if t], "+.3f", "abs-lower")
-        )
-        rows.append(("azimuth RMSE (deg)", [t.azimuth_rmse_deg for t in tm if t], ".3f", "lower"))
-        for j, obj in enumerate(t0.objects):
-            rows.append(
-                (
-                    f"  azimuth RMSE {obj.object_id} (deg)",
-                    [t.objects[j].azimuth_rmse_deg for t in tm if t],
-                    ".3f",
-                    "lower",
-                )
-            )
-        rows.append(("range RMSE (m)", [t.range_rmse_m for t in tm if t], ".3f", "lower"))
-        rows.append(
-            (
-                "radial velocity RMSE (m/s)",
-                [t.radial_velocity_rmse_mps for t in tm if t],
-                ".3f",
-                "lower",
-            )
-        )
-        for j, obj in enumerate(t0.objects):
-            rows.append(
-                (
-                    f"  radial velocity RMSE {obj.object_id} (m/s)",
-                    [t.objects[j].radial_velocity_rmse_mps for t in tm if t],
-                    ".3f",
-                    "lower",
-                )
-            )
-        rows.append(
-            (
-                "false targets per cycle",
-                [t.false_targets_per_cycle for t in tm if t],
-                ".2f",
-                "lower",
-            )
-        )
-        rows.append(
-            (
-                "  of which duplicates of a detected object",
-                [t.duplicate_targets_per_cycle for t in tm if t],
-                ".2f",
-                "lower",
-            )
-        )
-        rows.append(
-            (
-                f"pairs at same range resolved ({t0.pair_cycles} pair-cycles)",
-                [t.pair_resolution_rate for t in tm if t],
-                ".3f",
-                "higher",
-            )
-        )
-        for j, obj in enumerate(t0.objects):
-            rows.append(
-                (
-                    f"longest run held {obj.object_id} (cycles)",
-                    [float(t.objects[j].longest_run_cycles) for t in tm if t],
-                    ".0f",
-                    "higher",
-                )
-            )
+    rows = _truth_rows(c) if c.has_truth else []
     rows += _tracking_rows(c)
     rows.append(("targets per cycle", [r.targets_per_cycle for r in runs], ".2f", "none"))
     rows.append(
@@ -176,6 +138,22 @@ def comparison_rows(c: Comparison) -> list[tuple[str, Sequence[float | None], st
             "lower",
         )
     )
+    return rows
+
+
+def _truth_rows(c: Comparison) -> list[Row]:
+    """The rows of :data:`_TRUTH_ROWS` for every pipeline."""
+    tm = [r.truth for r in c.runs if r.truth]
+    assert len(tm) == len(c.runs)
+    t0 = tm[0]
+    rows: list[Row] = []
+    for label, value, fmt, better in _TRUTH_ROWS:
+        if "{id}" not in label:
+            rows.append((label.format(pairs=t0.pair_cycles), [value(t) for t in tm], fmt, better))
+            continue
+        for j, obj in enumerate(t0.objects):
+            values = [value(t.objects[j]) for t in tm]
+            rows.append((label.format(id=obj.object_id), values, fmt, better))
     return rows
 
 
@@ -259,39 +237,9 @@ def format_comparison(c: Comparison) -> str:
     )
     out = [head, "", table(["metric", *[r.name for r in c.runs]], comparison_rows(c))]
     if c.agreements:
-        rows: list[tuple[str, Sequence[float | None], str, Better]] = [
-            ("matched targets", [float(a.matched) for a in c.agreements], ".0f", "none"),
-            (
-                "matched fraction of first",
-                [a.matched_fraction_a for a in c.agreements],
-                ".3f",
-                "none",
-            ),
-            (
-                "matched fraction of second",
-                [a.matched_fraction_b for a in c.agreements],
-                ".3f",
-                "none",
-            ),
-            (
-                "azimuth diff mean (deg)",
-                [a.azimuth_diff_mean_deg for a in c.agreements],
-                "+.3f",
-                "none",
-            ),
-            (
-                "azimuth diff RMS (deg)",
-                [a.azimuth_diff_rms_deg for a in c.agreements],
-                ".3f",
-                "none",
-            ),
-            (
-                "azimuth diff max (deg)",
-                [a.azimuth_diff_max_deg for a in c.agreements],
-                ".3f",
-                "none",
-            ),
-            ("range diff RMS (m)", [a.range_diff_rms_m for a in c.agreements], ".3f", "none"),
+        rows: list[Row] = [
+            (label, [value(a) for a in c.agreements], fmt, "none")
+            for label, value, fmt in _AGREEMENT_ROWS
         ]
         header = ["agreement (second - first)", *[f"{a.a} vs {a.b}" for a in c.agreements]]
         out += ["", table(header, rows)]
@@ -465,12 +413,18 @@ def format_snr_study(s: SnrStudy) -> str:
                 _fmt(cv.crb_deg[j], ".3f"),
             ]
         cells.append(row)
-    widths = [max(len(r[i]) for r in [header, *cells]) for i in range(len(header))]
-    lines.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
-    lines.append("  ".join("-" * w for w in widths))
-    lines += ["  ".join(v.rjust(w) for v, w in zip(r, widths, strict=True)) for r in cells]
+    lines += _right_aligned(header, cells)
     lines += ["", f"({s.seconds:.2f} s)"]
     return "\n".join(lines)
+
+
+def _right_aligned(header: list[str], cells: list[list[str]]) -> list[str]:
+    """The lines of a text table, every column right-aligned, a rule below the header."""
+    widths = [max(len(r[i]) for r in [header, *cells]) for i in range(len(header))]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(v.rjust(w) for v, w in zip(r, widths, strict=True)) for r in cells]
+    return lines
 
 
 def snr_study_json(s: SnrStudy) -> dict[str, Any]:
@@ -547,11 +501,7 @@ def format_detection_study(s: DetectionStudy) -> str:
             [f"{x:.2f}", _fmt(p, ".3f"), _fmt(e, ".3f"), _fmt(i, ".3f")]
             for x, p, e, i in zip(c.snr_db, c.pd, c.pd_stderr, c.pd_ideal, strict=True)
         ]
-        widths = [max(len(row[i]) for row in [header, *cells]) for i in range(len(header))]
-        out += ["", c.label]
-        out.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
-        out.append("  ".join("-" * w for w in widths))
-        out += ["  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
+        out += ["", c.label, *_right_aligned(header, cells)]
     out += ["", f"({s.seconds:.1f} s)"]
     return "\n".join(out)
 

@@ -17,12 +17,13 @@ import base64
 import binascii
 import json
 import math
-from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
 import numpy as np
 
 from radarcli.errors import ConfigError, RecordingError
+from radarcli.io.foxglove_scene import stamp_ns
+from radarcli.products import TRUTH_NUMBERS, TruthObject
 from radarcli.radar import RadarConfig
 
 CONFIG_TOPIC = "/radar/config"
@@ -40,57 +41,6 @@ _SCALAR_DTYPE: dict[str, str] = {
     "cf32_le": "<f4",
     "rf32_le": "<f4",
 }
-
-
-@dataclass(frozen=True)
-class TruthObject:
-    """One simulated object at one cycle (radar frame, ROS REP 103).
-
-    Attributes
-    ----------
-    object_id : str
-        Identifier, stable across cycles.
-    x_m, y_m : float
-        Forward and left position, in metres.
-    range_m : float
-        Distance from the radar, in metres (>= 0).
-    azimuth_deg : float
-        Azimuth, positive to the left, in degrees (-180..180).
-    radial_velocity_mps : float
-        Range rate, positive receding, in m/s.
-    """
-
-    object_id: str
-    x_m: float
-    y_m: float
-    range_m: float
-    azimuth_deg: float
-    radial_velocity_mps: float
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.object_id, str) or not self.object_id:
-            raise ConfigError(
-                f"truth object: object_id = {self.object_id!r} must be a non-empty string"
-            )
-        for name in ("x_m", "y_m", "range_m", "azimuth_deg", "radial_velocity_mps"):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, int | float)
-                or not math.isfinite(value)
-            ):
-                raise ConfigError(
-                    f"truth object {self.object_id!r}: {name} = {value!r} must be a finite number"
-                )
-        if self.range_m < 0:
-            raise ConfigError(
-                f"truth object {self.object_id!r}: range_m = {self.range_m} must be >= 0"
-            )
-        if not -180.0 <= self.azimuth_deg <= 180.0:
-            raise ConfigError(
-                f"truth object {self.object_id!r}: azimuth_deg = {self.azimuth_deg} "
-                "must be in -180..180"
-            )
 
 
 # ---- helpers -----------------------------------------------------------------------------
@@ -152,10 +102,6 @@ def time_to_ns(time_s: float, *, source: str) -> int:
     if not math.isfinite(time_s) or time_s < 0 or time_s * 1e9 >= 2**64:
         raise RecordingError(f"{source}: time_s = {time_s!r} must be finite and in 0..1.8e10 s")
     return round(float(time_s) * 1e9)
-
-
-def _timestamp(time_ns: int) -> dict[str, int]:
-    return {"sec": time_ns // 1_000_000_000, "nsec": time_ns % 1_000_000_000}
 
 
 def _parse_json(data: bytes, *, source: str) -> dict[str, Any]:
@@ -359,7 +305,7 @@ def encode_adc(index: int, time_ns: int, samples: np.ndarray, sample_format: Sam
     shape = list(samples.shape[:3])
     msg = {
         "cycle_index": int(index),
-        "timestamp": _timestamp(time_ns),
+        "timestamp": stamp_ns(time_ns),
         "shape": shape,
         "sample_format": sample_format,
     }
@@ -450,18 +396,8 @@ def encode_truth(index: int, time_ns: int, objects: tuple[TruthObject, ...]) -> 
     """JSON bytes of a ``radarcli.GroundTruth`` message."""
     msg = {
         "cycle_index": int(index),
-        "timestamp": _timestamp(time_ns),
-        "objects": [
-            {
-                "object_id": o.object_id,
-                "x_m": float(o.x_m),
-                "y_m": float(o.y_m),
-                "range_m": float(o.range_m),
-                "azimuth_deg": float(o.azimuth_deg),
-                "radial_velocity_mps": float(o.radial_velocity_mps),
-            }
-            for o in objects
-        ],
+        "timestamp": stamp_ns(time_ns),
+        "objects": [o.as_dict() for o in objects],
     }
     return json.dumps(msg).encode()
 
@@ -479,7 +415,7 @@ def decode_truth(data: bytes, *, source: str) -> tuple[int, tuple[TruthObject, .
         if not isinstance(item, dict):
             raise RecordingError(f"{isrc} is a JSON {type(item).__name__}, expected an object")
         kwargs = {"object_id": _field(item, "object_id", str, source=isrc)}
-        for name in ("x_m", "y_m", "range_m", "azimuth_deg", "radial_velocity_mps"):
+        for name in TRUTH_NUMBERS:
             kwargs[name] = _field(item, name, (int, float), source=isrc)
         try:
             objects.append(TruthObject(**kwargs))

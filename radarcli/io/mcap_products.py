@@ -104,12 +104,6 @@ def _stamp(time_s: float) -> dict[str, int]:
     return scene.stamp_ns(round(time_s * 1e9))
 
 
-def _truth_fields(obj: Any) -> dict[str, Any]:
-    """A ground-truth object's fields, in order (flat scalars: no deep copy as in
-    ``asdict``; a dataclass's ``__dict__`` holds exactly its fields)."""
-    return dict(vars(obj))
-
-
 def _number_or_null(value: float) -> float | None:
     """A float for JSON, None (``null``) for NaN, which JSON cannot hold."""
     return None if math.isnan(value) else value
@@ -157,7 +151,7 @@ class McapProductWriter(ProductWriter):
             topics["/tf"] = "foxglove.FrameTransform"
         for topic, schema in topics.items():
             if topic in _IMAGE_TOPICS:
-                from radarcli.io import foxglove_proto  # protobuf: 45 ms to import
+                from radarcli.io import foxglove_proto  # protobuf is slow to import
 
                 data = foxglove_proto.schema_data(schema)
                 sid = w.register_schema(schema, encoding="protobuf", data=data)
@@ -193,7 +187,7 @@ class McapProductWriter(ProductWriter):
         self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...] | bytes
     ) -> None:
         """Add one message: a dict to encode as JSON, or its bytes (or their pieces)."""
-        assert self._writer is not None, "write() outside the with block"
+        assert self._writer is not None  # write() checked require_open()
         ns = round(time_s * 1e9)
         self._writer.add_message(
             channel_id=self._channels[topic],
@@ -257,7 +251,7 @@ class McapProductWriter(ProductWriter):
                 {
                     "cycle_index": int(result.index),
                     "timestamp": stamp,
-                    "objects": [_truth_fields(o) for o in truth],
+                    "objects": [o.as_dict() for o in truth],
                 },
             )
             if self._truth_template is None:

@@ -7,17 +7,18 @@ names the file, the line, the table and the key: ``file.toml:12: [[vehicle]] #2:
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from radarcli.errors import ConfigError, ScenarioError
-from radarcli.radar import RadarConfig
+from radarcli.checks import describe, int_in, is_int, is_real
+from radarcli.errors import ConfigError, RadarcliError, ScenarioError
+from radarcli.radar import FIELD_KINDS, RadarConfig
 from radarcli.sim.scene import (
     AMPLITUDE_CODES,
     ConstantVelocity,
@@ -110,6 +111,14 @@ class _Ctx:
         loc = f"{self.source}:{line}" if line else self.source
         return ScenarioError(f"{loc}: {self.where}: {msg}")
 
+    def invalid(self, key: str, value: Any, limit: str) -> ScenarioError:
+        """``file:line: [table]: key 'k' = v is invalid: limit``, at the key's line."""
+        return self.error(describe(key, value, limit, label=f"key {key!r}"), key)
+
+    def located(self, err: RadarcliError) -> ScenarioError:
+        """A field error of a lower layer (radar, scene) with this table's file and line."""
+        return self.error(str(err), err.key)
+
     def keys(
         self, data: dict[str, Any], allowed: set[str], required: frozenset[str] = frozenset()
     ) -> None:
@@ -120,33 +129,33 @@ class _Ctx:
             if key not in data:
                 raise self.error(f"missing required key {key!r}")
 
-    def num(self, data: dict[str, Any], key: str, default: float | None = None) -> float:
+    def _get(
+        self, data: dict[str, Any], key: str, default: Any, ok: Callable[[Any], bool], limit: str
+    ) -> Any:
+        """``data[key]`` checked by ``ok``; ``default`` when missing (None: required)."""
         if key not in data:
             if default is None:
                 raise self.error(f"missing required key {key!r}")
             return default
         v = data[key]
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise self.error(f"key {key!r} = {v!r} is invalid: must be a number", key)
-        return float(v)
+        if not ok(v):
+            raise self.invalid(key, v, limit)
+        return v
+
+    def num(self, data: dict[str, Any], key: str, default: float | None = None) -> float:
+        return float(self._get(data, key, default, is_real, "must be a number"))
 
     def int_(self, data: dict[str, Any], key: str, default: int, minimum: int) -> int:
         v = data.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
-            raise self.error(
-                f"key {key!r} = {v!r} is invalid: must be an integer >= {minimum}", key
-            )
-        return v
+        if not int_in(minimum)(v):
+            raise self.invalid(key, v, f"must be an integer >= {minimum}")
+        return int(v)
 
     def str_(self, data: dict[str, Any], key: str, default: str | None = None) -> str:
-        if key not in data:
-            if default is None:
-                raise self.error(f"missing required key {key!r}")
-            return default
-        v = data[key]
-        if not isinstance(v, str) or not v:
-            raise self.error(f"key {key!r} = {v!r} is invalid: must be a non-empty string", key)
-        return v
+        def ok(v: Any) -> bool:
+            return isinstance(v, str) and bool(v)
+
+        return str(self._get(data, key, default, ok, "must be a non-empty string"))
 
     def table_of(self, data: dict[str, Any], key: str, kind: type) -> Any:
         v = data.get(key, kind())
@@ -157,35 +166,26 @@ class _Ctx:
 
 
 # ---- sections -------------------------------------------------------------------------------
+#: How a value of each kind of [radar] field is checked (kinds: radar.FIELD_KINDS).
+_KIND_CHECKS = {"a number": is_real, "an integer": is_int, "a string": lambda v: isinstance(v, str)}
+
+
 def _radar(ctx: _Ctx, data: dict[str, Any]) -> RadarConfig:
-    fields = {f.name: f.type for f in dataclasses.fields(RadarConfig)}
-    ctx.keys(data, set(fields))
+    ctx.keys(data, set(FIELD_KINDS))
     for key, value in data.items():
-        kind = str(fields[key])
-        ok = {
-            "float": isinstance(value, int | float) and not isinstance(value, bool),
-            "float | None": isinstance(value, int | float) and not isinstance(value, bool),
-            "int": isinstance(value, int) and not isinstance(value, bool),
-            "AdcKind": isinstance(value, str),
-        }.get(kind, True)
-        if not ok:
-            want = {"AdcKind": "a string"}.get(kind, "an integer" if kind == "int" else "a number")
-            raise ctx.error(f"key {key!r} = {value!r} is invalid: must be {want}", key)
+        kind = FIELD_KINDS[key]
+        if not _KIND_CHECKS[kind](value):
+            raise ctx.invalid(key, value, f"must be {kind}")
     try:
         return RadarConfig(**data)
     except ConfigError as err:
-        msg = str(err).removeprefix("radar config: ")
-        m = re.match(r"(\w+) =", msg)
-        raise ctx.error(msg, m.group(1) if m else None) from None
+        raise ctx.error(err.reason or str(err), err.key) from None
 
 
 def _amplitude(ctx: _Ctx, data: dict[str, Any], default: str) -> Any:
     v = ctx.str_(data, "amplitude", default)
     if v not in AMPLITUDE_CODES:
-        raise ctx.error(
-            f"key 'amplitude' = {v!r} is invalid: must be one of {', '.join(AMPLITUDE_CODES)}",
-            "amplitude",
-        )
+        raise ctx.invalid("amplitude", v, f"must be one of {', '.join(AMPLITUDE_CODES)}")
     return v
 
 
@@ -208,7 +208,7 @@ def _point(ctx: _Ctx, data: dict[str, Any]) -> Target:
     if polar:
         r, az = ctx.num(data, "range_m"), math.radians(ctx.num(data, "azimuth_deg"))
         if r <= 0:
-            raise ctx.error(f"key 'range_m' = {r!r} is invalid: must be > 0", "range_m")
+            raise ctx.invalid("range_m", r, "must be > 0")
         x, y = r * math.cos(az), r * math.sin(az)
     else:
         x, y = ctx.num(data, "x_m"), ctx.num(data, "y_m")
@@ -265,7 +265,7 @@ def _vehicle(ctx: _Ctx, data: dict[str, Any]) -> Target:
         )
     gap = ctx.num(data, "min_gap_m") if "min_gap_m" in data else None
     if gap is not None and not gap > 0:
-        raise ctx.error(f"key 'min_gap_m' = {gap!r} is invalid: must be > 0", "min_gap_m")
+        raise ctx.invalid("min_gap_m", gap, "must be > 0")
     return Target(
         ctx.str_(data, "id"), traj, pts, _amplitude(ctx, data, "per-cycle"), min_gap_m=gap
     )
@@ -288,41 +288,46 @@ def _rail(ctx: _Ctx, data: dict[str, Any]) -> GuardRail:
 def _fov(ctx: _Ctx, data: dict[str, Any], default: float) -> float:
     fov_deg = ctx.num(data, "fov_deg", default)
     if not 0 < fov_deg <= 90:
-        raise ctx.error(f"key 'fov_deg' = {fov_deg!r} is invalid: must be in (0, 90]", "fov_deg")
+        raise ctx.invalid("fov_deg", fov_deg, "must be in (0, 90]")
     return fov_deg
 
 
-def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
-    """Parse and validate a scenario from TOML ``text``; ``source`` names it in errors."""
+def _load_toml(text: str, source: str) -> dict[str, Any]:
+    """The TOML document; a syntax error names the file and line."""
     try:
-        doc = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
+        # tomllib gives the line only in its message (its lineno attribute is Python 3.14+)
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(err))
         loc = f"{source}:{m.group(1)}" if m else source
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(err))
         raise ScenarioError(f"{loc}: malformed TOML: {msg}") from None
     except (RecursionError, MemoryError):
         raise ScenarioError(f"{source}: malformed TOML: nested too deeply") from None
-    lines = _Lines(text)
-    top = _Ctx(source, lines, None)
-    tables = {"radar", "host", "scene", "point", "vehicle", "guard_rail"}
-    top.keys(doc, {"name", "description", "cycles", "seed", "noise_dbfs"} | tables)
-    radar_ctx = _Ctx(source, lines, "radar")
-    radar_tbl = radar_ctx.table_of(doc, "radar", dict)
-    host_ctx = _Ctx(source, lines, "host")
-    host = host_ctx.table_of(doc, "host", dict)
-    host_ctx.keys(host, {"speed_mps"})
-    scene_ctx = _Ctx(source, lines, "scene")
+
+
+def _radar_and_fov(
+    radar_ctx: _Ctx, radar_tbl: dict[str, Any], doc: dict[str, Any]
+) -> tuple[RadarConfig, float]:
+    """The [radar] configuration and the [scene] field of view (deg).
+
+    [scene] fov_deg limits the echoes and is the recording's radar field_of_view_deg,
+    unless [radar] sets field_of_view_deg itself (which is then the default of fov_deg).
+    """
+    scene_ctx = _Ctx(radar_ctx.source, radar_ctx.lines, "scene")
     scene_tbl = scene_ctx.table_of(doc, "scene", dict)
     scene_ctx.keys(scene_tbl, {"fov_deg"})
-    # [scene] fov_deg limits the echoes and is the recording's radar field_of_view_deg, unless
-    # [radar] sets field_of_view_deg itself (which is then the default of fov_deg)
     if "field_of_view_deg" in radar_tbl:
         radar = _radar(radar_ctx, radar_tbl)
-        fov_deg = _fov(scene_ctx, scene_tbl, float(radar.field_of_view_deg or 60.0))
-    else:
-        fov_deg = _fov(scene_ctx, scene_tbl, 60.0)
-        radar = _radar(radar_ctx, radar_tbl | {"field_of_view_deg": fov_deg})
+        return radar, _fov(scene_ctx, scene_tbl, float(radar.field_of_view_deg or 60.0))
+    fov_deg = _fov(scene_ctx, scene_tbl, 60.0)
+    return _radar(radar_ctx, radar_tbl | {"field_of_view_deg": fov_deg}), fov_deg
+
+
+def _objects(
+    doc: dict[str, Any], source: str, lines: _Lines, top: _Ctx
+) -> tuple[list[Target], list[GuardRail]]:
+    """The [[point]], [[vehicle]] and [[guard_rail]] tables; object ids must be unique."""
     targets: list[Target] = []
     rails: list[GuardRail] = []
     seen: dict[str, str] = {}
@@ -339,8 +344,7 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
             except ScenarioError as err:
                 if str(err).startswith(source):
                     raise
-                m = re.search(r"(\w+) = ", str(err))
-                raise ctx.error(str(err), m.group(1) if m else None) from None
+                raise ctx.located(err) from None
             if table != "guard_rail":
                 oid = targets[-1].object_id
                 if oid in seen:
@@ -348,6 +352,23 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
                         f"object id {oid!r} is used more than once (also by {seen[oid]})", "id"
                     )
                 seen[oid] = ctx.where
+    return targets, rails
+
+
+def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
+    """Parse and validate a scenario from TOML ``text``; ``source`` names it in errors."""
+    doc = _load_toml(text, source)
+    lines = _Lines(text)
+    top = _Ctx(source, lines, None)
+    tables = {"radar", "host", "scene", "point", "vehicle", "guard_rail"}
+    top.keys(doc, {"name", "description", "cycles", "seed", "noise_dbfs"} | tables)
+    radar_ctx = _Ctx(source, lines, "radar")
+    radar_tbl = radar_ctx.table_of(doc, "radar", dict)
+    host_ctx = _Ctx(source, lines, "host")
+    host = host_ctx.table_of(doc, "host", dict)
+    host_ctx.keys(host, {"speed_mps"})
+    radar, fov_deg = _radar_and_fov(radar_ctx, radar_tbl, doc)
+    targets, rails = _objects(doc, source, lines, top)
     try:
         scene = Scene(
             host_speed_mps=host_ctx.num(host, "speed_mps", 0.0),
@@ -363,9 +384,7 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
         )
     noise_dbfs = top.num(doc, "noise_dbfs", DEFAULT_NOISE_DBFS)
     if not -200.0 <= noise_dbfs <= -20.0:
-        raise top.error(
-            f"key 'noise_dbfs' = {noise_dbfs!r} is invalid: must be in -200..-20", "noise_dbfs"
-        )
+        raise top.invalid("noise_dbfs", noise_dbfs, "must be in -200..-20")
     return Scenario(
         name=top.str_(doc, "name", default_name),
         description=top.str_(doc, "description", "(no description)"),
