@@ -49,6 +49,11 @@ its logarithmic form, ``0.1 lg(re 1)`` (dB re 1) and ``0.1 lg(re 1 V2)`` (dB re
 
 With ``image=False`` the root holds only the ``time``, ``cycle`` and
 ``cycles_averaged`` variables and the axes, and the groups.
+
+The tables' rows are buffered and written in whole chunks of ``TABLE_CHUNK_ROWS``
+(the rest when the file is closed): a chunk written in part at every flush was
+deflated again each time. The file is only renamed into place when complete, so
+nothing reads it in between.
 """
 
 from __future__ import annotations
@@ -88,6 +93,10 @@ FILL_TIME = "alloc"
 
 #: Cycles buffered in memory between two writes (a 256 x 401 image is 0.4 MB).
 FLUSH_CYCLES = 64
+
+#: Rows of a table's variable per chunk; table rows are written in whole chunks (the
+#: rest at the end), so each chunk is deflated once instead of again at every flush.
+TABLE_CHUNK_ROWS = 4096
 
 #: zlib strategy for each byte plane of a shuffled float32 image chunk, least
 #: significant byte first. Z_RLE only codes runs of the previous byte, with no
@@ -516,7 +525,7 @@ class Hdf5ProductWriter(ProductWriter):
                 shape=(0,),
                 maxshape=(None,),
                 dtype=table.dtypes.get(name, np.float64),
-                chunks=(4096,),
+                chunks=(TABLE_CHUNK_ROWS,),
                 compression="gzip",
                 compression_opts=self.compression_level,
             )
@@ -592,7 +601,9 @@ class Hdf5ProductWriter(ProductWriter):
                 rounded[empty] = np.nan
         return encode_shuffle_deflate(rounded, level=self.compression_level)
 
-    def _flush(self) -> None:
+    def _flush(self, final: bool = False) -> None:
+        """Write the buffered cycles, and the tables' buffered rows in whole chunks
+        (``final``: all of them)."""
         f = self._f
         assert f is not None
         # One handle per growing variable, held for the writer's lifetime: HDF5 writes
@@ -630,26 +641,30 @@ class Hdf5ProductWriter(ProductWriter):
                     img.id.write_direct_chunk((i + j, 0, 0), chunk, filter_mask=0)
             self._n_cycles += n
         for t in self._tables:
-            self._flush_table(t)
+            self._flush_table(t, final)
         self._buf_time, self._buf_cycle, self._buf_chunks = [], [], []
         self._buf_averaged = []
         f.flush()  # write the cached chunks now, at the same point in every run
 
-    def _flush_table(self, table: _Table) -> None:
+    def _flush_table(self, table: _Table, final: bool) -> None:
         buf = self._buf_rows[table.group]
         if not buf:
             return
         cols = {name: np.concatenate([b[name] for b in buf]) for name in table.fields}
-        m = cols[table.fields[0]].size
+        total = cols[table.fields[0]].size
+        m = total if final else total - total % TABLE_CHUNK_ROWS
+        rest = {name: values[m:] for name, values in cols.items()}
+        self._buf_rows[table.group] = [rest] if m < total else []
+        if not m:
+            return
         j = self._rows[table.group]
         ds = {name: self._ds[f"{table.group}/{name}"] for name in (table.dim, *table.fields)}
         for d in ds.values():
             d.resize((j + m,))
         ds[table.dim][j : j + m] = np.arange(j, j + m)
         for name, values in cols.items():
-            ds[name][j : j + m] = values
+            ds[name][j : j + m] = values[:m]
         self._rows[table.group] = j + m
-        self._buf_rows[table.group] = []
 
     def _close(self, ok: bool) -> None:
         f, self._f = self._f, None
@@ -658,7 +673,7 @@ class Hdf5ProductWriter(ProductWriter):
         try:
             if ok:
                 self._f = f
-                self._flush()
+                self._flush(final=True)
                 f.attrs["num_cycles"] = self._n_cycles
                 f.attrs["num_targets"] = self._rows["targets"]
                 f.attrs["num_track_points"] = self._rows["tracks"]
