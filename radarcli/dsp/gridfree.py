@@ -38,7 +38,7 @@ from typing import Any, get_args
 import numpy as np
 from numpy.typing import NDArray
 
-from radarcli.dsp._validate import check_covariance, check_spacing, float_dtype
+from radarcli.dsp._validate import check_covariance, check_num_sources, check_spacing, float_dtype
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.doa import _row_product
 from radarcli.errors import DspError
@@ -57,18 +57,6 @@ def _unitary_selection(K: int, shift: int = 1) -> tuple[NDArray[np.float64], NDA
     k1.setflags(write=False)
     k2.setflags(write=False)
     return k1, k2
-
-
-def _check_sources(num_sources: Any, bins: int, K: int) -> NDArray[np.int64]:
-    L = np.asarray(num_sources)
-    if not np.issubdtype(L.dtype, np.integer) or L.ndim > 1:
-        raise DspError(f"num_sources = {num_sources!r}: must be an int or int array (bins,)")
-    L = np.broadcast_to(L, (bins,)) if L.ndim == 0 else L
-    if L.shape != (bins,):
-        raise DspError(f"num_sources: shape {L.shape} does not match {bins} bins")
-    if L.size and (L.min() < 0 or L.max() > K - 1):
-        raise DspError(f"num_sources: values {L.min()}..{L.max()} outside 0..K-1 = {K - 1}")
-    return L.astype(np.int64)
 
 
 def _columns(L: NDArray[np.int64], max_sources: int | None) -> int:
@@ -138,7 +126,7 @@ def esprit(
     Rc = check_covariance("R", R)
     d = check_spacing(spacing_wavelengths)
     B, K = Rc.shape[:2]
-    L = _check_sources(num_sources, B, K)
+    L = check_num_sources(num_sources, B, K)
     cols = _columns(L, max_sources)
     top = _max_shift(max_shift, K)
     fdt = float_dtype(Rc)
@@ -255,17 +243,7 @@ def _eig_vectors(psi: NDArray[Any]) -> tuple[NDArray[Any], NDArray[Any]]:
 
 def _solve_rows(W: NDArray[Any], P: NDArray[Any]) -> NDArray[Any]:
     """``W^-1 P W`` per bin (n, L, L); NaN where ``W`` is singular (a defective ``Psi_1``)."""
-    PW = P @ W
-    try:
-        return np.linalg.solve(W, PW)
-    except np.linalg.LinAlgError:
-        out = np.full(PW.shape, np.nan, dtype=PW.dtype)
-        for i in range(W.shape[0]):
-            try:
-                out[i] = np.linalg.solve(W[i : i + 1], PW[i : i + 1])[0]
-            except np.linalg.LinAlgError:
-                pass
-        return out
+    return _solve_or_nan(W, P @ W)
 
 
 def _lstsq(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
@@ -279,13 +257,19 @@ def _lstsq(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
     if A.shape[2] == 1:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(G != 0, H / np.where(G != 0, G, 1), np.nan)
+    return _solve_or_nan(G, H)
+
+
+def _solve_or_nan(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
+    """Batched ``solve(A, B)``; a bin whose ``A`` is singular gets NaN (rare: then the
+    bins are solved one by one)."""
     try:
-        return np.linalg.solve(G, H)
-    except np.linalg.LinAlgError:  # rare: solve bin by bin, NaN where singular
-        out = np.full(H.shape, np.nan, dtype=np.result_type(G, H))
-        for i in range(G.shape[0]):
+        return np.linalg.solve(A, B)
+    except np.linalg.LinAlgError:
+        out = np.full(B.shape, np.nan, dtype=np.result_type(A, B))
+        for i in range(A.shape[0]):
             try:
-                out[i] = np.linalg.solve(G[i : i + 1], H[i : i + 1])[0]
+                out[i] = np.linalg.solve(A[i : i + 1], B[i : i + 1])[0]
             except np.linalg.LinAlgError:
                 pass
         return out
@@ -358,7 +342,7 @@ def root_music(
     d = check_spacing(spacing_wavelengths)
     B = c.shape[0]
     K = (c.shape[1] + 1) // 2
-    L = _check_sources(num_sources, B, K)
+    L = check_num_sources(num_sources, B, K)
     cols = _columns(L, max_sources)
     fdt = float_dtype(c)
     out = np.full((B, cols), np.nan, dtype=fdt)
