@@ -116,14 +116,10 @@ def command(
             raise click.UsageError("--live records from the board: give no SOURCE files")
         run_live(output, config_path, device, mirror, force, live)
         return
-    live_only = [k for k in ("emulate", "frames", "duration", "raw_copy") if live[k] is not None]
-    if live_only:
-        flag = "--" + live_only[0].replace("_", "-")
-        raise click.UsageError(f"{flag} needs --live")
-    if not sources:
-        raise click.UsageError("give SOURCE files to convert (or --live to record from a board)")
+    _check_not_live(sources, live)
     from radarcli.capture.arrays import ArrayOptions
     from radarcli.capture.convert import record_capture
+    from radarcli.commands._feedback import progress
 
     options = ArrayOptions(
         axes=axes,
@@ -131,8 +127,6 @@ def command(
         units=units,  # type: ignore[arg-type]
         uint16_wrapped=uint16_wrapped,
     )
-    from radarcli.commands._feedback import progress
-
     with progress(f"recording {output.name}") as bar:
         result = record_capture(
             sources,
@@ -147,6 +141,21 @@ def command(
             strict=strict,
             on_cycle=bar,
         )
+    click.echo(_summary(result))
+
+
+def _check_not_live(sources: tuple[Path, ...], live: dict[str, Any]) -> None:
+    """A conversion of files: SOURCE files given, and no live-only option."""
+    live_only = [k for k in ("emulate", "frames", "duration", "raw_copy") if live[k] is not None]
+    if live_only:
+        flag = "--" + live_only[0].replace("_", "-")
+        raise click.UsageError(f"{flag} needs --live")
+    if not sources:
+        raise click.UsageError("give SOURCE files to convert (or --live to record from a board)")
+
+
+def _summary(result: Any) -> str:
+    """The one line ``record`` prints: cycles, shape, source and what was done to them."""
     cfg = result.config
     parts = [
         f"{result.output}: {result.num_cycles} cycles of (N, K, S) = "
@@ -163,4 +172,4 @@ def command(
         parts.append("channel order mirrored")
     if result.lost_packets:
         parts.append(f"{result.lost_packets} lost packets zero-filled")
-    click.echo("; ".join(parts))
+    return "; ".join(parts)
