@@ -78,6 +78,23 @@ def estimate_num_sources(
     num_sources : ndarray, shape (bins,) or (), int64
         ``0 <= L <= min(K, floor(n)) - 1``.
     """
+    ev, n_eff = _checked_inputs(eigenvalues, snapshots_effective, rule, model_error_db)
+    scalar = ev.ndim == 1
+    lam = _floored_decreasing(ev)
+    K = lam.shape[1]
+    log_suffix = np.cumsum(np.log(lam)[:, ::-1], axis=1)[:, ::-1]
+    lin_suffix = np.cumsum(lam[:, ::-1], axis=1)[:, ::-1]
+    L = _minimise(log_suffix, lin_suffix, K, n_eff, rule, real)
+    L = _rank_aware(L, lam, n_eff, real)
+    if model_error_db is not None:
+        L = np.minimum(L, _model_error_cap(lam, model_error_db))
+    return L[0] if scalar else L
+
+
+def _checked_inputs(
+    eigenvalues: Any, snapshots_effective: Any, rule: str, model_error_db: float | None
+) -> tuple[NDArray[Any], float | NDArray[np.float64]]:
+    """The eigenvalue array (1-D or 2-D, real) and the checked snapshot count(s)."""
     if rule not in get_args(OrderRule):
         raise DspError(f"rule = {rule!r}: must be one of {get_args(OrderRule)}")
     ev = as_array("eigenvalues", eigenvalues, ndim=(1, 2))
@@ -86,16 +103,25 @@ def estimate_num_sources(
     if model_error_db is not None and not np.isfinite(model_error_db):
         raise DspError(f"model_error_db = {model_error_db!r}: must be finite (dB) or None")
     n_eff = _check_snapshots(snapshots_effective, 1 if ev.ndim == 1 else ev.shape[0])
-    scalar = ev.ndim == 1
+    return ev, n_eff
+
+
+def _floored_decreasing(ev: NDArray[Any]) -> NDArray[np.float64]:
+    """Eigenvalues as float64 (bins, K), decreasing, floored at ``K eps`` of the largest
+    (so their logarithms are finite)."""
     lam = np.sort(np.atleast_2d(ev).astype(np.float64), axis=1)[:, ::-1]
-    B, K = lam.shape
+    K = lam.shape[1]
     if K < 2:
         raise DspError(f"eigenvalues: K = {K}, need K >= 2")
     top = np.maximum(lam[:, :1], np.finfo(np.float64).tiny)
-    lam = np.maximum(lam, K * np.finfo(np.float64).eps * top)
-    log_suffix = np.cumsum(np.log(lam)[:, ::-1], axis=1)[:, ::-1]
-    lin_suffix = np.cumsum(lam[:, ::-1], axis=1)[:, ::-1]
-    L = _minimise(log_suffix, lin_suffix, K, n_eff, rule, real)
+    return np.maximum(lam, K * np.finfo(np.float64).eps * top)
+
+
+def _rank_aware(
+    L: NDArray[np.int64], lam: NDArray[np.float64], n_eff: float | NDArray[np.float64], real: bool
+) -> NDArray[np.int64]:
+    """``L`` with the bins of fewer than K snapshots estimated by :func:`_few_snapshots`."""
+    B, K = lam.shape
     if isinstance(n_eff, float):
         if n_eff < K:
             L = _few_snapshots(lam, np.full((B, 1), n_eff), real)
@@ -103,13 +129,17 @@ def estimate_num_sources(
         few = n_eff[:, 0] < K
         if np.any(few):
             L[few] = _few_snapshots(lam[few], n_eff[few], real)
-    if model_error_db is not None:
-        before = np.concatenate((np.zeros((B, 1)), np.cumsum(lam, axis=1)[:, :-1]), axis=1)
-        leak = 10.0 ** (model_error_db / 10.0) * before  # (B, K): the waves larger than k
-        fails = (lam <= leak) & (np.arange(K) >= 1)
-        first = np.where(fails.any(axis=1), np.argmax(fails, axis=1), K)
-        L = np.minimum(L, first)
-    return L[0] if scalar else L
+    return L
+
+
+def _model_error_cap(lam: NDArray[np.float64], model_error_db: float) -> NDArray[np.int64]:
+    """Per bin, the first k >= 1 whose eigenvalue does not exceed the model-error leak of
+    the larger ones (K if none): the most waves the coloured-noise floor allows."""
+    B, K = lam.shape
+    before = np.concatenate((np.zeros((B, 1)), np.cumsum(lam, axis=1)[:, :-1]), axis=1)
+    leak = 10.0 ** (model_error_db / 10.0) * before  # (B, K): the waves larger than k
+    fails = (lam <= leak) & (np.arange(K) >= 1)
+    return np.where(fails.any(axis=1), np.argmax(fails, axis=1), K)
 
 
 def _few_snapshots(
