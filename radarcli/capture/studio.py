@@ -6,7 +6,14 @@ import json
 from pathlib import Path
 from typing import Any
 
-from radarcli.capture.tiparams import TiProfile, _adc_format, _check_bits, _chirp_tx
+from radarcli.capture.tiparams import (
+    TiProfile,
+    _adc_format,
+    _check_bits,
+    _chirp_tx,
+    _ChirpCfg,
+    _first_chirp,
+)
 from radarcli.errors import CaptureError
 
 
@@ -82,7 +89,7 @@ def parse_studio_json(path: str | Path) -> TiProfile:
     for i in range(len(_get(doc, (*rf, "rlChirps"), source))):
         c = (*rf, "rlChirps", i, "rlChirpCfg_t")
         chirps.append(
-            (
+            _ChirpCfg(
                 _intf(doc, (*c, "chirpStartIdx"), source),
                 _intf(doc, (*c, "chirpEndIdx"), source),
                 _intf(doc, (*c, "profileId"), source),
@@ -92,8 +99,8 @@ def parse_studio_json(path: str | Path) -> TiProfile:
         )
     start = _intf(doc, (*frame, "chirpStartIdx"), source)
     end = _intf(doc, (*frame, "chirpEndIdx"), source)
-    first = [c for c in chirps if c[0] <= start <= c[1]]
-    profile_id = first[-1][2] if first else -1
+    first = _first_chirp(chirps, start)
+    profile_id = first.profile_id if first else -1
     chirp_tx = _chirp_tx(chirps, start, end, profile_id, f"{source}: rlFrameCfg_t")
     if profile_id not in profiles:
         raise CaptureError(f"{source}: chirps use profileId {profile_id}, not in rlProfiles")

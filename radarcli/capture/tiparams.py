@@ -31,9 +31,10 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, get_args
+from typing import Literal, get_args
 
 from radarcli.capture.devices import DeviceFamily, VirtualArray, virtual_array
+from radarcli.checks import invalid
 from radarcli.errors import CaptureError, ConfigError
 from radarcli.radar import RadarConfig
 
@@ -92,36 +93,60 @@ class TiProfile:
     frame_period_s: float
 
     def __post_init__(self) -> None:
-        def bad(field: str, value: Any, limit: str) -> CaptureError:
-            return CaptureError(f"{self.source}: {field} = {value!r} is invalid: {limit}")
-
+        src = self.source
         if self.adc_format not in _ADC_FORMATS:
-            raise bad("adc_format", self.adc_format, f"must be one of {_ADC_FORMATS}")
+            raise invalid(
+                CaptureError, src, "adc_format", self.adc_format, f"must be one of {_ADC_FORMATS}"
+            )
         if self.iq_order not in get_args(IqOrder):
-            raise bad("iq_order", self.iq_order, "must be 'iq' or 'qi'")
+            raise invalid(CaptureError, src, "iq_order", self.iq_order, "must be 'iq' or 'qi'")
         if not 0 < self.rx_mask < 16:
-            raise bad("rxChannelEn", self.rx_mask, "must enable 1..4 receivers (mask 1..15)")
+            raise invalid(
+                CaptureError,
+                src,
+                "rxChannelEn",
+                self.rx_mask,
+                "must enable 1..4 receivers (mask 1..15)",
+            )
         if self.tx_mask <= 0:
-            raise bad("txChannelEn", self.tx_mask, "must enable at least one transmitter")
+            raise invalid(
+                CaptureError,
+                src,
+                "txChannelEn",
+                self.tx_mask,
+                "must enable at least one transmitter",
+            )
         for name in ("start_freq_hz", "sample_rate_hz", "ramp_end_time_s", "frame_period_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise bad(name, value, "must be > 0")
+                raise invalid(CaptureError, src, name, value, "must be > 0")
         if self.slope_hz_per_s == 0 or not math.isfinite(self.slope_hz_per_s):
-            raise bad("freqSlopeConst", self.slope_hz_per_s, "must be non-zero")
+            raise invalid(
+                CaptureError, src, "freqSlopeConst", self.slope_hz_per_s, "must be non-zero"
+            )
         if self.idle_time_s < 0:
-            raise bad("idleTime", self.idle_time_s, "must be >= 0")
+            raise invalid(CaptureError, src, "idleTime", self.idle_time_s, "must be >= 0")
         if self.samples_per_chirp < 2 or self.samples_per_chirp % 2:
-            raise bad("numAdcSamples", self.samples_per_chirp, "must be even and >= 2")
+            raise invalid(
+                CaptureError, src, "numAdcSamples", self.samples_per_chirp, "must be even and >= 2"
+            )
         if not self.chirp_tx:
-            raise bad("chirps per loop", 0, "must be >= 1")
+            raise invalid(CaptureError, src, "chirps per loop", 0, "must be >= 1")
         for tx in self.chirp_tx:
             if not self.tx_mask >> tx & 1:
-                raise bad("chirp TX", f"TX{tx + 1}", f"not enabled in txChannelEn {self.tx_mask}")
+                raise invalid(
+                    CaptureError,
+                    src,
+                    "chirp TX",
+                    f"TX{tx + 1}",
+                    f"not enabled in txChannelEn {self.tx_mask}",
+                )
         if not 1 <= self.num_loops <= MAX_LOOPS:
-            raise bad("numLoops", self.num_loops, f"must be in 1..{MAX_LOOPS}")
+            raise invalid(
+                CaptureError, src, "numLoops", self.num_loops, f"must be in 1..{MAX_LOOPS}"
+            )
         if self.num_frames < 0:
-            raise bad("numFrames", self.num_frames, "must be >= 0")
+            raise invalid(CaptureError, src, "numFrames", self.num_frames, "must be >= 0")
 
     @property
     def rx_indices(self) -> tuple[int, ...]:
@@ -291,28 +316,53 @@ def _check_bits(code: int, where: str) -> None:
         )
 
 
+@dataclass(frozen=True)
+class _ChirpCfg:
+    """One chirp configuration entry (``chirpCfg`` line, Studio ``rlChirps[i]``): chirp
+    indices ``start..end`` use profile ``profile_id`` and transmitters ``tx_mask``."""
+
+    start: int
+    end: int
+    profile_id: int
+    tx_mask: int
+    where: str
+
+    def covers(self, idx: int) -> bool:
+        return self.start <= idx <= self.end
+
+
+def _first_chirp(chirps: list[_ChirpCfg], start: int) -> _ChirpCfg | None:
+    """The entry that configures the frame's first chirp ``start`` (the last one wins)."""
+    hits = [c for c in chirps if c.covers(start)]
+    return hits[-1] if hits else None
+
+
 def _chirp_tx(
-    chirps: list[tuple[int, int, int, int, str]], start: int, end: int, profile_id: int, where: str
+    chirps: list[_ChirpCfg], start: int, end: int, profile_id: int, where: str
 ) -> tuple[int, ...]:
-    """TX (0-based) of chirps start..end from (start, end, profile, txmask, where) entries.
+    """TX (0-based) of chirps start..end from the chirp configuration entries.
 
     The indices are checked against the device's chirp table (:data:`MAX_CHIRP_INDEX`)
     before the range is expanded, so a hostile file cannot make it cost time or memory.
     """
     for name, value in (("chirpStartIdx", start), ("chirpEndIdx", end)):
         if not 0 <= value <= MAX_CHIRP_INDEX:
-            raise CaptureError(
-                f"{where}: {name} = {value} is invalid: must be in 0..{MAX_CHIRP_INDEX} "
-                f"(the {MAX_CHIRP_INDEX + 1} chirp configurations of TI's mmWave devices)"
+            raise invalid(
+                CaptureError,
+                where,
+                name,
+                value,
+                f"must be in 0..{MAX_CHIRP_INDEX} "
+                f"(the {MAX_CHIRP_INDEX + 1} chirp configurations of TI's mmWave devices)",
             )
     if end < start:
         raise CaptureError(f"{where}: chirpEndIdx = {end} < chirpStartIdx = {start}")
     result = []
     for idx in range(start, end + 1):
-        hits = [c for c in chirps if c[0] <= idx <= c[1]]
+        hits = [c for c in chirps if c.covers(idx)]
         if not hits:
             raise CaptureError(f"{where}: chirp {idx} of the frame has no chirpCfg")
-        _, _, c_profile, mask, c_where = hits[-1]
+        c_profile, mask, c_where = hits[-1].profile_id, hits[-1].tx_mask, hits[-1].where
         if c_profile != profile_id:
             raise CaptureError(
                 f"{c_where}: chirp {idx} uses profile {c_profile}; frames mixing profiles "
@@ -339,7 +389,38 @@ def parse_cfg(path: str | Path) -> TiProfile:
     CaptureError
         A missing, malformed or unsupported command, naming the file and line.
     """
-    p = Path(path)
+    source = str(Path(path))
+    platform, lines = _read_cfg(Path(path))
+    channel, adc, frame = lines["channelCfg"][-1], lines["adcCfg"][-1], lines["frameCfg"][-1]
+    where = f"{source} line {adc.number}: adcCfg"
+    _check_bits(_int(adc, "numADCBits", source), where)
+    adc_format = _adc_format(_int(adc, "adcOutputFmt", source), where)
+    iq_order = _iq_order(lines["adcbufCfg"], adc, adc_format, source)
+    prof, chirp_tx = _frame_chirps(lines, frame, source)
+    return TiProfile(
+        source=source,
+        platform=platform,
+        rx_mask=_int(channel, "rxChannelEn", source),
+        tx_mask=_int(channel, "txChannelEn", source),
+        adc_format=adc_format,
+        iq_order=iq_order,
+        start_freq_hz=prof.values["startFreq"] * 1e9,
+        slope_hz_per_s=prof.values["freqSlopeConst"] * 1e12,
+        sample_rate_hz=prof.values["digOutSampleRate"] * 1e3,
+        idle_time_s=prof.values["idleTime"] * 1e-6,
+        adc_start_time_s=prof.values["adcStartTime"] * 1e-6,
+        ramp_end_time_s=prof.values["rampEndTime"] * 1e-6,
+        samples_per_chirp=_int(prof, "numAdcSamples", source),
+        chirp_tx=chirp_tx,
+        num_loops=_int(frame, "numLoops", source),
+        num_frames=_int(frame, "numFrames", source),
+        frame_period_s=frame.values["framePeriodicity"] * 1e-3,
+    )
+
+
+def _read_cfg(p: Path) -> tuple[str | None, dict[str, list[_Line]]]:
+    """The ``% Platform:`` device (None if absent) and the parsed lines of each command
+    read, in file order; CaptureError for frame modes other than 1 or a missing command."""
     source = str(p)
     try:
         text = p.read_text(encoding="utf-8", errors="replace")
@@ -369,27 +450,32 @@ def parse_cfg(path: str | Path) -> TiProfile:
         raise CaptureError(
             f"{source}: missing command {missing[0]!r} (needed: {', '.join(_REQUIRED)})"
         )
-    channel = lines["channelCfg"][-1]
-    adc = lines["adcCfg"][-1]
-    frame = lines["frameCfg"][-1]
-    where = f"{source} line {adc.number}: adcCfg"
-    _check_bits(_int(adc, "numADCBits", source), where)
-    adc_format = _adc_format(_int(adc, "adcOutputFmt", source), where)
-    iq_order: IqOrder = "iq"
-    if lines["adcbufCfg"]:
-        buf = lines["adcbufCfg"][-1]
-        buf_complex = _int(buf, "adcOutputFmt", source) == 0
-        if buf_complex != (adc_format != "real"):
-            raise CaptureError(
-                f"{source} line {buf.number}: adcbufCfg: adcOutputFmt = "
-                f"{_int(buf, 'adcOutputFmt', source)} ({'complex' if buf_complex else 'real'}) "
-                f"contradicts adcCfg line {adc.number} ({adc_format})"
-            )
-        iq_order = "qi" if _int(buf, "SampleSwap", source) == 1 else "iq"
-    frame_where = f"{source} line {frame.number}: frameCfg"
+    return platform, lines
+
+
+def _iq_order(bufs: list[_Line], adc: _Line, adc_format: AdcFormat, source: str) -> IqOrder:
+    """I/Q order from the last ``adcbufCfg`` (I first without one), which must agree with
+    ``adcCfg`` on real or complex samples."""
+    if not bufs:
+        return "iq"
+    buf = bufs[-1]
+    buf_complex = _int(buf, "adcOutputFmt", source) == 0
+    if buf_complex != (adc_format != "real"):
+        raise CaptureError(
+            f"{source} line {buf.number}: adcbufCfg: adcOutputFmt = "
+            f"{_int(buf, 'adcOutputFmt', source)} ({'complex' if buf_complex else 'real'}) "
+            f"contradicts adcCfg line {adc.number} ({adc_format})"
+        )
+    return "qi" if _int(buf, "SampleSwap", source) == 1 else "iq"
+
+
+def _frame_chirps(
+    lines: dict[str, list[_Line]], frame: _Line, source: str
+) -> tuple[_Line, tuple[int, ...]]:
+    """The ``profileCfg`` of the frame's chirps and the TX of each chirp of a loop."""
     profiles = {_int(ln, "profileId", source): ln for ln in lines["profileCfg"]}
     chirps = [
-        (
+        _ChirpCfg(
             _int(ln, "startIdx", source),
             _int(ln, "endIdx", source),
             _int(ln, "profileId", source),
@@ -399,31 +485,12 @@ def parse_cfg(path: str | Path) -> TiProfile:
         for ln in lines["chirpCfg"]
     ]
     start, end = _int(frame, "chirpStartIdx", source), _int(frame, "chirpEndIdx", source)
-    first = [c for c in chirps if c[0] <= start <= c[1]]
-    profile_id = first[-1][2] if first else -1
-    if profile_id not in profiles and first:
-        raise CaptureError(f"{first[-1][4]}: profileId = {profile_id} has no profileCfg")
-    chirp_tx = _chirp_tx(chirps, start, end, profile_id, frame_where)
-    prof = profiles[profile_id]
-    return TiProfile(
-        source=source,
-        platform=platform,
-        rx_mask=_int(channel, "rxChannelEn", source),
-        tx_mask=_int(channel, "txChannelEn", source),
-        adc_format=adc_format,
-        iq_order=iq_order,
-        start_freq_hz=prof.values["startFreq"] * 1e9,
-        slope_hz_per_s=prof.values["freqSlopeConst"] * 1e12,
-        sample_rate_hz=prof.values["digOutSampleRate"] * 1e3,
-        idle_time_s=prof.values["idleTime"] * 1e-6,
-        adc_start_time_s=prof.values["adcStartTime"] * 1e-6,
-        ramp_end_time_s=prof.values["rampEndTime"] * 1e-6,
-        samples_per_chirp=_int(prof, "numAdcSamples", source),
-        chirp_tx=chirp_tx,
-        num_loops=_int(frame, "numLoops", source),
-        num_frames=_int(frame, "numFrames", source),
-        frame_period_s=frame.values["framePeriodicity"] * 1e-3,
-    )
+    first = _first_chirp(chirps, start)
+    profile_id = first.profile_id if first else -1
+    if first and profile_id not in profiles:
+        raise CaptureError(f"{first.where}: profileId = {profile_id} has no profileCfg")
+    chirp_tx = _chirp_tx(chirps, start, end, profile_id, f"{source} line {frame.number}: frameCfg")
+    return profiles[profile_id], chirp_tx
 
 
 def load_ti_config(path: str | Path) -> TiProfile:
