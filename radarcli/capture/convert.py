@@ -32,20 +32,23 @@ from radarcli.capture.dca1000 import (
     split_files,
 )
 from radarcli.capture.devices import DeviceFamily, VirtualArray, get_device
-from radarcli.capture.pcap import DCA_DATA_PORT, iter_dca_chunks, scan
+from radarcli.capture.pcap import (
+    DCA_DATA_PORT,
+    is_pcap_header,
+    is_pcap_magic,
+    iter_dca_chunks,
+    scan,
+)
 from radarcli.capture.reassembly import PacketStats, add_to_runs, iter_stream_frames, runs_text
 from radarcli.capture.tiparams import TiProfile, load_ti_config, to_radar_config
 from radarcli.errors import CaptureError, UsageError
+from radarcli.io.hdf5_info import is_hdf5
 from radarcli.radar import RadarConfig
 
 SourceFormat = Literal["dca1000", "pcap", "array"]
 
 _ARRAY_SUFFIXES = (".npy", ".npz", ".h5", ".hdf5", ".he5", ".nc")
-_PCAP_MAGICS = (b"\xd4\xc3\xb2\xa1", b"\xa1\xb2\xc3\xd4", b"\x4d\x3c\xb2\xa1", b"\xa1\xb2\x3c\x4d")
-_PCAPNG_MAGIC = b"\x0a\x0d\x0d\x0a"
-_PCAPNG_BYTE_ORDER = (b"\x4d\x3c\x2b\x1a", b"\x1a\x2b\x3c\x4d")
 _NPY_MAGIC = b"\x93NUMPY"
-_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 _ZIP_MAGIC = b"PK\x03\x04"  # .npz
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -98,27 +101,11 @@ def guess_format(path: str | Path) -> SourceFormat:
             head = fh.read(8)
     except OSError as err:
         raise CaptureError(f"{p}: cannot read capture: {err.strerror}") from None
-    if head[:4] in _PCAP_MAGICS or head[:4] == _PCAPNG_MAGIC:
+    if is_pcap_magic(head):
         return "pcap"
-    if head.startswith((_NPY_MAGIC, _HDF5_MAGIC[:4], _ZIP_MAGIC)):
+    if head.startswith((_NPY_MAGIC, _ZIP_MAGIC)) or is_hdf5(p):
         return "array"
     return "dca1000"
-
-
-def is_pcap_header(head: bytes) -> bool:
-    """True if ``head`` (the first 12 bytes of a file) starts a libpcap or pcapng capture.
-
-    libpcap: one of the four magic numbers (either byte order, micro- or
-    nanoseconds) followed by major version 2; pcapng: a Section Header Block
-    type followed, after the block length, by the byte-order magic. Checking
-    the second field too keeps raw ADC data that happens to start with a magic
-    number from being mistaken for a capture.
-    """
-    magic = head[:4]
-    if magic in _PCAP_MAGICS:
-        big_endian = magic in (b"\xa1\xb2\xc3\xd4", b"\xa1\xb2\x3c\x4d")
-        return head[4:6] == (b"\x00\x02" if big_endian else b"\x02\x00")
-    return magic == _PCAPNG_MAGIC and head[8:12] in _PCAPNG_BYTE_ORDER
 
 
 def _read_head(path: Path) -> bytes:
@@ -143,13 +130,11 @@ def _refuse_as_raw(path: Path) -> None:
     head = _read_head(path)
     if is_pcap_header(head):
         raise UsageError(f"{path}: looks like a pcap capture; use --from pcap")
-    for magic, kind in (
-        (_NPY_MAGIC, "a NumPy .npy"),
-        (_HDF5_MAGIC, "an HDF5"),
-        (_ZIP_MAGIC, "a zip (.npz)"),
-    ):
+    for magic, kind in ((_NPY_MAGIC, "a NumPy .npy"), (_ZIP_MAGIC, "a zip (.npz)")):
         if head.startswith(magic):
             raise UsageError(f"{path}: looks like {kind} file; use --from array")
+    if is_hdf5(path):
+        raise UsageError(f"{path}: looks like an HDF5 file; use --from array")
 
 
 def check_record_output(output: Path, force: bool, inputs: Sequence[Path]) -> None:

@@ -22,12 +22,61 @@ from typing import BinaryIO
 from radarcli.capture.reassembly import PacketStats, Reassembler
 from radarcli.errors import CaptureError
 
-__all__ = ["DCA_DATA_PORT", "PacketStats", "PcapStream", "iter_dca_chunks", "iter_packets", "scan"]
+__all__ = [
+    "DCA_DATA_PORT",
+    "PacketStats",
+    "PcapStream",
+    "is_pcap_header",
+    "is_pcap_magic",
+    "iter_dca_chunks",
+    "iter_packets",
+    "scan",
+]
 
 DCA_DATA_PORT = 4098
 _DCA_HEADER = 10
 _MAX_PACKET = 262_144  # largest snapshot length tcpdump/Wireshark write
 _MAX_BLOCK = 16 * 1024 * 1024  # largest pcapng block Wireshark reads
+
+
+#: libpcap magic number, read little-endian -> (byte order of the file, seconds per tick)
+LIBPCAP_MAGICS: dict[int, tuple[str, float]] = {
+    0xA1B2C3D4: ("<", 1e-6),
+    0xA1B23C4D: ("<", 1e-9),
+    0xD4C3B2A1: (">", 1e-6),
+    0x4D3CB2A1: (">", 1e-9),
+}
+#: pcapng Section Header Block type (a palindrome: the same in either byte order)
+PCAPNG_MAGIC = 0x0A0D0D0A
+#: pcapng byte-order magic, read little-endian: little- or big-endian section
+PCAPNG_BYTE_ORDER = (0x1A2B3C4D, 0x4D3C2B1A)
+
+
+def _u32_le(data: bytes) -> int:
+    return int(struct.unpack("<I", data)[0])
+
+
+def is_pcap_magic(head: bytes) -> bool:
+    """True if ``head`` starts with a libpcap or pcapng magic number (nothing else checked)."""
+    return len(head) >= 4 and _u32_le(head[:4]) in (*LIBPCAP_MAGICS, PCAPNG_MAGIC)
+
+
+def is_pcap_header(head: bytes) -> bool:
+    """True if ``head`` (the first 12 bytes of a file) starts a libpcap or pcapng capture.
+
+    libpcap: one of the four magic numbers (either byte order, micro- or
+    nanoseconds) followed by major version 2; pcapng: a Section Header Block
+    type followed, after the block length, by the byte-order magic. Checking
+    the second field too keeps raw ADC data that happens to start with a magic
+    number from being mistaken for a capture.
+    """
+    if not is_pcap_magic(head):
+        return False
+    magic = _u32_le(head[:4])
+    if magic in LIBPCAP_MAGICS:
+        endian = LIBPCAP_MAGICS[magic][0]
+        return len(head) >= 6 and struct.unpack(endian + "H", head[4:6])[0] == 2
+    return len(head) >= 12 and _u32_le(head[8:12]) in PCAPNG_BYTE_ORDER
 
 
 def _read_exact(fh: BinaryIO, n: int) -> bytes | None:
@@ -36,14 +85,7 @@ def _read_exact(fh: BinaryIO, n: int) -> bytes | None:
 
 
 def _iter_libpcap(fh: BinaryIO, head: bytes, source: str) -> Iterator[tuple[float, int, bytes]]:
-    magic_le = struct.unpack("<I", head[:4])[0]
-    table = {
-        0xA1B2C3D4: ("<", 1e-6),
-        0xA1B23C4D: ("<", 1e-9),
-        0xD4C3B2A1: (">", 1e-6),
-        0x4D3CB2A1: (">", 1e-9),
-    }
-    endian, tick = table[magic_le]
+    endian, tick = LIBPCAP_MAGICS[_u32_le(head[:4])]
     rest = _read_exact(fh, 20)
     if rest is None:
         raise CaptureError(f"{source}: truncated pcap global header")
@@ -77,11 +119,11 @@ def _iter_pcapng(fh: BinaryIO, head: bytes, source: str) -> Iterator[tuple[float
         if hdr is None or len(hdr) < 8:
             return
         btype = struct.unpack(endian + "I", hdr[:4])[0]
-        if btype == 0x0A0D0D0A:
+        if btype == PCAPNG_MAGIC:
             bom = _read_exact(fh, 4)
             if bom is None:
                 return
-            endian = "<" if struct.unpack("<I", bom)[0] == 0x1A2B3C4D else ">"
+            endian = "<" if _u32_le(bom) == PCAPNG_BYTE_ORDER[0] else ">"
             length = struct.unpack(endian + "I", hdr[4:8])[0]
             if length < 28 or length % 4 or length > _MAX_BLOCK:
                 raise CaptureError(f"{source}: malformed pcapng section header (length {length})")
@@ -143,10 +185,10 @@ def iter_packets(path: str | Path) -> Iterator[tuple[float, int, bytes]]:
         head = fh.read(4)
         if len(head) < 4:
             raise CaptureError(f"{p}: not a pcap file ({len(head)} bytes)")
-        magic = struct.unpack("<I", head)[0]
-        if magic in (0xA1B2C3D4, 0xA1B23C4D, 0xD4C3B2A1, 0x4D3CB2A1):
+        magic = _u32_le(head)
+        if magic in LIBPCAP_MAGICS:
             yield from _iter_libpcap(fh, head, str(p))
-        elif magic == 0x0A0D0D0A:
+        elif magic == PCAPNG_MAGIC:
             rest = fh.read(4)
             yield from _iter_pcapng(fh, head + rest, str(p))
         else:
