@@ -14,7 +14,7 @@ from __future__ import annotations
 import itertools
 import warnings
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
 
@@ -42,8 +42,13 @@ from radarcli.capture.pcap import (
 from radarcli.capture.reassembly import PacketStats, add_to_runs, iter_stream_frames, runs_text
 from radarcli.capture.tiparams import TiProfile, load_ti_config, to_radar_config
 from radarcli.errors import CaptureError, UsageError
+from radarcli.io.atomic import check_not_input, check_output
 from radarcli.io.hdf5_info import is_hdf5
+from radarcli.io.mcap_codec import code_outside, code_range, is_integer_format, volts_per_code
+from radarcli.io.recording import RecordingWriter
 from radarcli.radar import RadarConfig
+from radarcli.sim.run import clipping_message
+from radarcli.sim.synth import ClippingWarning, sample_components
 
 SourceFormat = Literal["dca1000", "pcap", "array"]
 
@@ -140,8 +145,6 @@ def _refuse_as_raw(path: Path) -> None:
 def check_record_output(output: Path, force: bool, inputs: Sequence[Path]) -> None:
     """The output must be a new (or ``force``) ``.mcap`` file in an existing directory,
     and none of the ``inputs`` (not even with ``force``)."""
-    from radarcli.io.atomic import check_not_input, check_output
-
     check_not_input(output, inputs)
     if output.suffix.lower() != ".mcap":
         raise UsageError(
@@ -193,7 +196,7 @@ def _ti_cycles(
             f"{sources[0]}: {stats.lost_packets} DCA1000 data packets lost "
             f"({stats.lost_bytes} bytes zero-filled)",
             CaptureWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
     pstats = PacketStats()
     pieces = iter_dca_chunks(sources[0], pstats, port=port)
@@ -275,15 +278,40 @@ def record_capture(
         Once, after the recording is written, if array samples in volts were
         clipped at full scale: how many cycles, which, and how many components.
     """
-    from radarcli.io.recording import RecordingWriter
+    output = Path(output)
+    paths, fmt, cfg_path = _checked_arguments(
+        sources, output, config_path, source_format, port, force
+    )
+    if fmt == "array":
+        return _record_array(
+            paths,
+            output,
+            cfg_path,
+            array_options or ArrayOptions(),
+            force,
+            mirror,
+            strict,
+            on_cycle,
+        )
+    return _record_ti(paths, output, cfg_path, fmt, device, port, force, mirror, on_cycle)
 
+
+def _checked_arguments(
+    sources: Sequence[str | Path],
+    output: Path,
+    config_path: str | Path | None,
+    source_format: SourceFormat | None,
+    port: int,
+    force: bool,
+) -> tuple[list[Path], SourceFormat, Path]:
+    """The source paths, their format and the configuration path of :func:`record_capture`,
+    checked in its order (UsageError as it says) before anything is read or written."""
     paths = [Path(s) for s in sources]
     if not paths:
         raise UsageError("record: give at least one SOURCE file")
     for p in paths:
         if not p.is_file():
             raise UsageError(f"{p}: capture file not found")
-    output = Path(output)
     check_record_output(output, force, [*paths, *([Path(config_path)] if config_path else [])])
     for p in paths:
         _refuse_recording(p)
@@ -301,18 +329,21 @@ def record_capture(
     cfg_path = Path(config_path)
     if not cfg_path.is_file():
         raise UsageError(f"--config {cfg_path}: configuration file not found")
-    if fmt == "array":
-        return _record_array(
-            paths,
-            output,
-            cfg_path,
-            array_options or ArrayOptions(),
-            force,
-            mirror,
-            strict,
-            on_cycle,
-        )
+    return paths, fmt, cfg_path
 
+
+def _record_ti(
+    paths: list[Path],
+    output: Path,
+    cfg_path: Path,
+    fmt: SourceFormat,
+    device: str | None,
+    port: int,
+    force: bool,
+    mirror: bool,
+    on_cycle: Callable[[int, int | None], None] | None,
+) -> RecordResult:
+    """Record a DCA1000 (``.bin``) or pcap capture with its TI configuration."""
     family, profile, config, array, layout = ti_setup(cfg_path, device, mirror)
     num_frames, frames, stats = _ti_cycles(paths, fmt, profile, layout, port)
     metadata = {
@@ -340,7 +371,7 @@ def record_capture(
         if fmt == "pcap":
             writer.update_metadata({"zero_filled_cycles": runs_text(flagged)})
     return RecordResult(
-        output=Path(output),
+        output=output,
         source_format=fmt,
         device=family.name,
         num_cycles=num_frames,
@@ -413,18 +444,42 @@ def ti_metadata(
     }
 
 
-def _clipped_components(adc: np.ndarray, volts_per_code: float, limit: int) -> int:
-    """Real components of ``adc`` (volts) whose rounded code is outside ``-limit..limit - 1``:
-    the ones :class:`~radarcli.io.recording.RecordingWriter` clips at full scale."""
-    parts = np.stack([adc.real, adc.imag], axis=-1) if np.iscomplexobj(adc) else adc
-    codes = np.rint(parts / volts_per_code)
-    return int(np.count_nonzero((codes < -limit) | (codes > limit - 1)))
-
-
 def _channel_order(mirror: bool) -> str:
     if mirror:
         return "mirrored: channel 0 leftmost"
     return "channel 0 rightmost"
+
+
+@dataclass
+class _Clipping:
+    """ADC clipping of array samples in volts: the cycles, as runs (first, last), and the
+    real components clipped at full scale."""
+
+    runs: list[tuple[int, int]] = field(default_factory=list)
+    components: int = 0
+
+    def add(self, index: int, frame_v: np.ndarray, config: RadarConfig) -> None:
+        """Count the components of cycle ``index`` (volts) the recording writer clips."""
+        parts = (
+            np.stack([frame_v.real, frame_v.imag], axis=-1) if np.iscomplexobj(frame_v) else frame_v
+        )
+        codes = np.rint(parts / volts_per_code(config))
+        lo, hi = code_range(config.adc_bits)
+        n = int(np.count_nonzero((codes < lo) | (codes > hi)))
+        if n:
+            self.components += n
+            add_to_runs(self.runs, index)
+
+    def message(self, source: Path, cfg_path: Path, cycles: int, config: RadarConfig) -> str:
+        """The one-line summary, naming the source and what to check."""
+        summary = clipping_message(
+            tuple(self.runs),
+            self.components,
+            cycles,
+            sample_components(config),
+            config.adc_full_scale_v,
+        )
+        return f"{source}: {summary}; check adc_full_scale_v in {cfg_path} or --units"
 
 
 def _record_array(
@@ -437,88 +492,40 @@ def _record_array(
     strict: bool,
     on_cycle: Callable[[int, int | None], None] | None = None,
 ) -> RecordResult:
-    from radarcli.io.mcap_codec import is_integer_format, volts_per_code
-    from radarcli.io.recording import RecordingWriter
-    from radarcli.sim.run import clipping_message
-    from radarcli.sim.synth import ClippingWarning, sample_components
-
+    """Record an array source (``.npy``/``.npz``/HDF5) with its radar TOML."""
     if len(paths) != 1:
         raise UsageError(f"--from array: give one array file, got {len(paths)}")
+    source = paths[0]
     config = load_toml_config(cfg_path)
-    with ArraySource(paths[0], options) as src:
-        frames, chirps, channels, samples = src.shape
-        want = (config.chirps_per_cycle, config.num_channels, config.samples_per_chirp)
-        if (chirps, channels, samples) != want:
-            raise CaptureError(
-                f"{paths[0]}: frames of (chirp, channel, sample) = {(chirps, channels, samples)} "
-                f"do not match {cfg_path} (chirps_per_cycle, num_channels, samples_per_chirp) "
-                f"= {want}"
-            )
-        if src.is_complex != (config.adc_kind == "complex"):
-            raise CaptureError(
-                f"{paths[0]}: {'complex' if src.is_complex else 'real'} samples but {cfg_path} "
-                f"has adc_kind = {config.adc_kind!r}"
-            )
-        codes = src.stores_codes
-        if codes and not 1 <= config.adc_bits <= 16:
-            raise CaptureError(
-                f"{cfg_path}: adc_bits = {config.adc_bits} but {paths[0]} holds ADC codes; "
-                "set adc_bits (1..16) or use --units volts"
-            )
-        metadata = {
-            "source_format": "array",
-            "source_files": paths[0].name,
-            "radar_config": cfg_path.name,
-            "axes": options.axes,
-            "units": "codes" if codes else "volts",
-            "channel_order": "mirrored: stored channels reversed" if mirror else "as stored",
-            "time_source": "cycle index * cycle_period_s from 0 (the array carries no time)",
-        }
-        runs: list[tuple[int, int]] = []  # cycles with ADC clipping, as runs (first, last)
-        clipped = 0
+    clipping = _Clipping()
+    with ArraySource(source, options) as src:
+        _check_array_fits(src, config, source, cfg_path)
+        frames = src.shape[0]
+        metadata = _array_metadata(source, cfg_path, options, src.stores_codes, mirror)
         with RecordingWriter(output, config, force=force, metadata=metadata) as writer:
             writer.add_attachment(cfg_path.name, cfg_path.read_bytes(), "application/toml")
-            limit = 2 ** (config.adc_bits - 1)
+            clips = is_integer_format(writer.sample_format)
             for index, stored in enumerate(src.frames()):
                 if on_cycle is not None and index:
                     on_cycle(index, frames)
                 frame = stored[:, ::-1, :] if mirror else stored
                 time_s = index * config.cycle_period_s
-                if not codes:
-                    adc = frame.astype(np.complex64 if src.is_complex else np.float32)
-                    if is_integer_format(writer.sample_format):
-                        n = _clipped_components(adc, volts_per_code(config), limit)
-                        if n:
-                            clipped += n
-                            add_to_runs(runs, index)
-                    writer.write_cycle(index, time_s, adc)
-                    continue
-                parts = np.stack([frame.real, frame.imag], -1) if src.is_complex else frame
-                if (
-                    not np.all(np.mod(parts, 1) == 0)
-                    or parts.min() < -limit
-                    or parts.max() >= limit
-                ):
-                    raise CaptureError(
-                        f"{paths[0]}: frame {index} holds values that are not "
-                        f"{config.adc_bits}-bit integer codes (use --units volts?)"
-                    )
-                if config.adc_bits <= 16:
-                    writer.write_cycle(index, time_s, parts.astype(np.int16))
+                if src.stores_codes:
+                    adc = _checked_codes(frame, config, f"{source}: frame {index}")
                 else:
-                    writer.write_cycle(index, time_s, frame * volts_per_code(config))
+                    adc = frame.astype(np.complex64 if src.is_complex else np.float32)
+                    if clips:
+                        clipping.add(index, adc, config)
+                writer.write_cycle(index, time_s, adc)
             if on_cycle is not None and frames:
                 on_cycle(frames, frames)
-            if runs:
-                per_cycle, fs_v = sample_components(config), config.adc_full_scale_v
-                clipping = (
-                    f"{paths[0]}: {clipping_message(tuple(runs), clipped, frames, per_cycle, fs_v)}"
-                    f"; check adc_full_scale_v in {cfg_path} or --units"
-                )
-                if strict:
-                    raise CaptureError(f"{clipping}; not written (--strict)")
-    if runs:
-        warnings.warn(clipping, ClippingWarning, stacklevel=3)
+            if clipping.runs and strict:
+                message = clipping.message(source, cfg_path, frames, config)
+                raise CaptureError(f"{message}; not written (--strict)")
+    if clipping.runs:
+        warnings.warn(
+            clipping.message(source, cfg_path, frames, config), ClippingWarning, stacklevel=3
+        )
     return RecordResult(
         output=output,
         source_format="array",
@@ -527,3 +534,52 @@ def _record_array(
         config=config,
         mirrored=mirror,
     )
+
+
+def _check_array_fits(src: ArraySource, config: RadarConfig, source: Path, cfg_path: Path) -> None:
+    """CaptureError unless the array's frames, sample kind and units fit the radar TOML."""
+    _, chirps, channels, samples = src.shape
+    want = (config.chirps_per_cycle, config.num_channels, config.samples_per_chirp)
+    if (chirps, channels, samples) != want:
+        raise CaptureError(
+            f"{source}: frames of (chirp, channel, sample) = {(chirps, channels, samples)} "
+            f"do not match {cfg_path} (chirps_per_cycle, num_channels, samples_per_chirp) "
+            f"= {want}"
+        )
+    if src.is_complex != (config.adc_kind == "complex"):
+        raise CaptureError(
+            f"{source}: {'complex' if src.is_complex else 'real'} samples but {cfg_path} "
+            f"has adc_kind = {config.adc_kind!r}"
+        )
+    if src.stores_codes and not 1 <= config.adc_bits <= 16:
+        raise CaptureError(
+            f"{cfg_path}: adc_bits = {config.adc_bits} but {source} holds ADC codes; "
+            "set adc_bits (1..16) or use --units volts"
+        )
+
+
+def _array_metadata(
+    source: Path, cfg_path: Path, options: ArrayOptions, codes: bool, mirror: bool
+) -> dict[str, str]:
+    """The recording metadata of an array source."""
+    return {
+        "source_format": "array",
+        "source_files": source.name,
+        "radar_config": cfg_path.name,
+        "axes": options.axes,
+        "units": "codes" if codes else "volts",
+        "channel_order": "mirrored: stored channels reversed" if mirror else "as stored",
+        "time_source": "cycle index * cycle_period_s from 0 (the array carries no time)",
+    }
+
+
+def _checked_codes(frame: np.ndarray, config: RadarConfig, where: str) -> np.ndarray:
+    """One frame of ADC codes as int16 ``(N, K, S[, 2])``; CaptureError unless every value
+    is an ``adc_bits``-bit integer code (``adc_bits <= 16``, :func:`_check_array_fits`)."""
+    parts = np.stack([frame.real, frame.imag], -1) if np.iscomplexobj(frame) else frame
+    if not np.all(np.mod(parts, 1) == 0) or code_outside(parts, config.adc_bits) is not None:
+        raise CaptureError(
+            f"{where} holds values that are not "
+            f"{config.adc_bits}-bit integer codes (use --units volts?)"
+        )
+    return parts.astype(np.int16)

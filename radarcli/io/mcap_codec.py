@@ -95,6 +95,22 @@ def volts_per_code(config: RadarConfig) -> float:
     return config.adc_full_scale_v / 2.0 ** (config.adc_bits - 1)
 
 
+def code_range(adc_bits: int) -> tuple[int, int]:
+    """The lowest and highest code of a signed ``adc_bits``-bit ADC: ``-2**(b-1), 2**(b-1) - 1``."""
+    limit = 2 ** (adc_bits - 1)
+    return -limit, limit - 1
+
+
+def code_outside(values: np.ndarray, adc_bits: int) -> Any:
+    """The minimum of ``values`` if below :func:`code_range`, else the maximum if above
+    it, else None (every value is an ``adc_bits``-bit code, or between two)."""
+    lo_code, hi_code = code_range(adc_bits)
+    lo, hi = values.min(), values.max()
+    if lo < lo_code:
+        return lo
+    return hi if hi > hi_code else None
+
+
 def time_to_ns(time_s: float, *, source: str) -> int:
     """Convert a cycle time in seconds to integer nanoseconds (MCAP log time)."""
     if isinstance(time_s, bool) or not isinstance(time_s, int | float | np.floating | np.integer):
@@ -363,13 +379,12 @@ def decode_adc(data: bytes, config: RadarConfig, *, source: str) -> tuple[int, i
         )
     values = np.frombuffer(raw, dtype=scalar)
     if is_integer_format(fmt):
-        limit = 2 ** (config.adc_bits - 1)
-        lo, hi = int(values.min()), int(values.max())
-        if lo < -limit or hi > limit - 1:
-            bad = lo if lo < -limit else hi
+        bad = code_outside(values, config.adc_bits)
+        if bad is not None:
+            lo, hi = code_range(config.adc_bits)
             raise RecordingError(
-                f"{src}: field 'data' holds code {bad} outside the {config.adc_bits}-bit range "
-                f"{-limit}..{limit - 1}"
+                f"{src}: field 'data' holds code {int(bad)} outside the {config.adc_bits}-bit "
+                f"range {lo}..{hi}"
             )
         volts = values.astype(np.float32) * np.float32(volts_per_code(config))
     else:

@@ -71,6 +71,8 @@ from radarcli.io.mcap_codec import (
     SampleFormat,
     check_config_limits,
     check_sample_format,
+    code_outside,
+    code_range,
     decode_adc,
     decode_config,
     decode_truth,
@@ -362,12 +364,11 @@ class RecordingWriter:
                 )
             if adc.dtype == np.int16 and cfg.adc_bits == 16:
                 return adc.astype("<i2", copy=False)  # every int16 is a 16-bit code
-            limit = 2 ** (cfg.adc_bits - 1)
-            lo, hi = int(adc.min()), int(adc.max())
-            if lo < -limit or hi > limit - 1:
+            bad = code_outside(adc, cfg.adc_bits)
+            if bad is not None:
+                lo, hi = code_range(cfg.adc_bits)
                 raise RecordingError(
-                    f"{src}: code {lo if lo < -limit else hi} outside the {cfg.adc_bits}-bit range "
-                    f"{-limit}..{limit - 1}"
+                    f"{src}: code {int(bad)} outside the {cfg.adc_bits}-bit range {lo}..{hi}"
                 )
             return adc.astype("<i2")
         if not np.issubdtype(adc.dtype, np.floating) and not np.iscomplexobj(adc):
@@ -382,9 +383,8 @@ class RecordingWriter:
             raise RecordingError(f"{src}: samples contain NaN or infinity")
         if not is_integer_format(fmt):
             return adc.astype(np.complex64 if is_complex_format(fmt) else np.float32)
-        limit = 2 ** (cfg.adc_bits - 1)
         parts = np.stack([adc.real, adc.imag], axis=-1) if np.iscomplexobj(adc) else adc
-        codes = np.clip(np.rint(parts / volts_per_code(cfg)), -limit, limit - 1)
+        codes = np.clip(np.rint(parts / volts_per_code(cfg)), *code_range(cfg.adc_bits))
         return codes.astype("<i2")
 
     def write_truth(self, index: int, time_s: float, objects: Sequence[TruthObject]) -> None:
