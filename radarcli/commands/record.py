@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from radarcli.commands._record_live import live_options
+
+if TYPE_CHECKING:
+    from radarcli.capture.convert import RecordResult
 
 _DEVICES = ("xwr12xx", "xwr14xx", "xwr16xx", "xwr18xx", "iwr6843", "awr2243")
 
@@ -147,6 +150,11 @@ def command(
             strict=strict,
             on_cycle=bar,
         )
+    click.echo(_summary(result))
+
+
+def _summary(result: RecordResult) -> str:
+    """The one line ``record`` prints: what was written, from what, and what was changed."""
     cfg = result.config
     parts = [
         f"{result.output}: {result.num_cycles} cycles of (N, K, S) = "
@@ -163,4 +171,4 @@ def command(
         parts.append("channel order mirrored")
     if result.lost_packets:
         parts.append(f"{result.lost_packets} lost packets zero-filled")
-    click.echo("; ".join(parts))
+    return "; ".join(parts)
