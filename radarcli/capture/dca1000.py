@@ -30,6 +30,7 @@ import numpy as np
 from radarcli.capture import CaptureWarning
 from radarcli.capture.devices import Lanes, VirtualArray
 from radarcli.capture.tiparams import IqOrder
+from radarcli.checks import invalid
 from radarcli.errors import CaptureError
 
 _SPLIT = re.compile(r"^(?P<stem>.*)_(?P<index>\d+)$")
@@ -59,18 +60,22 @@ class DcaLayout:
     samples_per_chirp: int
 
     def __post_init__(self) -> None:
+        where = "DCA1000 layout"
         if self.lanes not in (2, 4):
-            raise CaptureError(f"DCA1000 layout: lanes = {self.lanes!r} must be 2 or 4")
+            raise invalid(CaptureError, where, "lanes", self.lanes, "must be 2 or 4")
         if self.iq_order not in ("iq", "qi"):
-            raise CaptureError(f"DCA1000 layout: iq_order = {self.iq_order!r} must be 'iq' or 'qi'")
+            raise invalid(CaptureError, where, "iq_order", self.iq_order, "must be 'iq' or 'qi'")
         if self.lanes == 2 and self.is_complex and self.samples_per_chirp % 2:
-            raise CaptureError(
-                f"DCA1000 layout: samples_per_chirp = {self.samples_per_chirp} must be even "
-                "for 2-lane complex data"
+            raise invalid(
+                CaptureError,
+                where,
+                "samples_per_chirp",
+                self.samples_per_chirp,
+                "must be even for 2-lane complex data",
             )
         for name in ("chirps_per_frame", "num_rx", "samples_per_chirp"):
             if getattr(self, name) < 1:
-                raise CaptureError(f"DCA1000 layout: {name} = {getattr(self, name)} must be >= 1")
+                raise invalid(CaptureError, where, name, getattr(self, name), "must be >= 1")
 
     @property
     def words_per_frame(self) -> int:

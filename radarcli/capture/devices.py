@@ -29,6 +29,7 @@ import re
 from dataclasses import dataclass
 from typing import Literal, get_args
 
+from radarcli.checks import invalid
 from radarcli.errors import CaptureError
 
 Lanes = Literal[2, 4]
@@ -63,7 +64,9 @@ class DeviceFamily:
 
     def __post_init__(self) -> None:
         if self.lanes not in get_args(Lanes):
-            raise CaptureError(f"device {self.name}: lanes = {self.lanes!r} must be 2 or 4")
+            raise invalid(
+                CaptureError, f"device {self.name}", "lanes", self.lanes, "must be 2 or 4"
+            )
         if not self.tx_positions or not self.rx_positions:
             raise CaptureError(f"device {self.name}: needs at least one TX and one RX position")
 

@@ -35,6 +35,7 @@ from radarcli.capture.dca_control import (
     encode_response,
 )
 from radarcli.capture.pcap import PcapStream, scan
+from radarcli.checks import invalid
 from radarcli.errors import CaptureError, UsageError
 
 _PAYLOAD_BYTES = 1456  # what a real board sends (one_frame.pcap)
@@ -85,10 +86,16 @@ class EmulatorConfig:
 
     def __post_init__(self) -> None:
         if self.frame_bytes < 2 or self.frame_bytes % 2:
-            raise CaptureError(f"emulator: frame_bytes = {self.frame_bytes} must be even, >= 2")
+            raise invalid(
+                CaptureError, "emulator", "frame_bytes", self.frame_bytes, "must be even, >= 2"
+            )
         if not 0 < self.payload_bytes <= 8192 or self.payload_bytes % 2:
-            raise CaptureError(
-                f"emulator: payload_bytes = {self.payload_bytes} must be even, 2..8192"
+            raise invalid(
+                CaptureError,
+                "emulator",
+                "payload_bytes",
+                self.payload_bytes,
+                "must be even, 2..8192",
             )
         if not self.rate_bytes_per_s >= 0:
             raise CaptureError(f"--emulate-rate {self.rate_bytes_per_s}: must be >= 0")
