@@ -47,11 +47,12 @@ from radarcli.dsp.covariance import (
 )
 from radarcli.dsp.crb import crb_stochastic_deg
 from radarcli.dsp.doa import DoaPlan, Method
-from radarcli.dsp.gridfree import GridFreeMethod, esprit, root_music
+from radarcli.dsp.gridfree import esprit, root_music
 from radarcli.dsp.order import OrderRule, estimate_num_sources, estimate_num_sources_partial
 from radarcli.dsp.rangefft import range_axis_m, range_fft
 from radarcli.dsp.steering import electrical_angle_rad, steering_matrix
 from radarcli.dsp.tracking import subspace_angle_deg, track_subspace
+from radarcli.options import GridFreeMethod
 
 __all__ = [
     "DoaPlan",

@@ -33,7 +33,7 @@ The roots are the eigenvalues of the companion matrices, batched over bins.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any, get_args
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +42,6 @@ from radarcli.dsp._validate import check_covariance, check_spacing, float_dtype
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.doa import _row_product
 from radarcli.errors import DspError
-from radarcli.options import GridFreeMethod
 
 
 @lru_cache(maxsize=64)
@@ -418,11 +417,3 @@ def _nearest_pairs(u: NDArray[Any], L: NDArray[np.int64]) -> NDArray[np.float64]
         active[rows, j] = False
         mu[:, step] = np.where(step < L, 2.0 * np.arctan(best.real), np.nan)
     return mu
-
-
-def check_method(method: Any) -> GridFreeMethod:
-    """``method`` if it is one of :data:`GridFreeMethod`, else a :class:`DspError`."""
-    if method not in get_args(GridFreeMethod):
-        raise DspError(f"method = {method!r}: must be one of {get_args(GridFreeMethod)}")
-    out: GridFreeMethod = method
-    return out
