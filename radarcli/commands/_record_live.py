@@ -12,6 +12,7 @@ import click
 
 if TYPE_CHECKING:
     from radarcli.capture.live import LiveProgress, LiveResult
+    from radarcli.radar import RadarConfig
 
 _OPTIONS = [
     click.option("--live", is_flag=True, help="Record a TI radar + DCA1000 straight to OUT."),
@@ -135,11 +136,15 @@ def _progress() -> Callable[[LiveProgress], None]:
     return report
 
 
+def cycles_text(output: Path, num_cycles: int, cfg: RadarConfig) -> str:
+    """``<output>: <n> cycles of (N, K, S) = (...)``, how both record summaries begin."""
+    shape = (cfg.chirps_per_cycle, cfg.num_channels, cfg.samples_per_chirp)
+    return f"{output}: {num_cycles} cycles of (N, K, S) = ({', '.join(map(str, shape))})"
+
+
 def summary(r: LiveResult) -> str:
-    cfg = r.config
     parts = [
-        f"{r.output}: {r.num_cycles} cycles of (N, K, S) = "
-        f"({cfg.chirps_per_cycle}, {cfg.num_channels}, {cfg.samples_per_chirp}) live, "
+        f"{cycles_text(r.output, r.num_cycles, r.config)} live, "
         f"device {r.device}, FPGA {r.fpga_version}",
         f"{r.stream_bytes} bytes in {r.duration_s:.1f} s ({r.mb_per_s:.1f} MB/s)",
         f"{r.lost_packets} packets lost",

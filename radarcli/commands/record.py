@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from radarcli.commands._record_live import live_options
+from radarcli.commands._record_live import cycles_text, live_options
 
 if TYPE_CHECKING:
     from radarcli.capture.convert import RecordResult
@@ -157,9 +157,7 @@ def _summary(result: RecordResult) -> str:
     """The one line ``record`` prints: what was written, from what, and what was changed."""
     cfg = result.config
     parts = [
-        f"{result.output}: {result.num_cycles} cycles of (N, K, S) = "
-        f"({cfg.chirps_per_cycle}, {cfg.num_channels}, {cfg.samples_per_chirp}) "
-        f"from {result.source_format}",
+        f"{cycles_text(result.output, result.num_cycles, cfg)} from {result.source_format}",
     ]
     if result.device:
         parts.append(f"device {result.device}")
