@@ -25,6 +25,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Protocol
 
+from radarcli.capture.convert import ti_setup
 from radarcli.capture.dca1000 import ByteStream, Readable, split_files
 from radarcli.capture.dca_control import (
     Command,
@@ -305,8 +306,6 @@ def emulator_config(
     seed: int = 0,
 ) -> EmulatorConfig:
     """The emulator for ``record --live --emulate``: frames of the profile's size."""
-    from radarcli.capture.convert import ti_setup
-
     if not config_path.is_file():
         raise UsageError(f"--config {config_path}: configuration file not found")
     layout = ti_setup(config_path, device, False)[4]

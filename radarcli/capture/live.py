@@ -52,6 +52,7 @@ from radarcli.capture.reassembly import (
 )
 from radarcli.capture.receiver import SLOT_BYTES, Receiver
 from radarcli.errors import CaptureError, UsageError
+from radarcli.io.atomic import atomic_path, check_not_input, check_output
 from radarcli.io.recording import RecordingWriter
 from radarcli.radar import RadarConfig
 
@@ -384,8 +385,6 @@ def _raw_copy(path: Path | None, force: bool) -> Iterator[IO[bytes] | None]:
     if path is None:
         yield None
         return
-    from radarcli.io.atomic import atomic_path
-
     with atomic_path(path, force=force) as tmp, tmp.open("wb") as fh:
         yield fh
 
@@ -395,8 +394,6 @@ def _check_outputs(output: Path, cfg_path: Path, options: LiveOptions, force: bo
         raise UsageError(f"--config {cfg_path}: configuration file not found")
     check_record_output(output, force, [cfg_path])
     if options.raw_copy is not None:
-        from radarcli.io.atomic import check_not_input, check_output
-
         check_not_input(options.raw_copy, [cfg_path, output])
         if options.raw_copy.resolve() == output.resolve():
             raise UsageError(f"--raw-copy {options.raw_copy}: is the output recording")
