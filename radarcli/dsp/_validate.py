@@ -112,3 +112,16 @@ def check_spacing(spacing_wavelengths: Any) -> float:
         limit = "must be finite and > 0"
         raise invalid(DspError, "", "spacing_wavelengths", spacing_wavelengths, limit)
     return d
+
+
+def check_num_sources(num_sources: Any, bins: int, K: int) -> NDArray[np.int64]:
+    """A wave count per bin, ``(bins,)`` int64 in ``0..K-1`` (an int is used for every bin)."""
+    L = np.asarray(num_sources)
+    if not np.issubdtype(L.dtype, np.integer) or L.ndim > 1:
+        raise DspError(f"num_sources = {num_sources!r}: must be an int or int array (bins,)")
+    L = np.broadcast_to(L, (bins,)) if L.ndim == 0 else L
+    if L.shape != (bins,):
+        raise DspError(f"num_sources: shape {L.shape} does not match {bins} bins")
+    if L.size and (L.min() < 0 or L.max() > K - 1):
+        raise DspError(f"num_sources: values {L.min()}..{L.max()} outside 0..K-1 = {K - 1}")
+    return L.astype(np.int64)

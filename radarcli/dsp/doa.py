@@ -23,7 +23,13 @@ from typing import Any, get_args
 import numpy as np
 from numpy.typing import NDArray
 
-from radarcli.dsp._validate import check_azimuth, check_channels, check_covariance, check_spacing
+from radarcli.dsp._validate import (
+    check_azimuth,
+    check_channels,
+    check_covariance,
+    check_num_sources,
+    check_spacing,
+)
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.order import OrderRule, estimate_num_sources, estimate_num_sources_partial
 from radarcli.dsp.peaks import refine_peaks, select_peaks
@@ -224,17 +230,7 @@ class DoaPlan:
     def _override(self, num_sources: Any, bins: int) -> NDArray[np.int64] | None:
         if num_sources is None:
             return None
-        L = np.asarray(num_sources)
-        if not np.issubdtype(L.dtype, np.integer) or L.ndim > 1:
-            raise DspError(f"num_sources = {num_sources!r}: must be an int or int array (bins,)")
-        L = np.broadcast_to(L, (bins,)) if L.ndim == 0 else L
-        if L.shape != (bins,):
-            raise DspError(f"num_sources: shape {L.shape} does not match {bins} bins")
-        if L.size and (L.min() < 0 or L.max() > self.num_channels - 1):
-            raise DspError(
-                f"num_sources: values {L.min()}..{L.max()} outside 0..K-1 = {self.num_channels - 1}"
-            )
-        return L.astype(np.int64)
+        return check_num_sources(num_sources, bins, self.num_channels)
 
     def quadratic_matrix(
         self,

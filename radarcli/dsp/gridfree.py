@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from radarcli.dsp._validate import check_covariance, check_spacing, float_dtype
+from radarcli.dsp._validate import check_covariance, check_num_sources, check_spacing, float_dtype
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.doa import _row_product
 from radarcli.errors import DspError
@@ -56,18 +56,6 @@ def _unitary_selection(K: int, shift: int = 1) -> tuple[NDArray[np.float64], NDA
     k1.setflags(write=False)
     k2.setflags(write=False)
     return k1, k2
-
-
-def _check_sources(num_sources: Any, bins: int, K: int) -> NDArray[np.int64]:
-    L = np.asarray(num_sources)
-    if not np.issubdtype(L.dtype, np.integer) or L.ndim > 1:
-        raise DspError(f"num_sources = {num_sources!r}: must be an int or int array (bins,)")
-    L = np.broadcast_to(L, (bins,)) if L.ndim == 0 else L
-    if L.shape != (bins,):
-        raise DspError(f"num_sources: shape {L.shape} does not match {bins} bins")
-    if L.size and (L.min() < 0 or L.max() > K - 1):
-        raise DspError(f"num_sources: values {L.min()}..{L.max()} outside 0..K-1 = {K - 1}")
-    return L.astype(np.int64)
 
 
 def _columns(L: NDArray[np.int64], max_sources: int | None) -> int:
@@ -137,7 +125,7 @@ def esprit(
     Rc = check_covariance("R", R)
     d = check_spacing(spacing_wavelengths)
     B, K = Rc.shape[:2]
-    L = _check_sources(num_sources, B, K)
+    L = check_num_sources(num_sources, B, K)
     cols = _columns(L, max_sources)
     top = _max_shift(max_shift, K)
     fdt = float_dtype(Rc)
@@ -258,13 +246,7 @@ def _solve_rows(W: NDArray[Any], P: NDArray[Any]) -> NDArray[Any]:
     try:
         return np.linalg.solve(W, PW)
     except np.linalg.LinAlgError:
-        out = np.full(PW.shape, np.nan, dtype=PW.dtype)
-        for i in range(W.shape[0]):
-            try:
-                out[i] = np.linalg.solve(W[i : i + 1], PW[i : i + 1])[0]
-            except np.linalg.LinAlgError:
-                pass
-        return out
+        return _solve_each(W, PW, PW.dtype)
 
 
 def _lstsq(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
@@ -281,13 +263,19 @@ def _lstsq(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
     try:
         return np.linalg.solve(G, H)
     except np.linalg.LinAlgError:  # rare: solve bin by bin, NaN where singular
-        out = np.full(H.shape, np.nan, dtype=np.result_type(G, H))
-        for i in range(G.shape[0]):
-            try:
-                out[i] = np.linalg.solve(G[i : i + 1], H[i : i + 1])[0]
-            except np.linalg.LinAlgError:
-                pass
-        return out
+        return _solve_each(G, H, np.result_type(G, H))
+
+
+def _solve_each(A: NDArray[Any], B: NDArray[Any], dtype: Any) -> NDArray[Any]:
+    """``A X = B`` solved bin by bin (``A`` (n, L, L)), NaN where a bin's ``A`` is singular:
+    the fallback when a batched solve meets one singular bin."""
+    out = np.full(B.shape, np.nan, dtype=dtype)
+    for i in range(A.shape[0]):
+        try:
+            out[i] = np.linalg.solve(A[i : i + 1], B[i : i + 1])[0]
+        except np.linalg.LinAlgError:
+            pass
+    return out
 
 
 @lru_cache(maxsize=32)
@@ -357,7 +345,7 @@ def root_music(
     d = check_spacing(spacing_wavelengths)
     B = c.shape[0]
     K = (c.shape[1] + 1) // 2
-    L = _check_sources(num_sources, B, K)
+    L = check_num_sources(num_sources, B, K)
     cols = _columns(L, max_sources)
     fdt = float_dtype(c)
     out = np.full((B, cols), np.nan, dtype=fdt)
