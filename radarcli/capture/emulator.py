@@ -25,6 +25,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Protocol
 
+from radarcli.capture.convert import ti_setup
 from radarcli.capture.dca1000 import ByteStream, Readable, split_files
 from radarcli.capture.dca_control import (
     Command,
@@ -35,6 +36,7 @@ from radarcli.capture.dca_control import (
     encode_response,
 )
 from radarcli.capture.pcap import PcapStream, scan
+from radarcli.checks import invalid
 from radarcli.errors import CaptureError, UsageError
 
 _PAYLOAD_BYTES = 1456  # what a real board sends (one_frame.pcap)
@@ -85,10 +87,16 @@ class EmulatorConfig:
 
     def __post_init__(self) -> None:
         if self.frame_bytes < 2 or self.frame_bytes % 2:
-            raise CaptureError(f"emulator: frame_bytes = {self.frame_bytes} must be even, >= 2")
+            raise invalid(
+                CaptureError, "emulator", "frame_bytes", self.frame_bytes, "must be even, >= 2"
+            )
         if not 0 < self.payload_bytes <= 8192 or self.payload_bytes % 2:
-            raise CaptureError(
-                f"emulator: payload_bytes = {self.payload_bytes} must be even, 2..8192"
+            raise invalid(
+                CaptureError,
+                "emulator",
+                "payload_bytes",
+                self.payload_bytes,
+                "must be even, 2..8192",
             )
         if not self.rate_bytes_per_s >= 0:
             raise CaptureError(f"--emulate-rate {self.rate_bytes_per_s}: must be >= 0")
@@ -298,8 +306,6 @@ def emulator_config(
     seed: int = 0,
 ) -> EmulatorConfig:
     """The emulator for ``record --live --emulate``: frames of the profile's size."""
-    from radarcli.capture.convert import ti_setup
-
     if not config_path.is_file():
         raise UsageError(f"--config {config_path}: configuration file not found")
     layout = ti_setup(config_path, device, False)[4]

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from radarcli.commands._record_live import live_options
+from radarcli.commands._record_live import cycles_text, live_options
+
+if TYPE_CHECKING:
+    from radarcli.capture.convert import RecordResult
 
 _DEVICES = ("xwr12xx", "xwr14xx", "xwr16xx", "xwr18xx", "iwr6843", "awr2243")
 
@@ -116,10 +119,14 @@ def command(
             raise click.UsageError("--live records from the board: give no SOURCE files")
         run_live(output, config_path, device, mirror, force, live)
         return
-    _check_not_live(sources, live)
+    live_only = [k for k in ("emulate", "frames", "duration", "raw_copy") if live[k] is not None]
+    if live_only:
+        flag = "--" + live_only[0].replace("_", "-")
+        raise click.UsageError(f"{flag} needs --live")
+    if not sources:
+        raise click.UsageError("give SOURCE files to convert (or --live to record from a board)")
     from radarcli.capture.arrays import ArrayOptions
     from radarcli.capture.convert import record_capture
-    from radarcli.commands._feedback import progress
 
     options = ArrayOptions(
         axes=axes,
@@ -127,6 +134,8 @@ def command(
         units=units,  # type: ignore[arg-type]
         uint16_wrapped=uint16_wrapped,
     )
+    from radarcli.commands._feedback import progress
+
     with progress(f"recording {output.name}") as bar:
         result = record_capture(
             sources,
@@ -144,23 +153,11 @@ def command(
     click.echo(_summary(result))
 
 
-def _check_not_live(sources: tuple[Path, ...], live: dict[str, Any]) -> None:
-    """A conversion of files: SOURCE files given, and no live-only option."""
-    live_only = [k for k in ("emulate", "frames", "duration", "raw_copy") if live[k] is not None]
-    if live_only:
-        flag = "--" + live_only[0].replace("_", "-")
-        raise click.UsageError(f"{flag} needs --live")
-    if not sources:
-        raise click.UsageError("give SOURCE files to convert (or --live to record from a board)")
-
-
-def _summary(result: Any) -> str:
-    """The one line ``record`` prints: cycles, shape, source and what was done to them."""
+def _summary(result: RecordResult) -> str:
+    """The one line ``record`` prints: what was written, from what, and what was changed."""
     cfg = result.config
     parts = [
-        f"{result.output}: {result.num_cycles} cycles of (N, K, S) = "
-        f"({cfg.chirps_per_cycle}, {cfg.num_channels}, {cfg.samples_per_chirp}) "
-        f"from {result.source_format}",
+        f"{cycles_text(result.output, result.num_cycles, cfg)} from {result.source_format}",
     ]
     if result.device:
         parts.append(f"device {result.device}")

@@ -115,7 +115,7 @@ def check_spacing(spacing_wavelengths: Any) -> float:
 
 
 def check_num_sources(num_sources: Any, bins: int, K: int) -> NDArray[np.int64]:
-    """A number of waves per bin, ``(bins,)`` int64 in ``0..K-1``, from an int or an array."""
+    """A wave count per bin, ``(bins,)`` int64 in ``0..K-1`` (an int is used for every bin)."""
     L = np.asarray(num_sources)
     if not np.issubdtype(L.dtype, np.integer) or L.ndim > 1:
         raise DspError(f"num_sources = {num_sources!r}: must be an int or int array (bins,)")

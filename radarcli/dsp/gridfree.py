@@ -33,7 +33,7 @@ The roots are the eigenvalues of the companion matrices, batched over bins.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any, get_args
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +42,6 @@ from radarcli.dsp._validate import check_covariance, check_num_sources, check_sp
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.doa import _row_product
 from radarcli.errors import DspError
-from radarcli.options import GridFreeMethod
 
 
 @lru_cache(maxsize=64)
@@ -243,7 +242,11 @@ def _eig_vectors(psi: NDArray[Any]) -> tuple[NDArray[Any], NDArray[Any]]:
 
 def _solve_rows(W: NDArray[Any], P: NDArray[Any]) -> NDArray[Any]:
     """``W^-1 P W`` per bin (n, L, L); NaN where ``W`` is singular (a defective ``Psi_1``)."""
-    return _solve_or_nan(W, P @ W)
+    PW = P @ W
+    try:
+        return np.linalg.solve(W, PW)
+    except np.linalg.LinAlgError:
+        return _solve_each(W, PW, PW.dtype)
 
 
 def _lstsq(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
@@ -257,22 +260,22 @@ def _lstsq(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
     if A.shape[2] == 1:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(G != 0, H / np.where(G != 0, G, 1), np.nan)
-    return _solve_or_nan(G, H)
-
-
-def _solve_or_nan(A: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
-    """Batched ``solve(A, B)``; a bin whose ``A`` is singular gets NaN (rare: then the
-    bins are solved one by one)."""
     try:
-        return np.linalg.solve(A, B)
-    except np.linalg.LinAlgError:
-        out = np.full(B.shape, np.nan, dtype=np.result_type(A, B))
-        for i in range(A.shape[0]):
-            try:
-                out[i] = np.linalg.solve(A[i : i + 1], B[i : i + 1])[0]
-            except np.linalg.LinAlgError:
-                pass
-        return out
+        return np.linalg.solve(G, H)
+    except np.linalg.LinAlgError:  # rare: solve bin by bin, NaN where singular
+        return _solve_each(G, H, np.result_type(G, H))
+
+
+def _solve_each(A: NDArray[Any], B: NDArray[Any], dtype: Any) -> NDArray[Any]:
+    """``A X = B`` solved bin by bin (``A`` (n, L, L)), NaN where a bin's ``A`` is singular:
+    the fallback when a batched solve meets one singular bin."""
+    out = np.full(B.shape, np.nan, dtype=dtype)
+    for i in range(A.shape[0]):
+        try:
+            out[i] = np.linalg.solve(A[i : i + 1], B[i : i + 1])[0]
+        except np.linalg.LinAlgError:
+            pass
+    return out
 
 
 @lru_cache(maxsize=32)
@@ -402,11 +405,3 @@ def _nearest_pairs(u: NDArray[Any], L: NDArray[np.int64]) -> NDArray[np.float64]
         active[rows, j] = False
         mu[:, step] = np.where(step < L, 2.0 * np.arctan(best.real), np.nan)
     return mu
-
-
-def check_method(method: Any) -> GridFreeMethod:
-    """``method`` if it is one of :data:`GridFreeMethod`, else a :class:`DspError`."""
-    if method not in get_args(GridFreeMethod):
-        raise DspError(f"method = {method!r}: must be one of {get_args(GridFreeMethod)}")
-    out: GridFreeMethod = method
-    return out
