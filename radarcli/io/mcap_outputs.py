@@ -192,24 +192,21 @@ def cycles(path: Path) -> NDArray[np.int64]:
     return np.asarray(found, dtype=np.int64)
 
 
+def _table(
+    path: Path, select: CycleSelection, topic: str, key: str, fields: Any
+) -> Iterator[Columns]:
+    """The columns of the rows under ``key`` of each ``topic`` message."""
+    return blocks(path, topic, select, lambda obj: _rows(path, topic, obj, key, fields))
+
+
 def targets(path: Path, select: CycleSelection) -> Iterator[Columns]:
     """Target columns of ``/radar/targets``."""
-    return blocks(
-        path,
-        TARGETS_TOPIC,
-        select,
-        lambda obj: _rows(path, TARGETS_TOPIC, obj, "targets", _MCAP_TARGET_FIELDS),
-    )
+    return _table(path, select, TARGETS_TOPIC, "targets", _MCAP_TARGET_FIELDS)
 
 
 def truth(path: Path, select: CycleSelection) -> Iterator[Columns]:
     """Ground-truth columns of ``/ground_truth/targets``."""
-    return blocks(
-        path,
-        TRUTH_TOPIC,
-        select,
-        lambda obj: _rows(path, TRUTH_TOPIC, obj, "objects", _MCAP_TRUTH_FIELDS),
-    )
+    return _table(path, select, TRUTH_TOPIC, "objects", _MCAP_TRUTH_FIELDS)
 
 
 def tracks(path: Path, select: CycleSelection) -> Iterator[Columns]:
