@@ -11,6 +11,7 @@ cycle, as the simulator makes it and recordings and outputs carry it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -191,6 +192,20 @@ class TrackList:
 
     def as_dict(self) -> dict[str, NDArray[np.generic]]:
         return {name: getattr(self, name) for name in TRACK_FIELDS}
+
+    def confirmed(self) -> TrackList:
+        """The rows of confirmed and coasting tracks (status >= 1), as copies."""
+        keep = self.status >= TRACK_CONFIRMED
+        return TrackList(**{name: getattr(self, name)[keep] for name in TRACK_FIELDS})
+
+    @staticmethod
+    def concatenate(parts: Sequence[TrackList]) -> TrackList:
+        """The rows of ``parts`` one after the other (e.g. the cycles of a recording)."""
+        if not parts:
+            return TrackList.empty()
+        return TrackList(
+            **{name: np.concatenate([getattr(p, name) for p in parts]) for name in TRACK_FIELDS}
+        )
 
 
 #: The numeric fields of :class:`TruthObject`, in order.

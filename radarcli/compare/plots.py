@@ -207,7 +207,7 @@ def plot_track_ids(c: Comparison, path: Path, *, force: bool = False) -> Path:
         ids = np.unique(tp.track_id).tolist()
         for k, tid in enumerate(ids):
             sel = tp.track_id == tid
-            x, y, t = tp.x_m[sel], tp.y_m[sel], tp.time_s[sel]
+            x, y, t = tp.x[sel], tp.y[sel], tp.time[sel]
             colour = f"C{k % 10}"
             ax.plot(y, x, "-", color=colour, linewidth=1.6, zorder=2)
             whole = np.flatnonzero(np.diff(np.floor(t - t0), prepend=-1.0) > 0)

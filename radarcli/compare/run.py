@@ -35,6 +35,7 @@ from radarcli.compare.metrics import (
 from radarcli.compare.track_metrics import TrackingMetrics, TrackScorer
 from radarcli.errors import RadarcliError, RecordingError, UsageError, with_context
 from radarcli.pipeline_config import PRESETS, PipelineConfig
+from radarcli.products import TrackList
 
 
 def load_pipelines(specs: Sequence[str]) -> tuple[PipelineConfig, ...]:
@@ -63,34 +64,6 @@ def load_pipelines(specs: Sequence[str]) -> tuple[PipelineConfig, ...]:
 
 
 @dataclass(frozen=True)
-class TrackPoints:
-    """Confirmed tracks (status confirmed or coasting) of every cycle, parallel (P,) arrays."""
-
-    time_s: NDArray[np.float64]
-    track_id: NDArray[np.int64]
-    x_m: NDArray[np.float64]
-    y_m: NDArray[np.float64]
-
-    @staticmethod
-    def of(tracks: Any) -> TrackPoints:
-        """The confirmed tracks of one cycle's :class:`~radarcli.products.TrackList` (copies)."""
-        k = tracks.status >= 1
-        return TrackPoints(tracks.time[k], tracks.track_id[k], tracks.x[k], tracks.y[k])
-
-    @staticmethod
-    def concatenate(parts: Sequence[TrackPoints]) -> TrackPoints:
-        def cat(name: str, dtype: Any) -> NDArray[Any]:
-            return np.concatenate([np.zeros(0, dtype)] + [getattr(p, name) for p in parts])
-
-        return TrackPoints(
-            cat("time_s", np.float64),
-            cat("track_id", np.int64),
-            cat("x_m", np.float64),
-            cat("y_m", np.float64),
-        )
-
-
-@dataclass(frozen=True)
 class PipelineRun:
     """One pipeline over the recording.
 
@@ -106,8 +79,8 @@ class PipelineRun:
         Every target of every cycle: forward and left position (m).
     tracking : TrackingMetrics or None
         The tracks against the truth; None without truth or with ``tracker = "none"``.
-    tracks : TrackPoints
-        The confirmed tracks of every cycle (for the Fig. 8 picture).
+    tracks : TrackList
+        The confirmed and coasting tracks of every cycle (for the Fig. 8 picture).
     target_time_s : ndarray, shape (targets,), float64
         Each target's cycle time (s, as recorded).
     """
@@ -120,7 +93,7 @@ class PipelineRun:
     target_x_m: NDArray[np.float64]
     target_y_m: NDArray[np.float64]
     tracking: TrackingMetrics | None = None
-    tracks: TrackPoints | None = None
+    tracks: TrackList | None = None
     target_time_s: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
@@ -254,7 +227,7 @@ class _Run:
     x_m: list[NDArray[np.float64]] = field(default_factory=list)
     y_m: list[NDArray[np.float64]] = field(default_factory=list)
     time_s: list[NDArray[np.float64]] = field(default_factory=list)
-    tracks: list[TrackPoints] = field(default_factory=list)
+    tracks: list[TrackList] = field(default_factory=list)
 
     def step(self, cyc: Any, path: str | Path) -> Any:
         """Run one cycle (timed) and keep its targets and confirmed tracks."""
@@ -269,7 +242,7 @@ class _Run:
         self.x_m.append(res.targets.x)
         self.y_m.append(res.targets.y)
         self.time_s.append(np.full(len(res.targets), cyc.time_s))
-        self.tracks.append(TrackPoints.of(res.tracks))
+        self.tracks.append(res.tracks.confirmed())
         return res
 
     def result(self, cycles: int, has_truth: bool, range_resolution_m: float) -> PipelineRun:
@@ -285,7 +258,7 @@ class _Run:
             tracking=self.scorer.result()
             if has_truth and config.tracking.tracker != "none"
             else None,
-            tracks=TrackPoints.concatenate(self.tracks),
+            tracks=TrackList.concatenate(self.tracks),
             target_time_s=np.concatenate(self.time_s).astype(np.float64),
         )
 
