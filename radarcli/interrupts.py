@@ -19,6 +19,7 @@ from types import FrameType
 
 _pending: list[int] = []
 _depth = 0
+_shield = 0
 
 
 class Interrupted(KeyboardInterrupt):
@@ -34,6 +35,10 @@ class Interrupted(KeyboardInterrupt):
 
 
 def _handler(signum: int, frame: FrameType | None) -> None:
+    if _shield > 0:
+        if not _pending:
+            _pending.append(signum)
+        return
     if _depth > 0 and not _pending:
         _pending.append(signum)
         return
@@ -58,6 +63,21 @@ def deferred() -> Iterator[None]:
     finally:
         _depth -= 1
     check()
+
+
+@contextlib.contextmanager
+def shielded() -> Iterator[None]:
+    """Within the block no signal interrupts: each is only noted for :func:`take_pending`
+    (a live recording stops on the first and must still finish its file when a second one
+    comes while it does). Signals not taken by the end of the block are dropped."""
+    global _shield
+    _shield += 1
+    try:
+        yield
+    finally:
+        _shield -= 1
+        if not _shield:
+            _pending.clear()
 
 
 def take_pending() -> int | None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import enum
 import errno
+import math
 import socket
 import struct
 from dataclasses import dataclass
@@ -154,9 +155,10 @@ def fpga_config_payload(lanes: Lanes) -> bytes:
 
 def packet_delay_payload(delay_us: float) -> bytes:
     """CONFIG_PACKET_DELAY payload: packet size, delay in 8 ns FPGA ticks, reserved."""
+    limit_us = 0xFFFF * _FPGA_CLOCK_NS / 1000
+    if not (math.isfinite(delay_us) and 0 <= delay_us * 1000 / _FPGA_CLOCK_NS < 0xFFFF + 0.5):
+        raise UsageError(f"--packet-delay {delay_us} us: must be 0..{limit_us:g} us")
     ticks = round(delay_us * 1000 / _FPGA_CLOCK_NS)
-    if not 0 <= ticks <= 0xFFFF:
-        raise CaptureError(f"--packet-delay {delay_us} us: must be 0..{0xFFFF * 8 / 1000:g} us")
     return struct.pack("<HHH", PACKET_BYTES, ticks, 0)
 
 

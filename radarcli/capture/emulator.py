@@ -151,6 +151,7 @@ class _Board:
         addr = cfg.address
         self.control = bind_udp(addr.fpga_ip, addr.config_port, "emulator config")
         self.data = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.data.bind((addr.fpga_ip, 0))  # data comes from the board's address, as a real one's
         self.data.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4 * 1024 * 1024)
         self.target = (addr.host_ip, addr.data_port)
         self.chunks: Iterator[bytes] | None = None

@@ -30,7 +30,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 
@@ -38,7 +38,13 @@ from radarcli import interrupts
 from radarcli.capture import CaptureWarning
 from radarcli.capture.convert import check_record_output, ti_metadata, ti_setup
 from radarcli.capture.dca1000 import DcaLayout, decode_frame_codes, frame_to_cycle
-from radarcli.capture.dca_control import Command, DcaAddress, DcaControl, bind_udp
+from radarcli.capture.dca_control import (
+    Command,
+    DcaAddress,
+    DcaControl,
+    bind_udp,
+    packet_delay_payload,
+)
 from radarcli.capture.devices import VirtualArray
 from radarcli.capture.radar_serial import RadarCli, open_serial, profile_commands
 from radarcli.capture.reassembly import (
@@ -112,6 +118,7 @@ class LiveOptions:
             raise UsageError(f"--frames {self.frames}: must be >= 1")
         if self.duration_s is not None and not self.duration_s > 0:
             raise UsageError(f"--duration {self.duration_s}: must be > 0 s")
+        packet_delay_payload(self.packet_delay_us)  # a bad delay fails before the board is used
         if not self.data_timeout_s > 0:
             raise UsageError(f"data_timeout_s = {self.data_timeout_s}: must be > 0 s")
         if self.ring_packets < 64 or self.reorder_window < 0:
@@ -148,6 +155,9 @@ class LiveResult:
     stream_bytes : int
         ADC bytes reassembled (lost ones included).
     received_packets, lost_packets, lost_bytes, late_packets, reordered_packets : int
+    ignored_datagrams : int
+        Datagrams on the data port from another address than the board's, or there
+        before record start (a previous session's), dropped.
     zero_filled_cycles : str
         Flagged cycles as runs (``"3 5-7"``, ``"none"``).
     fpga_version : str
@@ -166,6 +176,7 @@ class LiveResult:
     lost_bytes: int
     late_packets: int
     reordered_packets: int
+    ignored_datagrams: int
     zero_filled_cycles: str
     fpga_version: str
     duration_s: float
@@ -266,6 +277,22 @@ class _Session:
     deadline: float | None
     start: float
     last_data: float
+    stale: int = 0  # datagrams in the socket before record start (discarded)
+
+
+def _discard_stale(rx: Receiver, quiet_s: float = 0.05, limit_s: float = 1.0) -> int:
+    """Drop what reached the data port before record start (a previous session's packets
+    still in the socket buffer): wait until nothing arrives for ``quiet_s``, at most
+    ``limit_s``; return how many datagrams were dropped."""
+    end = time.monotonic() + limit_s
+    head = rx.head
+    while time.monotonic() < end:
+        time.sleep(quiet_s)
+        if rx.head == head:
+            break
+        head = rx.head
+    rx.tail = head
+    return head
 
 
 def _drain(s: _Session) -> bool:
@@ -352,7 +379,9 @@ def _loop(s: _Session, timeout_s: float, on_progress: Callable[[LiveProgress], N
         if _drain(s):
             return f"{s.sink.count} cycles"
         if s.rx.error is not None:
-            raise CaptureError(f"data port: receive failed: {s.rx.error}")
+            if s.sink.count == 0:
+                raise CaptureError(f"data port: receive failed: {s.rx.error}")
+            return f"receive failed: {s.rx.error}"  # the cycles so far are kept
         now = time.monotonic()
         signum = interrupts.take_pending()
         if signum is not None:
@@ -443,7 +472,7 @@ def _session(
     )
     now = time.monotonic()
     deadline = None if options.duration_s is None else now + options.duration_s
-    rx = Receiver(sock, options.ring_packets)
+    rx = Receiver(sock, options.ring_packets, addr.fpga_ip)
     frames = FrameAssembler(layout.bytes_per_frame)
     return _Session(rx, stream, frames, sink, limit, deadline, now, now)
 
@@ -459,16 +488,16 @@ def _run_capture(
     """Record start, radar start, the loop; radar and record stopped whatever happens."""
     try:
         s.rx.start()
+        s.stale = _discard_stale(s.rx)
         control.step(Command.RECORD_START)
         s.start = s.last_data = time.monotonic()  # durations count from record start
         if options.duration_s is not None:
             s.deadline = s.start + options.duration_s
         if radar is not None:
             radar.configure(commands)
-        with interrupts.deferred():
-            reason = _loop(s, options.data_timeout_s, on_progress)
-            if s.limit is None or s.sink.count < s.limit:
-                _flush(s)
+        reason = _loop(s, options.data_timeout_s, on_progress)  # signals: see record_live
+        if s.limit is None or s.sink.count < s.limit:
+            _flush(s)
     finally:
         if radar is not None:
             radar.stop()
@@ -514,8 +543,33 @@ def record_live(
     output, cfg_path = Path(output), Path(config_path)
     _check_outputs(output, cfg_path, options, force)
     family, profile, config, array_, layout = ti_setup(cfg_path, device, mirror)
+    if options.frames and profile.num_frames and options.frames > profile.num_frames:
+        raise UsageError(
+            f"--frames {options.frames}: the profile {cfg_path} has numFrames = "
+            f"{profile.num_frames} (the radar stops after them; numFrames 0 runs until stopped)"
+        )
     limit = options.frames or (profile.num_frames or None)
     commands = profile_commands(cfg_path) if options.radar_port else []
+    # Signals never interrupt from here: the capture loop stops at the first one, and a
+    # second one while the board is stopped and the file finished must not lose the file.
+    with interrupts.shielded():
+        return _record(output, cfg_path, options, (family, profile, config, array_, layout),
+                       limit, commands, force, mirror, on_progress)  # fmt: skip
+
+
+def _record(
+    output: Path,
+    cfg_path: Path,
+    options: LiveOptions,
+    setup: tuple[Any, Any, RadarConfig, VirtualArray, DcaLayout],
+    limit: int | None,
+    commands: list[str],
+    force: bool,
+    mirror: bool,
+    on_progress: Callable[[LiveProgress], None] | None,
+) -> LiveResult:
+    """:func:`record_live` once the arguments are checked: the board, the loop, the file."""
+    family, profile, config, array_, layout = setup
     addr = options.address
     with contextlib.ExitStack() as stack:
         sock = bind_udp(addr.host_ip, addr.data_port, "data", rcvbuf_bytes=options.rcvbuf_bytes)
@@ -570,6 +624,7 @@ def _result(
         lost_bytes=stats.lost_bytes,
         late_packets=stats.late_packets,
         reordered_packets=stats.reordered_packets,
+        ignored_datagrams=s.stale + s.rx.foreign,
         zero_filled_cycles=runs_text(s.sink.flagged),
         fpga_version=version,
         duration_s=duration_s,
@@ -587,5 +642,6 @@ def _final_metadata(r: LiveResult) -> dict[str, str]:
         "lost_bytes": str(r.lost_bytes),
         "late_packets": str(r.late_packets),
         "reordered_packets": str(r.reordered_packets),
+        "ignored_datagrams": str(r.ignored_datagrams),
         "zero_filled_cycles": r.zero_filled_cycles,
     }

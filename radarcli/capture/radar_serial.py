@@ -25,6 +25,8 @@ class SerialPort(Protocol):
 
     def readline(self) -> bytes: ...
 
+    def reset_input_buffer(self) -> None: ...
+
     def close(self) -> None: ...
 
 
@@ -88,6 +90,9 @@ class RadarCli:
         )
 
     def configure(self, commands: Sequence[str]) -> None:
+        """Send each command in turn; what the port held before (a previous session's
+        answers) is dropped first, so each answer is read after its own command."""
+        self.port.reset_input_buffer()
         for command in commands:
             self.send(command)
 

@@ -310,6 +310,8 @@ def _plan_outputs(paths: list[str], output_arg: str | None, fmt: str, keep_tree:
 
     if output_arg is None:
         raise UsageError("process: -o/--output is required")
+    if not output_arg.strip():
+        raise UsageError("process: -o/--output '' is empty (an unset shell variable?)")
     output = Path(output_arg)
     to_dir = len(paths) > 1 or output.is_dir() or output_arg.endswith(("/", os.sep))
     if not to_dir:

@@ -146,3 +146,116 @@ def test_duration_stops_the_capture_with_complete_cycles(tmp_path: Path) -> None
     assert idx == list(range(result.num_cycles))
     _, exact, _ = cycles(_exact_recording(tmp_path, source, cfg))
     assert all(np.array_equal(got[i], exact[i % 10]) for i in range(len(idx)))  # repeated
+
+
+def test_datagrams_from_another_address_are_dropped_and_counted(tmp_path: Path) -> None:
+    """A stray sender on the data port (here 127.0.0.1; the board is 127.0.0.2) neither
+    stops the recording nor adds cycles: its datagrams are dropped and counted."""
+    import socket
+    import threading
+
+    source, cfg = make_capture(tmp_path)
+    addr = address()
+    out = tmp_path / "live.mcap"
+    stop = threading.Event()
+    junk = [bytes(200), (100001).to_bytes(4, "little") + (100000 * 1000).to_bytes(6, "little")]
+
+    def stray() -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind(("127.0.0.1", 0))
+            while not stop.is_set():
+                for data in junk:
+                    sock.sendto(data + bytes(1456), (addr.host_ip, addr.data_port))
+                stop.wait(0.002)
+
+    sender = threading.Thread(target=stray, daemon=True)
+    with board(source, addr, repeat=False, rate_bytes_per_s=5e6):
+        sender.start()
+        try:
+            result = record_live(cfg, out, LiveOptions(address=addr, frames=FRAMES))
+        finally:
+            stop.set()
+            sender.join(5)
+    want = tmp_path / "file.mcap"
+    record_capture([source], want, config_path=cfg)
+    _, got, meta = cycles(out)
+    _, wanted, _ = cycles(want)
+    assert np.array_equal(got, wanted)
+    assert result.lost_packets == 0 and result.reordered_packets == 0
+    assert result.ignored_datagrams > 0 and meta["ignored_datagrams"] == str(
+        result.ignored_datagrams
+    )
+
+
+def test_a_signal_while_the_recording_is_finished_keeps_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C or SIGTERM after the loop has stopped (here while the last cycles are
+    written) must not delete the recording: the file is finished, every cycle in it."""
+    import os
+    import signal
+
+    from radarcli import interrupts
+    from radarcli.capture import live
+
+    close = live._CycleSink.close
+
+    def close_with_a_signal(self: live._CycleSink) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        close(self)
+
+    monkeypatch.setattr(live._CycleSink, "close", close_with_a_signal)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    interrupts.install()
+    try:
+        source, cfg = make_capture(tmp_path)
+        result, out = _live(tmp_path, source, cfg, FRAMES, repeat=False)
+    finally:
+        for s, h in handlers.items():
+            signal.signal(s, h)
+    idx, _, _ = cycles(out)
+    assert result.num_cycles == FRAMES and idx == list(range(FRAMES))
+    assert interrupts.take_pending() is None  # dropped with the shield
+
+
+def test_a_ring_that_does_not_fit_in_shared_memory_is_one_line_at_the_start(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+    import os
+
+    from radarcli.errors import CaptureError
+
+    def full(fd: int, offset: int, size: int) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "posix_fallocate", full)
+    source, cfg = make_capture(tmp_path)
+    out = tmp_path / "live.mcap"
+    with pytest.raises(CaptureError, match=r"receive ring \(\d+ MiB\) does not fit in /dev/shm"):
+        _live(tmp_path, source, cfg, FRAMES, repeat=False)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("delay", [float("nan"), float("inf"), -1.0, 600.0])
+def test_an_impossible_packet_delay_is_a_usage_error(delay: float) -> None:
+    from radarcli.errors import UsageError
+
+    with pytest.raises(UsageError, match="--packet-delay"):
+        LiveOptions(packet_delay_us=delay)
+
+
+def test_more_frames_than_the_profile_sends_is_a_usage_error(tmp_path: Path) -> None:
+    """The radar stops after numFrames; a longer --frames could only be met by repeating
+    (the emulator), and its raw copy would not match the profile on import."""
+    import dataclasses
+
+    from _live_helpers import SETUP
+
+    from radarcli.errors import UsageError
+
+    cfg = tmp_path / "profile.cfg"
+    cfg.write_text(dataclasses.replace(SETUP, frames=8).cfg_text())
+    with pytest.raises(UsageError, match=r"--frames 20: the profile .* numFrames = 8"):
+        record_live(cfg, tmp_path / "live.mcap", LiveOptions(address=address(), frames=20))
+    assert not (tmp_path / "live.mcap").exists()

@@ -202,8 +202,21 @@ class _FakePort:
     def readline(self) -> bytes:
         return self.lines.pop(0) if self.lines else b""
 
+    def reset_input_buffer(self) -> None:
+        self.lines.clear()
+
     def close(self) -> None:
         self.closed = True
+
+
+def test_radar_cli_drops_a_previous_sessions_answers_first(tmp_path: Path) -> None:
+    """A stale "Done" in the port must not make each command read the previous answer
+    (the last one, sensorStart's error, would then go unread)."""
+    _, cfg = make_capture(tmp_path, frames=1)
+    port = _FakePort({"sensorStart": [b"Error -1\r\n"]})
+    port.lines.append(b"Done\r\n")  # left over from a previous session
+    with pytest.raises(CaptureError, match="refused 'sensorStart': Error -1"):
+        RadarCli(port, "/dev/fake", 1.0).configure(profile_commands(cfg))
 
 
 def test_radar_cli_sends_the_profile_and_checks_done(tmp_path: Path) -> None:

@@ -79,3 +79,16 @@ def test_same_name_in_two_folders_needs_keep_tree(synthetic_recording, tmp_path)
     got = sorted(str(p.relative_to(out)) for p in out.rglob("*.h5"))
     assert got == ["day1/run.h5", "day2/late/run.h5"]
     assert [p.read_bytes() for p in map(Path, ins)] == [synthetic_recording.path.read_bytes()] * 2
+
+
+def test_an_empty_output_is_a_usage_error_not_the_current_folder(
+    synthetic_recording, tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    res = _process(str(synthetic_recording.path), "-o", "")
+    assert res.exit_code == 2
+    assert (
+        res.stderr
+        == "radarcli: error: process: -o/--output '' is empty (an unset shell variable?)\n"
+    )
+    assert not list(tmp_path.glob("*.h5"))
