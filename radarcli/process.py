@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -174,6 +175,23 @@ def _writer(
     return McapProductWriter, {"colour_scale": scale, "host_speed_mps": _host_speed_mps(metadata)}
 
 
+class ZeroFilledCyclesWarning(UserWarning):
+    """The recording flags cycles whose samples were partly zero-filled (lost packets)."""
+
+
+def _warn_zero_filled(path: str | Path, metadata: dict[str, str]) -> None:
+    """One warning when ``record`` flagged zero-filled cycles (its ``zero_filled_cycles``):
+    their spectra and targets are not to be trusted, and nothing else in the output says so."""
+    runs = metadata.get("zero_filled_cycles", "none")
+    if runs and runs != "none":
+        warnings.warn(
+            f"{path}: cycles {runs} were partly zero-filled when recorded (lost packets); "
+            "their targets may be spurious",
+            ZeroFilledCyclesWarning,
+            stacklevel=3,
+        )
+
+
 def process_recording(
     input_path: str | Path,
     output_path: str | Path,
@@ -207,6 +225,7 @@ def process_recording(
     check_not_input(output_path, [input_path])
     t0 = time.perf_counter()
     with open_recording(input_path, strict=strict) as rec:
+        _warn_zero_filled(input_path, rec.metadata)
         try:
             pipeline = Pipeline(rec.config, config, image=image)
         except RadarcliError as err:

@@ -76,12 +76,13 @@ def write_synthetic_recording(
     index_step: int = 1,
     sample_format: str | None = None,
     chunk_size_bytes: int = 1024 * 1024,
+    extra_metadata: dict[str, str] | None = None,
 ) -> SyntheticRecording:
     """Write a seeded random recording; see the module docstring."""
     cfg = config or small_radar_config()
     rng = np.random.default_rng(seed)
     shape = (cfg.chirps_per_cycle, cfg.num_channels, cfg.samples_per_chirp)
-    metadata = {"scenario": "synthetic-noise", "seed": str(seed)}
+    metadata = {"scenario": "synthetic-noise", "seed": str(seed), **(extra_metadata or {})}
     indices, times, adcs, truths = [], [], [], []
     with RecordingWriter(
         path,

@@ -52,10 +52,15 @@ class ArrayOptions:
 
     def __post_init__(self) -> None:
         names = self.axis_list
-        if sorted(set(names)) != sorted(names) or not set(names) <= set(AXIS_NAMES):
+        unknown = [n for n in names if n not in AXIS_NAMES]
+        if unknown:
             raise UsageError(
-                f"--axes {self.axes!r}: names must be distinct, from {', '.join(AXIS_NAMES)}"
+                f"--axes {self.axes!r}: unknown axis {unknown[0]!r} (the names are "
+                f"{', '.join(AXIS_NAMES)})"
             )
+        if len(set(names)) != len(names):
+            twice = next(n for n in names if names.count(n) > 1)
+            raise UsageError(f"--axes {self.axes!r}: axis {twice!r} named twice")
         missing = {"chirp", "channel", "sample"} - set(names)
         if missing:
             raise UsageError(f"--axes {self.axes!r}: missing axis {sorted(missing)[0]!r}")

@@ -278,6 +278,7 @@ class _Session:
     start: float
     last_data: float
     stale: int = 0  # datagrams in the socket before record start (discarded)
+    end: float = 0.0  # when the loop stopped (the board and radar stop after it)
 
 
 def _discard_stale(rx: Receiver, quiet_s: float = 0.05, limit_s: float = 1.0) -> int:
@@ -496,6 +497,7 @@ def _run_capture(
         if radar is not None:
             radar.configure(commands)
         reason = _loop(s, options.data_timeout_s, on_progress)  # signals: see record_live
+        s.end = time.monotonic()
         if s.limit is None or s.sink.count < s.limit:
             _flush(s)
     finally:
@@ -594,7 +596,7 @@ def _record(
         stack.callback(sink.abandon)  # on an error, before the writer removes its file
         s = _session(sock, options, layout, sink, limit)
         reason = _run_capture(s, control, radar, commands, options, on_progress)
-        duration = time.monotonic() - s.start
+        duration = s.end - s.start
         sink.close()
         if sink.count == 0:
             raise CaptureError(f"no complete cycle received ({reason}): nothing written")

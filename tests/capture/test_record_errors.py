@@ -231,6 +231,12 @@ def _usage_case(tmp_path: Path, case: str) -> tuple[list[str], str]:
                           "output directory"),
         "bad-axes": (["record", str(npy), "-o", out, "--config", str(toml), "--axes", "chirp"],
                      "--axes 'chirp': missing axis"),
+        "axes-typo": (["record", str(npy), "-o", out, "--config", str(toml),
+                       "--axes", "frame,chirp,chanel,sample"],
+                      "--axes 'frame,chirp,chanel,sample': unknown axis 'chanel' (the names are"),
+        "axes-twice": (["record", str(npy), "-o", out, "--config", str(toml),
+                        "--axes", "chirp,chirp,channel,sample"],
+                       "--axes 'chirp,chirp,channel,sample': axis 'chirp' named twice"),
     }  # fmt: skip
     return cases[case]
 
@@ -249,6 +255,8 @@ def _usage_case(tmp_path: Path, case: str) -> tuple[list[str], str]:
         "no-device-family",
         "no-output-dir",
         "bad-axes",
+        "axes-typo",
+        "axes-twice",
     ],
 )
 def test_command_line_mistakes_exit_2_with_one_line(tmp_path: Path, case: str) -> None:

@@ -293,3 +293,22 @@ def test_full_disk_names_the_output(full_disk: Path, drive: list[Path], tmp_path
     assert f"radarcli: error: {rec}: cannot write the " in err and "No space left" in err
     assert "file system error" not in err
     assert sorted(p.name for p in full_disk.iterdir()) == ["filler"]
+
+
+def test_cycles_flagged_zero_filled_by_record_are_named_once_when_processed(
+    make_recording, tmp_path
+):
+    """``record`` flags the cycles it zero-filled for lost packets (metadata
+    ``zero_filled_cycles``); ``process`` says so, once, instead of passing them silently."""
+    import warnings as _warnings
+
+    from radarcli.pipeline_config import preset
+    from radarcli.process import ZeroFilledCyclesWarning, process_recording
+
+    lossy = make_recording("lossy.mcap", extra_metadata={"zero_filled_cycles": "0-1 7"})
+    with pytest.warns(ZeroFilledCyclesWarning, match=r"lossy.mcap: cycles 0-1 7 were partly zero"):
+        process_recording(lossy.path, tmp_path / "o.h5", preset("bf"), image=False)
+    clean = make_recording("clean.mcap", extra_metadata={"zero_filled_cycles": "none"})
+    with _warnings.catch_warnings():
+        _warnings.simplefilter("error")
+        process_recording(clean.path, tmp_path / "c.h5", preset("bf"), image=False)
