@@ -194,11 +194,11 @@ class Pipeline:
         #: (N, K, S) of one ADC cycle.
         self.adc_shape = (radar.chirps_per_cycle, radar.num_channels, radar.samples_per_chirp)
         #: Cycles per :meth:`step_block` call in :func:`radarcli.process.run_pipeline`:
-        #: enough to share the per-call cost (measured on the 256-bin, 401-angle
-        #: bench: 2.7 / 2.45 / 2.2 / 2.05 ms per cycle with images for blocks of
-        #: 4 / 8 / 16 / 32), at most 16 with images and 64 without, and no more
-        #: than fit in ``BLOCK_BYTES`` of working arrays (a TI frame of 128 chirps
-        #: x 8 channels x 512 samples is a block of one or two cycles).
+        #: enough to share numpy's per-call cost over the block (the gain flattens
+        #: beyond about 16 cycles with images; without them the arrays are small),
+        #: at most 16 with images and 64 without, and no more than fit in
+        #: ``BLOCK_BYTES`` of working arrays (a TI frame of 128 chirps x 8 channels
+        #: x 512 samples is a block of one or two cycles).
         self.block_cycles = max(1, min(16 if image else 64, BLOCK_BYTES // self.bytes_per_cycle()))
 
     def bytes_per_cycle(self) -> int:

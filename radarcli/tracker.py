@@ -30,8 +30,8 @@ Per cycle:
    GNN's hard one-to-one decision is what a per-object identity needs (JPDA's
    soft, shared updates pull two tracks together exactly when two cars are
    level, the paper's Fig. 8 case), and it is one small assignment per cycle,
-   which fits the budget of 10 % of ``process`` (about 0.15 ms per cycle on the
-   highway benchmark) where JPDA's hypothesis enumeration does not.
+   where JPDA's hypothesis enumeration would multiply a cost that is already
+   above the 10 % of ``process`` it may take (README, "Speed").
 4. **Update** the assigned tracks (EKF); a target without a
    radial velocity updates range and azimuth only.
 5. **Manage**: a track is *tentative* (status 0) from its birth until it has
@@ -52,12 +52,13 @@ tentative tracks (ids keep counting). Coasting through such a gap would
 predict a car for seconds on a constant-velocity guess and then join it to
 whatever is there.
 
-Why a compact tracker and not Stone Soup as the engine: Stone Soup 1.9.1's
-EKF with ``GNNWith2DAssignment`` takes 14 ms per cycle for 15 tracks and 15
-targets (association and update of Python state objects), this stage 0.155 ms
-(``timeit``, one cycle of :meth:`Tracker.step_block`, same machine), the
-budget being about 0.15 ms. Stone Soup is the independent check in
-``tests/test_tracker.py`` (same assignments and distances on a fixed case).
+Why a compact tracker and not Stone Soup as the engine: Stone Soup's EKF with
+``GNNWith2DAssignment`` works on Python state objects per track and per
+detection, about a hundred times this stage's time per cycle for 15 tracks and
+15 targets when it was measured (issue 14, Stone Soup 1.9.1: 14 ms against
+0.155 ms), where the budget is a tenth of a millisecond. Stone Soup is the
+independent check in ``tests/test_tracker.py`` (same assignments and distances
+on a fixed case).
 
 State (:class:`TrackerState`) is explicit: processing a sequence in two pieces
 with the state carried across equals processing it whole, bit for bit, and a
