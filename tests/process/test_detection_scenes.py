@@ -20,8 +20,6 @@ from radarcli.pipeline_config import preset
 from radarcli.sim.run import simulate_to_file
 from radarcli.sim.scenario import load_scenario
 
-OPENRADAR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "openradar-frames"
-
 
 def _simulate(tmp: Path, name: str, cycles: int | None = None) -> Path:
     scen = load_scenario(name)
@@ -153,25 +151,9 @@ def test_reflector_at_45_deg_on_a_ti_like_radar(tmp_path: Path) -> None:
     assert run.truth.azimuth_rmse_deg <= 1.0
 
 
-def test_real_ti_frame_strongest_reflector_is_one_target(tmp_path: Path) -> None:
+def test_real_ti_frame_strongest_reflector_is_one_target(ti_frame_recording: Path) -> None:
     """The OpenRadar IWR frame (128 chirps, 8 virtual channels): one target at ~5.2 m."""
-    from radarcli.capture.arrays import ArrayOptions
-    from radarcli.capture.convert import record_capture
-
-    src = OPENRADAR / "tdm_mimo_2tx4rx_frame.npy"
-    if not src.is_file():
-        pytest.skip(f"real test data {src} not present (see ../shared/data/README.md)")
-    toml = tmp_path / "ti.toml"
-    toml.write_text(
-        "carrier_hz = 77.42e9\nbandwidth_hz = 3.72e9\nchirp_duration_s = 62e-6\n"
-        "chirp_period_s = 184e-6\nsample_rate_hz = 2.5e6\nsamples_per_chirp = 128\n"
-        "chirps_per_cycle = 128\ncycle_period_s = 0.04\nnum_channels = 8\n"
-        "field_of_view_deg = 60.0\n"
-    )
-    rec_path = tmp_path / "ti.mcap"
-    opts = ArrayOptions(axes="chirp,channel,sample", uint16_wrapped=True)
-    record_capture([src], rec_path, config_path=toml, array_options=opts)
-    with open_recording(rec_path) as rec:
+    with open_recording(ti_frame_recording) as rec:
         pipe = Pipeline(rec.config, preset("proposed"), image=False)
         cyc = next(iter(rec.cycles()))
         result, _ = pipe.step(cyc.index, cyc.time_s, cyc.adc, pipe.initial_state())

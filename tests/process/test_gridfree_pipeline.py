@@ -16,8 +16,6 @@ from radarcli.pipeline_config import apply_overrides, preset
 from radarcli.sim.run import simulate_to_file
 from radarcli.sim.scenario import load_scenario
 
-OPENRADAR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "openradar-frames"
-
 
 @pytest.fixture(scope="module")
 def side_by_side(tmp_path_factory: pytest.TempPathFactory) -> Path:
@@ -81,27 +79,7 @@ def test_image_stays_the_music_spectrum(side_by_side: Path) -> None:
     np.testing.assert_array_equal(images["proposed-root-music"], images["proposed"])
 
 
-def _ti_recording(tmp_path: Path) -> Path:
-    from radarcli.capture.arrays import ArrayOptions
-    from radarcli.capture.convert import record_capture
-
-    src = OPENRADAR / "tdm_mimo_2tx4rx_frame.npy"
-    if not src.is_file():
-        pytest.skip(f"real test data {src} not present (see ../shared/data/README.md)")
-    toml = tmp_path / "ti.toml"
-    toml.write_text(
-        "carrier_hz = 77.42e9\nbandwidth_hz = 3.72e9\nchirp_duration_s = 62e-6\n"
-        "chirp_period_s = 184e-6\nsample_rate_hz = 2.5e6\nsamples_per_chirp = 128\n"
-        "chirps_per_cycle = 128\ncycle_period_s = 0.04\nnum_channels = 8\n"
-        "field_of_view_deg = 60.0\n"
-    )
-    out = tmp_path / "ti.mcap"
-    opts = ArrayOptions(axes="chirp,channel,sample", uint16_wrapped=True)
-    record_capture([src], out, config_path=toml, array_options=opts)
-    return out
-
-
-def test_real_ti_frame_waves_at_bins_59_to_61(tmp_path: Path) -> None:
+def test_real_ti_frame_waves_at_bins_59_to_61(ti_frame_recording: Path) -> None:
     """The uncalibrated TI array: MDL said 5-7 waves at range bins 59-61 (Capon shows two).
 
     The proposed preset reports at most 2 targets there. The order rule itself keeps
@@ -111,8 +89,7 @@ def test_real_ti_frame_waves_at_bins_59_to_61(tmp_path: Path) -> None:
     reflector of bin 107, whose second unitary-domain eigenvalue (-15.5 dB) is the
     forward-backward mirror of the miscalibrated array.
     """
-    path = _ti_recording(tmp_path)
-    with open_recording(path) as rec:
+    with open_recording(ti_frame_recording) as rec:
         cyc = next(iter(rec.cycles()))
         res_m = rec.config.range_resolution_m
         pipe = Pipeline(rec.config, preset("proposed"), image=True)
