@@ -102,6 +102,19 @@ def recording_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         }
 
 
+def warn_if_truncated_output(view: mcap_scan.McapOverview, *, stacklevel: int) -> None:
+    """The warning for a process output cut short (no summary section), with the cycles
+    recovered; ``stacklevel`` as for ``warnings.warn`` from the caller."""
+    if view.truncated:
+        warnings.warn(
+            TruncatedRecordingWarning(
+                f"{view.path}: process output is truncated (no summary section): recovered "
+                f"{view.message_counts.get(TARGETS_TOPIC, 0)} complete cycles"
+            ),
+            stacklevel=stacklevel + 1,
+        )
+
+
 def process_output_info(view: mcap_scan.McapOverview) -> dict[str, Any]:
     """Summarise a ``radarcli process`` MCAP output (from :func:`mcap_scan.overview`).
 
@@ -123,14 +136,7 @@ def process_output_info(view: mcap_scan.McapOverview) -> dict[str, Any]:
         When the ``/radar/pipeline`` message is missing, damaged or not a JSON object.
     """
     path = view.path
-    if view.truncated:
-        warnings.warn(
-            TruncatedRecordingWarning(
-                f"{path}: process output is truncated (no summary section): recovered "
-                f"{view.message_counts.get(TARGETS_TOPIC, 0)} complete cycles"
-            ),
-            stacklevel=3,
-        )
+    warn_if_truncated_output(view, stacklevel=3)
     message = mcap_scan.first_message(view, PIPELINE_TOPIC)
     if message is None:
         which = "complete message" if view.truncated else "message"

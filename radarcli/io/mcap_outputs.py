@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import math
 import struct
-import warnings
 import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -89,21 +88,14 @@ def start_ns(path: Path) -> int:
     what was complete.
     """
     from radarcli.io import mcap_scan
-    from radarcli.io.recording import TruncatedRecordingWarning
+    from radarcli.io.mcap_info import warn_if_truncated_output
 
     view = mcap_scan.overview(path)
     if PIPELINE_TOPIC not in view.topics:
         raise RecordingError(
             f"{path}: channel {PIPELINE_TOPIC} is missing; not a radarcli process output"
         )
-    if view.truncated:
-        warnings.warn(
-            TruncatedRecordingWarning(
-                f"{path}: process output is truncated (no summary section): read up to its "
-                f"last complete message ({view.message_counts.get(TARGETS_TOPIC, 0)} cycles)"
-            ),
-            stacklevel=3,
-        )
+    warn_if_truncated_output(view, stacklevel=3)
     msg = mcap_scan.first_message(view, TARGETS_TOPIC)
     return 0 if msg is None else int(msg.log_time)
 
