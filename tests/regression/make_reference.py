@@ -12,9 +12,16 @@ proposed and conventional presets and writes
   preset the sha256 of every cycle's image (float64 bytes), detected bins, waves and
   tracks;
 - ``reference_targets.npz``: every target list (the fields of ``TargetList``,
-  concatenated over the cycles), keyed ``<scene>/<preset>/<field>``.
+  concatenated over the cycles), keyed ``<scene>/<preset>/<field>``, and every track
+  list, keyed ``<scene>/<preset>/tracks/<field>``;
+- under ``"platform"`` in the JSON, the machine it was made on (:func:`platform_id`).
 
-``test_reference.py`` recomputes both and asserts bit-identity.
+``test_reference.py`` recomputes both and asserts bit-identity on that platform. The
+simulated ADC and truth are bit-identical on any machine; the processing is not: the
+BLAS kernels and NumPy's SIMD loops differ between CPUs (measured: an AMD EPYC against
+the Intel Xeon the reference was first made on gives target azimuths 1e-5 to 7e-4 deg
+apart and two highway targets of 825 that cross a threshold), so on another platform
+the test compares the targets and tracks within tolerances instead (see there).
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import platform
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -50,6 +58,28 @@ PRESETS = ("proposed", "conventional")
 DIGITS = 16
 
 
+def platform_id() -> dict[str, str]:
+    """What decides the last bits of the processing: CPU, NumPy, SciPy and their BLAS."""
+    import scipy
+
+    model = "unknown"
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next(
+                (ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), model
+            )
+    except OSError:
+        pass
+    blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
+    return {
+        "machine": platform.machine(),
+        "cpu": model,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "blas": f"{blas.get('name')} {blas.get('version')}",
+    }
+
+
 def sha(array: Any, dtype: Any = None) -> str:
     """sha256 of an array's bytes (as ``dtype`` if given), C order."""
     a = np.ascontiguousarray(np.asarray(array) if dtype is None else np.asarray(array, dtype))
@@ -75,6 +105,7 @@ def _process(path: Path, name: str) -> tuple[dict[str, list[str]], dict[str, np.
         k: [] for k in ("image", "detected_bins", "num_sources", "tracks")
     }
     blocks: dict[str, list[np.ndarray]] = {f: [] for f in TARGET_FIELDS}
+    blocks.update({f"tracks/{f}": [] for f in TRACK_FIELDS})
     with open_recording(path) as rec:
         pipeline = Pipeline(rec.config, preset(name), image=True)
         for result, _truth, _state in run_pipeline(pipeline, rec.cycles(truth=True)):
@@ -84,6 +115,8 @@ def _process(path: Path, name: str) -> tuple[dict[str, list[str]], dict[str, np.
             hashes["tracks"].append(_tracks_hash(result.tracks))
             for f in TARGET_FIELDS:
                 blocks[f].append(np.asarray(getattr(result.targets, f)))
+            for f in TRACK_FIELDS:
+                blocks[f"tracks/{f}"].append(np.asarray(getattr(result.tracks, f)))
     return hashes, {f: np.concatenate(b) for f, b in blocks.items()}
 
 
@@ -109,6 +142,7 @@ def compute(tmp: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         hashes, arrays = compute(Path(tmp))
+    hashes["platform"] = platform_id()
     JSON_PATH.write_text(json.dumps(hashes, indent=0, sort_keys=True) + "\n")
     np.savez_compressed(NPZ_PATH, **arrays)
     print(f"wrote {JSON_PATH} and {NPZ_PATH}")
