@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import optimize, special, stats
 
+from radarcli.dsp._rows import row_product
 from radarcli.dsp.covariance import unitary_matrix
 from radarcli.dsp.steering import steering_matrix
 from radarcli.errors import DspError
@@ -136,7 +137,8 @@ def beam_power_from_covariance(
     ``matrix`` from :func:`beam_power_matrix` for the covariances' domain. One
     GEMM in the covariances' precision (a float32 quadratic form of a PSD
     matrix is accurate to about 1e-6 of the bin's total power, far below the
-    -13 dB sidelobes of the beam), clipped at 0, returned as float64.
+    -13 dB sidelobes of the beam; its rows independent of the block,
+    :func:`~radarcli.dsp._rows.row_product`), clipped at 0, returned as float64.
     """
     r = np.asarray(covariance)
     b, nb = r.shape[:2]
@@ -147,7 +149,7 @@ def beam_power_from_covariance(
         raise DspError(
             f"covariance {r.shape} does not match a beam matrix of {matrix.shape[0]} rows"
         )
-    p = flat @ matrix.astype(flat.dtype, copy=False)  # (B * bins, J)
+    p = row_product(flat, matrix.astype(flat.dtype, copy=False))  # (B * bins, J)
     np.maximum(p, 0, out=p)
     out: NDArray[np.float64] = p.reshape(b, nb, -1).transpose(0, 2, 1).astype(np.float64)
     return out

@@ -23,6 +23,7 @@ from typing import Any, get_args
 import numpy as np
 from numpy.typing import NDArray
 
+from radarcli.dsp._rows import row_product
 from radarcli.dsp._validate import (
     check_azimuth,
     check_channels,
@@ -63,29 +64,6 @@ def _coefficient_map(K: int, unitary: bool) -> NDArray[np.float64]:
         # t_m = sum_{k-l=m} sum_{p,q} Q[k,p] C[p,q] conj(Q[l,q])
         H[:, m] = np.einsum("kp,kq->pq", Q[rows], Q[rows - m].conj()).reshape(-1)
     return np.concatenate((H.real, H[:, 1:].imag), axis=1)
-
-
-#: Rows per BLAS call in :func:`_row_product`.
-_ROW_CHUNK = 16
-
-
-def _row_product(a: NDArray[Any], b: NDArray[Any]) -> NDArray[Any]:
-    """``a @ b`` for a batch of rows ``a`` (n, k), each row's result independent of n.
-
-    BLAS rounds a row's sums differently depending on the product's shape
-    (OpenBLAS takes gemv for one row, a small-matrix kernel below about 10^6
-    multiply-adds and its blocked gemm above). So the rows go through BLAS in
-    chunks of exactly ``_ROW_CHUNK`` (the last one zero-padded): a bin's
-    spectrum is the same whether it is computed alone, with its cycle or with
-    a block of cycles, which makes block processing bit-identical to cycle by
-    cycle.
-    """
-    n, k = a.shape
-    pad = (-n) % _ROW_CHUNK
-    if pad:
-        a = np.concatenate((a, np.zeros((pad, k), dtype=a.dtype)))
-    out = np.matmul(a.reshape(-1, _ROW_CHUNK, k), b)
-    return out.reshape(n + pad, b.shape[1])[:n]
 
 
 def _basis(mu: NDArray[np.float64], K: int) -> NDArray[np.float64]:
@@ -367,7 +345,7 @@ class DoaPlan:
         fdt = np.float32 if C.dtype in (np.float32, np.complex64) else np.float64
         cmap, _ = self._mats(fdt)
         flat = np.ascontiguousarray(C).view(fdt).reshape(C.shape[0], -1)
-        return _row_product(flat, cmap)
+        return row_product(flat, cmap)
 
     def _power(self, f: NDArray[Any], *, overwrite: bool = False) -> NDArray[Any]:
         """Spectrum from the quadratic form ``f``; ``overwrite`` reuses ``f``'s memory."""
@@ -423,7 +401,7 @@ class DoaPlan:
     def _grid_power(self, c: NDArray[Any]) -> NDArray[Any]:
         """Spectrum ``(bins, A)`` on the grid from trigonometric coefficients ``(bins, 2K-1)``."""
         _, basis = self._mats(c.dtype)
-        return self._power(_row_product(c, basis), overwrite=True)
+        return self._power(row_product(c, basis), overwrite=True)
 
     def analyse(
         self,

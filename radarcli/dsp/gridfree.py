@@ -38,9 +38,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from radarcli.dsp._rows import row_product
 from radarcli.dsp._validate import check_covariance, check_num_sources, check_spacing, float_dtype
 from radarcli.dsp.covariance import unitary_matrix
-from radarcli.dsp.doa import _row_product
 from radarcli.errors import DspError
 
 
@@ -353,7 +353,7 @@ def root_music(
     if not rows.size:
         return out
     # (r, 2K-1), highest power first; each row's product independent of the batch
-    poly = _row_product(np.ascontiguousarray(c[rows], dtype=np.float64), _tan_half_map(K))
+    poly = row_product(np.ascontiguousarray(c[rows], dtype=np.float64), _tan_half_map(K))
     ok = np.abs(poly[:, 0]) > 1e3 * np.finfo(np.float64).eps * np.abs(poly).max(axis=1)
     if not ok.all():
         if not ok.any():

@@ -230,7 +230,7 @@ def test_row_product_does_not_depend_on_the_batch(k: int, n: int, dtype: type) -
     # The spectra of a bin must not depend on which bins are computed with it
     # (block processing equals cycle by cycle, bit for bit); BLAS alone does not
     # guarantee that (gemv for one row, other kernels for large products).
-    from radarcli.dsp.doa import _row_product
+    from radarcli.dsp._rows import row_product as _row_product
 
     rng = np.random.default_rng(0)
     a = rng.standard_normal((3000, k)).astype(dtype)
