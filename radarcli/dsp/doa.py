@@ -31,7 +31,13 @@ from radarcli.dsp._validate import (
     check_spacing,
 )
 from radarcli.dsp.covariance import unitary_matrix
-from radarcli.dsp.order import OrderRule, estimate_num_sources, estimate_num_sources_partial
+from radarcli.dsp.order import (
+    OrderRule,
+    _check_snapshots,
+    estimate_num_sources,
+    estimate_num_sources_partial,
+    order_of_ascending,
+)
 from radarcli.dsp.peaks import refine_peaks, select_peaks
 from radarcli.errors import DspError
 from radarcli.options import SpectrumMethod as Method
@@ -227,6 +233,19 @@ class DoaPlan:
             eigenvalues, n, self.sources, real=self.unitary, model_error_db=self.model_error_db
         )
 
+    def _num_sources_ascending(
+        self, w: NDArray[np.float64], snapshots_effective: Any
+    ) -> NDArray[np.int64]:
+        """:meth:`num_sources` of eigh's ascending float64 eigenvalues ``(bins, K)``: no
+        sort, the plan's rule and snapshot count already checked (the same L)."""
+        if isinstance(self.sources, int):
+            return np.full(w.shape[0], self.sources, dtype=np.int64)
+        if snapshots_effective is None:
+            n: Any = self.snapshots_effective
+        else:
+            n = _check_snapshots(snapshots_effective, w.shape[0])
+        return order_of_ascending(w, n, self.sources, self.unitary, self.model_error_db)
+
     def _override(self, num_sources: Any, bins: int) -> NDArray[np.int64] | None:
         if num_sources is None:
             return None
@@ -280,11 +299,13 @@ class DoaPlan:
         w, V = np.linalg.eigh(Rc.astype(np.promote_types(Rc.dtype, np.float64), copy=False))
         V = V.astype(Rc.dtype, copy=False)
         rdt = V.real.dtype
-        L = self.num_sources(w, n_eff) if fixed is None else fixed
+        L = self._num_sources_ascending(w, n_eff) if fixed is None else fixed
         if self.method == "music":
             noise = (np.arange(K) < (K - L)[:, None]).astype(rdt)
             Vn = V * noise[:, None, :]
-            return np.matmul(Vn, np.ascontiguousarray(Vn.conj().transpose(0, 2, 1))), L, w
+            VnH = Vn.transpose(0, 2, 1)
+            VnH = np.ascontiguousarray(VnH.conj() if np.iscomplexobj(VnH) else VnH)
+            return np.matmul(Vn, VnH), L, w
         wr = w.astype(rdt)
         floor = np.finfo(rdt).tiny + np.finfo(rdt).eps * np.abs(wr).max(axis=1, keepdims=True)
         load = self.capon_loading * self._noise_floor(wr, n_eff, floor)

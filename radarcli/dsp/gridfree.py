@@ -340,7 +340,7 @@ def root_music(
     c = np.asarray(coefficients)
     if c.ndim != 2 or c.shape[1] < 3 or c.shape[1] % 2 == 0 or np.iscomplexobj(c):
         raise DspError(f"coefficients: expected real shape (bins, 2K-1), got {c.shape} {c.dtype}")
-    if c.size and not np.all(np.isfinite(c)):
+    if c.size and not np.isfinite(c).all():
         raise DspError("coefficients: non-finite values")
     d = check_spacing(spacing_wavelengths)
     B = c.shape[0]
@@ -349,12 +349,13 @@ def root_music(
     cols = _columns(L, max_sources)
     fdt = float_dtype(c)
     out = np.full((B, cols), np.nan, dtype=fdt)
-    rows = np.flatnonzero(L > 0)
+    rows = np.flatnonzero(L)
     if not rows.size:
         return out
     # (r, 2K-1), highest power first; each row's product independent of the batch
     poly = _row_product(np.ascontiguousarray(c[rows], dtype=np.float64), _tan_half_map(K))
-    ok = np.abs(poly[:, 0]) > 1e3 * np.finfo(np.float64).eps * np.abs(poly).max(axis=1)
+    size = np.abs(poly)
+    ok = size[:, 0] > 1e3 * np.finfo(np.float64).eps * size.max(axis=1)
     if not ok.all():
         if not ok.any():
             return out
@@ -363,9 +364,9 @@ def root_music(
     comp[:] = _shift_matrix(2 * K - 2)
     np.divide(poly[:, 1:], -poly[:, :1], out=comp[:, 0, :])
     u = np.linalg.eigvals(comp)  # (r, 2K-2)
-    mu = _nearest_pairs(u, L[rows])
-    az = _to_azimuth(mu, d, fdt)[:, : min(cols, K - 1)]
-    out[rows, : az.shape[1]] = az
+    mu = _nearest_pairs(u, L[rows])  # (r, max L)
+    n = min(cols, mu.shape[1])
+    out[rows, :n] = _to_azimuth(mu, d, fdt)[:, :n]
     return out
 
 
@@ -378,30 +379,31 @@ def _shift_matrix(n: int) -> NDArray[np.float64]:
 
 
 def _nearest_pairs(u: NDArray[Any], L: NDArray[np.int64]) -> NDArray[np.float64]:
-    """``mu`` (rad) of each row's L root pairs nearest the unit circle, NaN-padded to K - 1.
+    """``mu`` (rad) of each row's L root pairs nearest the unit circle, ``(r, max L)``,
+    NaN-padded.
 
     The roots of a real polynomial come in exact conjugate pairs ``u, conj(u)``
     (``z, 1/conj(z)``); a pair on the unit circle (a double real root, since the
-    polynomial is >= 0 on the real axis) is split by round-off either way. So the
-    root nearest the circle is taken and its partner, the other root nearest its
-    conjugate, removed, L times.
+    polynomial is >= 0 on the real axis) is split by round-off either way. A pair's
+    distance from the circle is ``1 - |z|^2 = 4 |y| / (x^2 + (1 + |y|)^2)`` of its
+    root inside (``u = x + j y``), the same for both roots, so the ranking key is
+    ``|y| / (x^2 + (1 + |y|)^2)`` (in ``[0, 1/4]``: no division by zero for
+    ``u = -j``, ``z`` at infinity). The pair with the smallest key is taken and
+    its partner, the other root nearest its conjugate, removed, L times.
     """
-    r, n = u.shape
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dist = np.abs(1.0 - np.abs((1 + 1j * u) / (1 - 1j * u)))
-    dist = np.where(np.isfinite(dist), dist, np.inf)
-    mu = np.full((r, n // 2), np.nan)
+    r = u.shape[0]
+    x, y = u.real, np.abs(u.imag)
+    key = y / (x * x + (1.0 + y) ** 2)
     rows = np.arange(r)
     steps = int(L.max(initial=0))
     if steps == 1:  # the common case: no partner to remove
-        mu[:, 0] = 2.0 * np.arctan(u[rows, np.argmin(dist, axis=1)].real)
-        return mu
-    active = np.ones((r, n), dtype=bool)
+        return 2.0 * np.arctan(x[rows, np.argmin(key, axis=1)])[:, None]
+    mu = np.full((r, steps), np.nan)
     for step in range(steps):
-        i = np.argmin(np.where(active, dist, np.inf), axis=1)
+        i = np.argmin(key, axis=1)
         best = u[rows, i]
-        active[rows, i] = False
-        j = np.argmin(np.where(active, np.abs(u - np.conj(best)[:, None]), np.inf), axis=1)
-        active[rows, j] = False
+        key[rows, i] = np.inf
+        j = np.argmin(np.where(np.isinf(key), np.inf, np.abs(u - np.conj(best)[:, None])), axis=1)
+        key[rows, j] = np.inf
         mu[:, step] = np.where(step < L, 2.0 * np.arctan(best.real), np.nan)
     return mu

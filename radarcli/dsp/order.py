@@ -6,6 +6,7 @@ Rank-aware (only the eigenvalues the snapshots support), in the complex or the r
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any, get_args
 
 import numpy as np
@@ -80,15 +81,37 @@ def estimate_num_sources(
     """
     ev, n_eff = _checked_inputs(eigenvalues, snapshots_effective, rule, model_error_db)
     scalar = ev.ndim == 1
-    lam = _floored_decreasing(ev)
-    K = lam.shape[1]
-    log_suffix = np.cumsum(np.log(lam)[:, ::-1], axis=1)[:, ::-1]
-    lin_suffix = np.cumsum(lam[:, ::-1], axis=1)[:, ::-1]
+    lam = np.sort(np.atleast_2d(ev).astype(np.float64), axis=1)
+    if lam.shape[1] < 2:
+        raise DspError(f"eigenvalues: K = {lam.shape[1]}, need K >= 2")
+    L = order_of_ascending(lam, n_eff, rule, real, model_error_db)
+    return L[0] if scalar else L
+
+
+def order_of_ascending(
+    ascending: NDArray[np.float64],
+    n_eff: float | NDArray[np.float64],
+    rule: str,
+    real: bool,
+    model_error_db: float | None,
+) -> NDArray[np.int64]:
+    """:func:`estimate_num_sources` without the argument checks, for checked callers.
+
+    ``ascending``: float64 eigenvalues ``(bins, K)``, K >= 2, increasing along
+    each row (as :func:`numpy.linalg.eigh` returns them); ``n_eff``: a float, or
+    a ``(bins, 1)`` column of values > 0; ``rule`` and ``model_error_db`` valid.
+    """
+    K = ascending.shape[1]
+    top = np.maximum(ascending[:, -1:], np.finfo(np.float64).tiny)
+    low = np.maximum(ascending, K * np.finfo(np.float64).eps * top)  # finite logarithms
+    lam = low[:, ::-1]  # decreasing
+    log_suffix = np.cumsum(np.log(low), axis=1)[:, ::-1]
+    lin_suffix = np.cumsum(low, axis=1)[:, ::-1]
     L = _minimise(log_suffix, lin_suffix, K, n_eff, rule, real)
     L = _rank_aware(L, lam, n_eff, real)
     if model_error_db is not None:
         L = np.minimum(L, _model_error_cap(lam, model_error_db))
-    return L[0] if scalar else L
+    return L
 
 
 def _checked_inputs(
@@ -104,17 +127,6 @@ def _checked_inputs(
         raise DspError(f"model_error_db = {model_error_db!r}: must be finite (dB) or None")
     n_eff = _check_snapshots(snapshots_effective, 1 if ev.ndim == 1 else ev.shape[0])
     return ev, n_eff
-
-
-def _floored_decreasing(ev: NDArray[Any]) -> NDArray[np.float64]:
-    """Eigenvalues as float64 (bins, K), decreasing, floored at ``K eps`` of the largest
-    (so their logarithms are finite)."""
-    lam = np.sort(np.atleast_2d(ev).astype(np.float64), axis=1)[:, ::-1]
-    K = lam.shape[1]
-    if K < 2:
-        raise DspError(f"eigenvalues: K = {K}, need K >= 2")
-    top = np.maximum(lam[:, :1], np.finfo(np.float64).tiny)
-    return np.maximum(lam, K * np.finfo(np.float64).eps * top)
 
 
 def _rank_aware(
@@ -248,18 +260,23 @@ def _minimise(
 
     ``n_eff``: a float, or a (bins, 1) column of per-bin values.
     """
-    k = np.arange(log_suffix.shape[1])
-    m = K - k
+    m, params = _candidate_terms(log_suffix.shape[1], K, real)
     log_ratio = np.minimum(log_suffix / m - np.log(lin_suffix / m), 0.0)  # log(g/a) <= 0
-    kf = k.astype(np.float64)
-    if real:
-        data = -0.5 * n_eff * m * log_ratio
-        params = 0.5 * kf * (2 * K - kf + 1)
-    else:
-        data = -n_eff * m * log_ratio
-        params = kf * (2 * K - kf)
+    data = (-0.5 if real else -1.0) * n_eff * m * log_ratio
     if rule == "mdl":
         crit = data + 0.5 * params * np.log(n_eff)
     else:
         crit = 2.0 * data + 2.0 * params
-    return np.argmin(crit, axis=1).astype(np.int64)
+    return np.argmin(crit, axis=1).astype(np.int64, copy=False)
+
+
+@lru_cache(maxsize=64)
+def _candidate_terms(C: int, K: int, real: bool) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``m = K - k`` (noise eigenvalues) and ``nu(k)`` (free parameters) of candidates
+    ``k = 0..C-1``, float64 (see :func:`estimate_num_sources`)."""
+    kf = np.arange(C, dtype=np.float64)
+    m = K - kf
+    params = 0.5 * kf * (2 * K - kf + 1) if real else kf * (2 * K - kf)
+    m.setflags(write=False)
+    params.setflags(write=False)
+    return m, params
