@@ -260,14 +260,38 @@ def _minimise(
 
     ``n_eff``: a float, or a (bins, 1) column of per-bin values.
     """
-    m, params = _candidate_terms(log_suffix.shape[1], K, real)
+    C = log_suffix.shape[1]
+    m, params = _candidate_terms(C, K, real)
     log_ratio = np.minimum(log_suffix / m - np.log(lin_suffix / m), 0.0)  # log(g/a) <= 0
+    if isinstance(n_eff, float):  # one count for all bins: the per-candidate terms cached
+        weight, penalty = _scalar_terms(C, K, real, rule, n_eff)
+        crit = weight * log_ratio
+        if rule == "mdl":
+            crit += penalty
+        else:
+            crit *= 2.0
+            crit += penalty
+        return np.argmin(crit, axis=1).astype(np.int64, copy=False)
     data = (-0.5 if real else -1.0) * n_eff * m * log_ratio
     if rule == "mdl":
         crit = data + 0.5 * params * np.log(n_eff)
     else:
         crit = 2.0 * data + 2.0 * params
     return np.argmin(crit, axis=1).astype(np.int64, copy=False)
+
+
+@lru_cache(maxsize=256)
+def _scalar_terms(
+    C: int, K: int, real: bool, rule: str, n: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """For one snapshot count n: the data term's weight ``-n m`` (``-n m / 2`` real) and
+    the penalty (``nu log(n) / 2`` MDL, ``2 nu`` AIC) of candidates ``k = 0..C-1``."""
+    m, params = _candidate_terms(C, K, real)
+    weight = (-0.5 if real else -1.0) * n * m
+    penalty = 0.5 * params * np.log(n) if rule == "mdl" else 2.0 * params
+    weight.setflags(write=False)
+    penalty.setflags(write=False)
+    return weight, penalty
 
 
 @lru_cache(maxsize=64)
