@@ -10,6 +10,7 @@ and the side-by-side scene.
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -248,6 +249,7 @@ TI_TOML = (
     "carrier_hz = 77.42e9\nbandwidth_hz = 3.72e9\nchirp_duration_s = 62e-6\n"
     "chirp_period_s = 184e-6\nsample_rate_hz = 2.5e6\nsamples_per_chirp = 128\n"
     "chirps_per_cycle = 128\ncycle_period_s = 0.04\nnum_channels = 8\nfield_of_view_deg = 60.0\n"
+    "array_model_error_db = -10.0\n"
 )
 
 
@@ -272,9 +274,14 @@ def _ti_rows() -> list[dict[str, Any]]:
         with open_recording(path) as rec:
             cyc = next(iter(rec.cycles()))
             res = rec.config.range_resolution_m
-            me = apply_overrides(preset("proposed"), {"model_error_db": -10.0}, "bench")
-            for label, cfg in (("proposed", preset("proposed")), ("model_error_db -10", me)):
-                pipe = Pipeline(rec.config, cfg, image=False)
+            exact = dataclasses.replace(rec.config, array_model_error_db=None)
+            weak = apply_overrides(preset("proposed"), {"model_error_db": -20.0}, "bench")
+            for label, radar, cfg in (
+                ("proposed (the radar's floor, -10 dB)", rec.config, preset("proposed")),
+                ("proposed, model_error_db = -20", rec.config, weak),
+                ("proposed, no floor (as if calibrated)", exact, preset("proposed")),
+            ):
+                pipe = Pipeline(radar, cfg, image=False)
                 out, _ = pipe.step(cyc.index, cyc.time_s, cyc.adc, pipe.initial_state())
                 _, r = pipe.covariance(cyc.adc)
                 n0 = pipe.snapshots_for(np.array([1]))

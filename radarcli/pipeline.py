@@ -142,9 +142,11 @@ class Pipeline:
 
     def __init__(self, radar: RadarConfig, config: PipelineConfig, *, image: bool = True) -> None:
         config.check_for_array(radar.num_channels)
-        config = config.for_radar(radar.azimuth_limit_deg)
+        config = config.for_radar(
+            radar.azimuth_limit_deg, array_model_error_db=radar.array_model_error_db
+        )
         self.radar = radar
-        #: The configuration with the azimuth grid resolved for this radar.
+        #: The configuration resolved for this radar (azimuth grid, order-rule floor).
         self.config = config
         self.image = image
         self.num_bins = radar.num_range_bins

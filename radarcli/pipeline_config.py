@@ -300,12 +300,14 @@ class PipelineConfig:
     (``RadarConfig.azimuth_limit_deg``): :meth:`for_radar` fills them in, and
     outputs carry the resolved values.
     ``model_error_db``: an optional floor of the order rule for array model
-    errors (dB, <= 0; None = off, the default): a wave's eigenvalue must
-    exceed this fraction of the sum of the larger ones
-    (:func:`radarcli.dsp.estimate_num_sources`). For an uncalibrated array
-    (the real TI frame: -10); it also drops the second of two waves closer
-    than about a third of a beamwidth (their eigenvalues are -12 dB apart at
-    4 deg, -18 dB at 2 deg, K = 8), so it is off in every preset.
+    errors (dB, <= 0): a wave's eigenvalue must exceed this fraction of the
+    sum of the larger ones (:func:`radarcli.dsp.estimate_num_sources`). None
+    (every preset) takes the radar's ``RadarConfig.array_model_error_db``
+    (:meth:`for_radar`; -10 for TI raw captures, none for a simulated, exact
+    array), and outputs carry the resolved value. A floor also drops the
+    second of two waves closer than about a third of a beamwidth (their
+    eigenvalues are -12 dB apart at 4 deg, -18 dB at 2 deg, K = 8), so it is
+    not applied to an exact array.
     ``reset_gap_factor``: the time average restarts when two consecutive
     cycles are further apart than this many cycle periods (or their index
     jumps), since the old covariance no longer describes the scene.
@@ -419,12 +421,19 @@ class PipelineConfig:
         hi = field_of_view_deg if self.azimuth_max_deg is None else float(self.azimuth_max_deg)
         return lo, hi
 
-    def for_radar(self, field_of_view_deg: float, source: str = "pipeline") -> PipelineConfig:
-        """This configuration with the azimuth grid resolved for a radar's field of view (deg).
+    def for_radar(
+        self,
+        field_of_view_deg: float,
+        source: str = "pipeline",
+        *,
+        array_model_error_db: float | None = None,
+    ) -> PipelineConfig:
+        """This configuration resolved for a radar: its field of view (deg) and array model error.
 
         A bound the configuration leaves out becomes ``+-field_of_view_deg``;
         the result is validated (a set bound on the other side of the field of
-        view's edge gives an empty grid, an error).
+        view's edge gives an empty grid, an error). ``model_error_db`` left out
+        (None) becomes the radar's ``array_model_error_db`` (dB, None: no floor).
         """
         lo, hi = self.azimuth_limits_deg(field_of_view_deg)
         if lo >= hi:
@@ -433,7 +442,10 @@ class PipelineConfig:
                 f"is invalid: an empty grid in the radar's field of view of "
                 f"+-{field_of_view_deg:g} deg"
             )
-        return dataclasses.replace(self, azimuth_min_deg=lo, azimuth_max_deg=hi)
+        floor = self.model_error_db if self.model_error_db is not None else array_model_error_db
+        return dataclasses.replace(
+            self, azimuth_min_deg=lo, azimuth_max_deg=hi, model_error_db=floor
+        )
 
     @property
     def num_azimuths(self) -> int:

@@ -62,7 +62,7 @@ INT_FIELDS = ("samples_per_chirp", "chirps_per_cycle", "num_channels", "adc_bits
 _INT_GE = "must be an integer >= {}"
 #: What a file (a scenario's [radar] table) must give for each field.
 FIELD_KINDS: dict[str, str] = {
-    **{name: "a number" for name in (*_FLOAT_FIELDS, "field_of_view_deg")},
+    **{name: "a number" for name in (*_FLOAT_FIELDS, "field_of_view_deg", "array_model_error_db")},
     **{name: "an integer" for name in INT_FIELDS},
     "adc_kind": "a string",
 }
@@ -85,6 +85,14 @@ class RadarConfig:
     boards); None when not known, and then :attr:`azimuth_limit_deg` falls
     back to the array's unambiguous region. Use ``azimuth_limit_deg``, never
     the raw field, for the azimuth span to search.
+
+    Array model error: ``array_model_error_db`` is the relative power (dB, < 0)
+    that an uncalibrated array's model errors (per-channel gain and phase
+    mismatch, coupling) leak out of every wave's steering vector into the
+    other covariance eigenvalues; None for an exact array (the simulator's).
+    It is the default of the order rule's floor (``model_error_db`` of the
+    pipeline configuration, which overrides it). ``record`` sets -10 for TI
+    boards' raw ADC captures (see ``radarcli.capture.devices``).
     """
 
     carrier_hz: float = 76.5e9
@@ -105,6 +113,7 @@ class RadarConfig:
     ref_rcs_dbsm: float = 10.0
     noise_figure_db: float | None = None
     field_of_view_deg: float | None = None
+    array_model_error_db: float | None = None
 
     def __post_init__(self) -> None:
         check_rules(self, "radar config", self._rules())
@@ -173,6 +182,12 @@ class RadarConfig:
                 lambda v: v is None or (is_real(v) and 0 < v <= 90),
                 "must be a number of degrees, 0 < field_of_view_deg <= 90 (half-angle), or None "
                 "(the array's unambiguous region)",
+            ),
+            Rule(
+                "array_model_error_db",
+                lambda v: v is None or (is_real(v) and -100 < v < 0),
+                "must be a number of dB, -100 < array_model_error_db < 0, or None "
+                "(an exact, calibrated array)",
             ),
         ]
 

@@ -43,6 +43,15 @@ def test_grid_size() -> None:
     assert narrow.for_radar(60.0).num_azimuths == 401
 
 
+def test_order_rule_floor_defaults_to_the_radars_array_model_error() -> None:
+    """None (every preset) takes the radar's array_model_error_db; a pipeline's own wins."""
+    p = preset("proposed")
+    assert p.for_radar(60.0).model_error_db is None  # an exact array: no floor
+    assert p.for_radar(60.0, array_model_error_db=-10.0).model_error_db == -10.0
+    own = apply_overrides(p, {"model_error_db": -20}, "t")
+    assert own.for_radar(60.0, array_model_error_db=-10.0).model_error_db == -20.0
+
+
 def test_grid_outside_field_of_view_is_an_error() -> None:
     p = apply_overrides(preset("proposed"), {"azimuth_min_deg": 70}, "t")
     with pytest.raises(ConfigError, match="empty grid in the radar's field of view"):

@@ -100,3 +100,23 @@ def test_numpy_and_int_values_still_accepted() -> None:
 
     cfg = RadarConfig(carrier_hz=np.float32(77e9), adc_full_scale_v=2, noise_figure_db=None)  # type: ignore[arg-type]
     assert cfg.wavelength_m == pytest.approx(299_792_458.0 / 77e9)
+
+
+@pytest.mark.parametrize("bad", [0, 0.0, 3.0, -100, -150.0, math.nan, -math.inf, "-10", True])
+def test_array_model_error_out_of_range_or_not_a_number_names_field_and_value(
+    bad: object,
+) -> None:
+    with pytest.raises(ConfigError) as info:
+        RadarConfig(array_model_error_db=bad)  # type: ignore[arg-type]
+    msg = str(info.value)
+    assert f"array_model_error_db = {bad!r} is invalid" in msg
+    assert "-100 < array_model_error_db < 0" in msg
+
+
+def test_array_model_error_round_trips_and_reads_as_none_when_missing() -> None:
+    cfg = RadarConfig(array_model_error_db=-10.0)
+    assert RadarConfig.from_dict(cfg.to_dict()) == cfg
+    old = cfg.to_dict()
+    del old["array_model_error_db"]
+    assert RadarConfig.from_dict(old).array_model_error_db is None
+    assert RadarConfig().array_model_error_db is None  # an exact (simulated) array

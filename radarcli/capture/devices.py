@@ -53,6 +53,19 @@ class DeviceFamily:
         Half-angle (deg) of the board antenna's documented azimuth field of
         view: TI documents about +-60 deg for its xWR BOOST and IWR6843ISK
         antennas; written into ``RadarConfig.field_of_view_deg``.
+    array_model_error_db : float
+        Model-error leak of the raw virtual array (dB), written into
+        ``RadarConfig.array_model_error_db``: the default floor of the
+        pipeline's order rule. A raw ADC capture comes before the per-board
+        gain and phase compensation of every virtual channel that TI's mmWave
+        SDK applies on the device (the ``compRangeBiasAndRxChanPhase`` command
+        of its .cfg files, measured per board against a reflector at boresight),
+        so its array is uncalibrated. Measured on the public OpenRadar frame
+        (2 TX x 4 RX, ``../shared/data/openradar-frames``): the one strong
+        reflector at range bin 107 puts its second unitary-domain eigenvalue
+        15.5 dB below the first; -10 dB leaves 5 dB of margin for the leaks of
+        a few waves adding up (10 log10(3) = 4.8 dB) and for the spread of the
+        sample eigenvalues. One frame of one board: an estimate, not TI's figure.
     """
 
     name: str
@@ -61,6 +74,7 @@ class DeviceFamily:
     rx_positions: tuple[tuple[int, int], ...]
     board: str
     azimuth_fov_deg: float = 60.0
+    array_model_error_db: float = -10.0
 
     def __post_init__(self) -> None:
         if self.lanes not in get_args(Lanes):

@@ -22,6 +22,8 @@ adc_bits             16 (only 16-bit captures are supported)
 adc_full_scale_v     1.0 (volts = codes / 32768)
 field_of_view_deg    the board antenna's documented azimuth half-angle
                      (:attr:`DeviceFamily.azimuth_fov_deg`, 60 for TI's boards)
+array_model_error_db the raw virtual array's model-error leak, -10 dB
+                     (:attr:`DeviceFamily.array_model_error_db`: uncalibrated)
 ===================  ===============================================================
 """
 
@@ -176,7 +178,8 @@ def to_radar_config(profile: TiProfile, device: DeviceFamily) -> tuple[RadarConf
 
     ``snr_ref_db``, ``ref_range_m`` and ``ref_rcs_dbsm`` are simulation
     parameters a capture cannot know: they keep their defaults.
-    ``field_of_view_deg`` is the board antenna's (``device.azimuth_fov_deg``).
+    ``field_of_view_deg`` is the board antenna's (``device.azimuth_fov_deg``),
+    ``array_model_error_db`` the raw virtual array's (``device.array_model_error_db``).
 
     Raises
     ------
@@ -202,6 +205,7 @@ def to_radar_config(profile: TiProfile, device: DeviceFamily) -> tuple[RadarConf
             adc_bits=16,
             adc_full_scale_v=1.0,
             field_of_view_deg=device.azimuth_fov_deg,
+            array_model_error_db=device.array_model_error_db,
         )
     except ConfigError as err:
         raise CaptureError(

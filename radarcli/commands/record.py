@@ -101,8 +101,10 @@ def command(
     One TI frame becomes one cycle; virtual azimuth channels are stored in
     array order, channel 0 rightmost (TX1/RX1; --mirror reverses it). The
     configuration file is attached. TI boards get field_of_view_deg = 60
-    (the antenna's documented azimuth half-angle, deg); an array's radar TOML
-    may set field_of_view_deg (default: none, the unambiguous region).
+    (the antenna's documented azimuth half-angle, deg) and array_model_error_db
+    = -10 (raw ADC is uncalibrated: the order rule's default floor, dB); an
+    array's radar TOML may set either (default: none, the unambiguous region
+    and an exact array).
     Array samples in volts beyond adc_full_scale_v are clipped and reported
     once, at the end, with the cycles (--strict: an error, nothing written).
     The output can be none of the inputs, even with --force.

@@ -174,8 +174,9 @@ def encode_config(config: RadarConfig) -> bytes:
 
 
 #: ``/radar/config`` fields a message may omit, with the value they then take:
-#: ``field_of_view_deg`` was added after the first recordings (schemas/README.md).
-OPTIONAL_CONFIG_FIELDS: dict[str, Any] = {"field_of_view_deg": None}
+#: ``field_of_view_deg`` and ``array_model_error_db`` were added after the first
+#: recordings (schemas/README.md).
+OPTIONAL_CONFIG_FIELDS: dict[str, Any] = {"field_of_view_deg": None, "array_model_error_db": None}
 
 #: JSON type of every ``/radar/config`` field (as in ``schemas/radarcli.RadarConfig.json``):
 #: "number" (finite int or float), "integer", "string", or "number?" (number or null).
@@ -198,6 +199,7 @@ CONFIG_FIELD_TYPES: dict[str, str] = {
     "ref_rcs_dbsm": "number",
     "noise_figure_db": "number?",
     "field_of_view_deg": "number?",
+    "array_model_error_db": "number?",
 }
 
 #: Largest dimensions a recording may declare (checked on reading, before anything is

@@ -105,6 +105,7 @@ def test_real_pcap_records_one_frame(tmp_path: Path) -> None:
     assert "(pcap packet timestamps (capture time))" in info
     with open_recording(out) as rec:
         assert rec.config.field_of_view_deg == 60.0
+        assert rec.config.array_model_error_db == -10.0
         (cycle,) = list(rec.cycles())
         assert cycle.time_s == pytest.approx(1685137893.9, abs=0.1)
         assert rec.metadata["time_source"] == "pcap packet timestamps (capture time)"
@@ -134,6 +135,7 @@ def test_record_array_with_axes_and_units(tmp_path: Path) -> None:
     assert "field of view" not in stdout
     with open_recording(out) as rec:
         assert rec.config.field_of_view_deg is None  # an array: the unambiguous region
+        assert rec.config.array_model_error_db is None  # an array TOML that says nothing
         got = np.stack([c.adc for c in rec.cycles()]) * 32768
     np.testing.assert_array_equal(got, codes.transpose(0, 2, 3, 1))
     code, _, stderr = _run(*args, "--axes", "frame,sample,chirp", "--force")

@@ -75,6 +75,7 @@ def test_mapping_to_radar_config(tmp_path: Path) -> None:
     assert cfg.adc_bits == 16 and cfg.adc_full_scale_v == 1.0
     assert cfg.element_spacing_wavelengths == 0.5
     assert cfg.field_of_view_deg == 60.0  # xWR1843BOOST antenna: about +-60 deg azimuth
+    assert cfg.array_model_error_db == -10.0  # raw ADC: before the SDK's channel compensation
     assert cfg.azimuth_limit_deg == 60.0
     # range bin = c / (2 slope S / fs): 256 samples at 5.209 Msps and 70 MHz/us
     assert cfg.range_resolution_m == pytest.approx(

@@ -72,7 +72,7 @@ def _with(**fields):
 def test_field_types_list_every_dataclass_field():
     names = {f.name for f in dataclasses.fields(RadarConfig)}
     assert set(mcap_codec.CONFIG_FIELD_TYPES) == names
-    assert set(mcap_codec.OPTIONAL_CONFIG_FIELDS) == {"field_of_view_deg"}
+    assert set(mcap_codec.OPTIONAL_CONFIG_FIELDS) == {"field_of_view_deg", "array_model_error_db"}
 
 
 def test_missing_bandwidth_is_an_error_not_a_default(make_recording, tmp_path):
@@ -95,8 +95,10 @@ def test_missing_bandwidth_is_an_error_not_a_default(make_recording, tmp_path):
     assert str(info.value) == f"{bad}: {CONFIG_TOPIC}: required field 'bandwidth_hz' is missing"
 
 
-@pytest.mark.parametrize("name", sorted(set(mcap_codec.CONFIG_FIELD_TYPES) - {"field_of_view_deg"}))
-def test_every_field_but_field_of_view_is_required(make_recording, tmp_path, name):
+@pytest.mark.parametrize(
+    "name", sorted(set(mcap_codec.CONFIG_FIELD_TYPES) - set(mcap_codec.OPTIONAL_CONFIG_FIELDS))
+)
+def test_every_field_but_the_optional_ones_is_required(make_recording, tmp_path, name):
     rec = make_recording(cycles=1)
     bad = remux(rec.path, tmp_path / "cut.mcap", config=_without(name))
     with pytest.raises(RecordingError, match=f"required field '{name}' is missing"):
@@ -125,11 +127,12 @@ def test_wrongly_typed_fields_are_errors_naming_the_field(
     assert str(info.value) == f"{bad}: {CONFIG_TOPIC}: {message}"
 
 
-def test_old_recording_without_field_of_view_still_loads(make_recording, tmp_path):
+@pytest.mark.parametrize("name", ["field_of_view_deg", "array_model_error_db"])
+def test_old_recording_without_an_optional_field_still_loads(make_recording, tmp_path, name):
     rec = make_recording(cycles=4)
-    old = remux(rec.path, tmp_path / "old.mcap", config=_without("field_of_view_deg"))
+    old = remux(rec.path, tmp_path / "old.mcap", config=_without(name))
     with open_recording(old) as r:
-        assert r.config == rec.config and r.config.field_of_view_deg is None
+        assert r.config == rec.config and getattr(r.config, name) is None
         assert [c.index for c in r.cycles()] == rec.indices
 
 

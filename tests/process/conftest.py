@@ -44,6 +44,7 @@ def ti_frame_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "chirp_period_s = 184e-6\nsample_rate_hz = 2.5e6\nsamples_per_chirp = 128\n"
         "chirps_per_cycle = 128\ncycle_period_s = 0.04\nnum_channels = 8\n"
         "field_of_view_deg = 60.0\n"
+        "array_model_error_db = -10.0\n"
     )
     out = tmp / "ti.mcap"
     opts = ArrayOptions(axes="chirp,channel,sample", uint16_wrapped=True)

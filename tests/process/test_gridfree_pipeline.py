@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,7 +14,8 @@ from radarcli.cli import main
 from radarcli.compare.run import Comparison, compare_recording
 from radarcli.io.recording import open_recording
 from radarcli.pipeline import Pipeline
-from radarcli.pipeline_config import apply_overrides, preset
+from radarcli.pipeline_config import PipelineConfig, apply_overrides, preset
+from radarcli.radar import RadarConfig
 from radarcli.sim.run import simulate_to_file
 from radarcli.sim.scenario import load_scenario
 
@@ -79,30 +82,45 @@ def test_image_stays_the_music_spectrum(side_by_side: Path) -> None:
     np.testing.assert_array_equal(images["proposed-root-music"], images["proposed"])
 
 
-def test_real_ti_frame_waves_at_bins_59_to_61(ti_frame_recording: Path) -> None:
-    """The uncalibrated TI array: MDL said 5-7 waves at range bins 59-61 (Capon shows two).
+def _ti_frame_waves(
+    radar: RadarConfig, cyc: Any, config: PipelineConfig
+) -> tuple[Any, Any, Pipeline]:
+    """(L per range bin of the order rule, targets, pipeline) of the real frame's cycle."""
+    pipe = Pipeline(radar, config, image=True)
+    result, _ = pipe.step(cyc.index, cyc.time_s, cyc.adc, pipe.initial_state())
+    _, r = pipe.covariance(cyc.adc)
+    n0 = pipe.snapshots_for(np.array([1]))
+    n = pipe.snapshots_effective if n0 is None else float(n0[0])
+    return pipe.plan.num_sources(np.linalg.eigvalsh(r), n), result.targets, pipe
 
-    The proposed preset reports at most 2 targets there. The order rule itself keeps
-    counting the model-error eigenvalues unless ``model_error_db`` is set (off in
-    the presets: it would also drop the second of two close waves); with -10 dB it
-    finds at most 2 waves in each of the three bins and one at the strong single
-    reflector of bin 107, whose second unitary-domain eigenvalue (-15.5 dB) is the
-    forward-backward mirror of the miscalibrated array.
+
+def test_real_ti_frame_waves_at_bins_59_to_61(ti_frame_recording: Path) -> None:
+    """The uncalibrated TI array: MDL said 6-7 waves at range bins 59-61 (Capon shows two).
+
+    The recording's radar config says the array is uncalibrated (``array_model_error_db
+    = -10``, what ``record`` sets for TI raw captures), so the proposed preset's order rule
+    takes that floor: at most 2 waves in each of the three bins and one at the strong
+    single reflector of bin 107, whose second unitary-domain eigenvalue (-15.5 dB) is the
+    forward-backward mirror of the miscalibrated array. A pipeline TOML's own
+    ``model_error_db`` wins; without a floor MDL counts the model-error eigenvalues.
     """
     with open_recording(ti_frame_recording) as rec:
-        cyc = next(iter(rec.cycles()))
-        res_m = rec.config.range_resolution_m
-        pipe = Pipeline(rec.config, preset("proposed"), image=True)
-        result, _ = pipe.step(cyc.index, cyc.time_s, cyc.adc, pipe.initial_state())
-        bins = np.rint(result.targets.range / res_m)
-        assert int(np.sum((bins >= 59) & (bins <= 61))) <= 2
-        calibrated = apply_overrides(preset("proposed"), {"model_error_db": -10.0}, "test")
-        pipe_me = Pipeline(rec.config, calibrated, image=True)
-        _, r = pipe_me.covariance(cyc.adc)
-        n0 = pipe_me.snapshots_for(np.array([1]))
-        n = pipe_me.snapshots_effective if n0 is None else float(n0[0])
-        L = pipe_me.plan.num_sources(np.linalg.eigvalsh(r), n)
-    assert L[59:62].max() <= 2 and L[107] == 1
+        radar, cyc = rec.config, next(iter(rec.cycles()))
+    assert radar.array_model_error_db == -10.0
+    res_m = radar.range_resolution_m
+    L, targets, pipe = _ti_frame_waves(radar, cyc, preset("proposed"))
+    assert pipe.config.model_error_db == -10.0  # resolved from the radar, in the outputs
+    assert L[59:62].tolist() == [2, 2, 2] and L[107] == 1
+    bins = np.rint(targets.range / res_m)
+    assert int(np.sum((bins >= 59) & (bins <= 61))) <= 2
+    weaker = apply_overrides(preset("proposed"), {"model_error_db": -20.0}, "test")
+    L20, _, pipe20 = _ti_frame_waves(radar, cyc, weaker)
+    assert pipe20.config.model_error_db == -20.0
+    assert L20[59:62].tolist() == [3, 3, 4] and L20[107] == 2
+    exact = dataclasses.replace(radar, array_model_error_db=None)  # as if calibrated
+    L0, _, pipe0 = _ti_frame_waves(exact, cyc, preset("proposed"))
+    assert pipe0.config.model_error_db is None
+    assert L0[59:62].tolist() == [6, 7, 7]
 
 
 def test_bad_method_in_a_pipeline_toml_is_one_line_exit_2(tmp_path: Path) -> None:
