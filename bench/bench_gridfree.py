@@ -192,26 +192,33 @@ def _scene_rows() -> list[dict[str, Any]]:
                 "target": "proposed-esprit >= 0.98, RMSE below proposed",
             }
         )
-    return rows + _seed_rows(scen, names)
+    rows += _seed_rows(scen, names)
+    rows += _seed_rows(scen, names, warmup="normalized")
+    two = load_scenario("two-sources")
+    return rows + _seed_rows(two, names, 4) + _seed_rows(two, names, 4, warmup="normalized")
 
 
-def _seed_rows(scen: Any, names: tuple[str, ...], seeds: int = 8) -> list[dict[str, Any]]:
-    """Side-by-side seeds 0..7 pooled: azimuth RMSE over all detections and over the
-    object-cycles the first pipeline (``proposed``) reports too (the same cycles for all)."""
+def _seed_rows(
+    scen: Any, names: tuple[str, ...], seeds: int = 8, warmup: str = "first-cycle"
+) -> list[dict[str, Any]]:
+    """A scene's seeds 0..seeds-1 pooled: azimuth RMSE over all detections and over the
+    object-cycles the first pipeline (``proposed``) reports too (the same cycles for all),
+    with the pipelines' ``warmup``."""
     from radarcli.compare.matching import Gate
     from radarcli.compare.metrics import evaluate_cycle
     from radarcli.io.recording import open_recording
     from radarcli.pipeline import Pipeline
-    from radarcli.pipeline_config import preset
+    from radarcli.pipeline_config import apply_overrides, preset
     from radarcli.sim.run import simulate_to_file
 
+    configs = [apply_overrides(preset(n), {"warmup": warmup}, "bench") for n in names]
     errs: dict[str, list[np.ndarray]] = {n: [] for n in names}
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(seeds):
             path = Path(tmp) / f"s{seed}.mcap"
             simulate_to_file(scen, path, cycles=scen.cycles, seed=seed)
             with open_recording(path) as rec:
-                pipes = [Pipeline(rec.config, preset(n), image=False) for n in names]
+                pipes = [Pipeline(rec.config, c, image=False) for c in configs]
                 states = [p.initial_state() for p in pipes]
                 for cyc in rec.cycles():
                     tr = cyc.truth
@@ -235,8 +242,8 @@ def _seed_rows(scen: Any, names: tuple[str, ...], seeds: int = 8) -> list[dict[s
         both = np.isfinite(e) & np.isfinite(first)
         rows.append(
             {
-                "metric": f"side-by-side seeds 0-{seeds - 1} {n}: azimuth RMSE (deg) all / "
-                f"where {names[0]} reports the object",
+                "metric": f"{scen.name} seeds 0-{seeds - 1} {n} warmup={warmup}: azimuth RMSE "
+                f"(deg) all / where {names[0]} reports the object",
                 "value": [float(np.sqrt(np.nanmean(e**2))), float(np.sqrt(np.mean(e[both] ** 2)))],
                 "target": "proposed-esprit below proposed",
             }

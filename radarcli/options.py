@@ -20,6 +20,9 @@ Method = Literal[SpectrumMethod, GridFreeMethod]
 StudyMethod = Literal["music", GridFreeMethod]
 #: The rule for the number of waves L per range bin (:mod:`radarcli.dsp.order`).
 OrderRule = Literal["mdl", "aic"]
+#: How the time average (eq. 23) starts after a (re)start: the first cycle's covariance
+#: standing in for the past, or the steady-state window normalized by the weight present.
+Warmup = Literal["first-cycle", "normalized"]
 #: CFAR noise estimate: cell averaging or ordered statistic (:mod:`radarcli.dsp.detection`).
 CfarKind = Literal["ca", "os"]
 #: The kinds of ``radarcli process`` output.

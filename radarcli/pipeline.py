@@ -25,6 +25,7 @@ from radarcli.dsp.cluster import cluster_labels, representatives
 from radarcli.dsp.detection import weight_power_sum
 from radarcli.dsp.steering import steering_pinv, wave_steering
 from radarcli.errors import ConfigError, DspError, RecordingError
+from radarcli.options import Warmup
 from radarcli.pipeline_config import GRID_FREE_METHODS, PipelineConfig
 from radarcli.products import CycleResult, TargetList, TrackList
 from radarcli.radar import RadarConfig
@@ -96,17 +97,25 @@ class _Candidates:
     is_det: NDArray[np.bool_]
 
 
-def warmup_snapshots(n_per_cycle: float, alpha: float, cycles: int) -> float:
+def warmup_snapshots(
+    n_per_cycle: float, alpha: float, cycles: int, warmup: Warmup = "first-cycle"
+) -> float:
     """Effective snapshots of the eq. 23 average after ``cycles`` cycles since a reset.
 
-    The average starts from the first cycle's covariance, so its weights are
-    ``alpha**(c-1)`` for the first cycle and ``(1 - alpha) alpha**(c-j)`` for
-    cycle ``j >= 2``; the effective count is ``n / sum(w**2)`` (Kish), which
-    grows from ``n`` to ``n (1 + alpha) / (1 - alpha)``. MDL/AIC given the
-    steady-state count during warm-up would over-estimate the number of waves.
+    ``"first-cycle"``: the average starts from the first cycle's covariance, so
+    its weights are ``alpha**(c-1)`` for the first cycle and ``(1 - alpha)
+    alpha**(c-j)`` for cycle ``j >= 2``. ``"normalized"``: the weights are
+    ``alpha**(c-j)`` over their sum. The effective count is ``n / sum(w**2)``
+    (Kish), which grows from ``n`` to ``n (1 + alpha) / (1 - alpha)``; for the
+    normalized weights it is ``n (1 + alpha)(1 - alpha^c) / ((1 - alpha)(1 + alpha^c))``.
+    MDL/AIC given the steady-state count during warm-up would over-estimate the
+    number of waves.
     """
     if alpha == 0 or cycles < 1:
         return float(n_per_cycle)
+    if warmup == "normalized":
+        a_c = alpha**cycles
+        return float(n_per_cycle * (1 + alpha) * (1 - a_c) / ((1 - alpha) * (1 + a_c)))
     return float(n_per_cycle / weight_power_sum(alpha, cycles, 2))
 
 
@@ -231,7 +240,9 @@ class Pipeline:
         for j, c in enumerate(np.asarray(cycles_averaged).tolist()):
             n = self._warmup_cache.get(c)
             if n is None:
-                n = warmup_snapshots(self._snapshots_per_cycle, self.config.alpha, c)
+                n = warmup_snapshots(
+                    self._snapshots_per_cycle, self.config.alpha, c, self.config.warmup
+                )
                 n = steady if n >= 0.99 * steady else n
                 self._warmup_cache[c] = n
             out[j] = n
@@ -346,7 +357,8 @@ class Pipeline:
         fresh, det_fresh, averaged, resets = self._restarts(state, idx, tim)
         r: NDArray[Any] = r_new
         if alpha > 0:
-            r = dsp.time_average_block(state.covariance, r_new, alpha, fresh)
+            counts = averaged if self.config.warmup == "normalized" else None
+            r = dsp.time_average_block(state.covariance, r_new, alpha, fresh, cycles=counts)
         # The cycle's own covariance gives the beam maps unless it is spatially smoothed.
         own = None if self.config.spatial_smoothing else r_new
         dets, det_states, beam_maps = self.detector.step_block(

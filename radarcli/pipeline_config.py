@@ -40,7 +40,7 @@ from typing import Any, Literal, get_args
 
 from radarcli.checks import Rule, check_rules, int_in, invalid, is_real
 from radarcli.errors import ConfigError
-from radarcli.options import CfarKind, GridFreeMethod, Method, OrderRule
+from radarcli.options import CfarKind, GridFreeMethod, Method, OrderRule, Warmup
 
 #: Methods whose targets take grid-free directions; their image is the MUSIC spectrum.
 GRID_FREE_METHODS = get_args(GridFreeMethod)
@@ -311,6 +311,12 @@ class PipelineConfig:
     ``reset_gap_factor``: the time average restarts when two consecutive
     cycles are further apart than this many cycle periods (or their index
     jumps), since the old covariance no longer describes the scene.
+    ``warmup``: how the average starts after a (re)start: ``"first-cycle"``
+    (the default, eq. 23 from the first cycle's covariance, which keeps the
+    weight ``alpha^(c-1)`` after c cycles) or ``"normalized"`` (the
+    steady-state window normalized by the weight present,
+    :func:`radarcli.dsp.warmup_alpha`: about twice the effective snapshots
+    during the warm-up; docs/process.md).
     """
 
     name: str = "proposed"
@@ -326,6 +332,7 @@ class PipelineConfig:
     spatial_smoothing: int = 0
     reset_gap_factor: float = 2.5
     model_error_db: float | None = None
+    warmup: Warmup = "first-cycle"
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
 
@@ -403,10 +410,11 @@ class PipelineConfig:
                 "an integer >= 0 (subarray size, 0 = off)",
             ),
             Rule("reset_gap_factor", lambda v: v > 1, "must be > 1"),
+            Rule("warmup", lambda v: v in get_args(Warmup), f"one of {get_args(Warmup)}"),
             Rule(
                 "model_error_db",
                 lambda v: v is None or (is_real(v) and -300 <= v <= 0),
-                "a number in -300..0 dB (omit it for no floor)",
+                "a number in -300..0 dB (omit it for the radar's array_model_error_db)",
             ),
             Rule(
                 "window",

@@ -62,10 +62,11 @@ def test_toml_file(tmp_path: Path) -> None:
     f = tmp_path / "mine.toml"
     f.write_text(
         'preset = "conventional"\nalpha = 0.5\nsources = 2\nazimuth_step_deg = 0.5\n'
-        '[detection]\ncfar = "ca"\nalpha = 0.8\n'
+        'warmup = "normalized"\n[detection]\ncfar = "ca"\nalpha = 0.8\n'
     )
     cfg = load_pipeline(str(f))
-    assert cfg.name == "mine"
+    assert cfg.name == "mine" and cfg.warmup == "normalized"
+    assert preset("proposed").warmup == "first-cycle"
     assert (cfg.unitary, cfg.alpha, cfg.sources, cfg.azimuth_step_deg) == (False, 0.5, 2, 0.5)
     assert cfg.detection.cfar == "ca"
     assert cfg.detection.alpha == 0.8
@@ -75,6 +76,7 @@ def test_toml_file(tmp_path: Path) -> None:
     ("text", "match"),
     [
         ("alpha = 1.0\n", "alpha = 1.0 is invalid"),
+        ('warmup = "fast"\n', "warmup = 'fast' is invalid"),
         ("alpha = -0.1\n", "alpha"),
         ("bogus = 1\n", "unknown key 'bogus'"),
         ("[detection]\nbogus = 1\n", "unknown key detection.bogus"),

@@ -10,8 +10,9 @@ The DSP facade of radarcli, in the order of the paper's processing chain:
   :func:`unitary_sample_covariance` (eq. 19-22) ``-> (bins, K, K)`` real,
   :func:`forward_backward`, :func:`spatial_smoothing`;
 - time averaging (eq. 23) with explicit state: :func:`time_average` (``state=None``
-  starts or resets) and :func:`time_average_block` over consecutive cycles,
-  :func:`should_reset`, :func:`effective_snapshots`;
+  starts or resets) and :func:`time_average_block` over consecutive cycles
+  (optionally with the normalized warm-up of :func:`warmup_alpha`), :func:`should_reset`,
+  :func:`effective_snapshots`;
 - direction finding: :func:`steering_matrix`, :class:`DoaPlan` (BF, Capon,
   MUSIC spectra over an azimuth grid, batched over bins, with off-grid peaks),
   the grid-free :func:`esprit` (unitary ESPRIT, real-valued) and :func:`root_music`,
@@ -34,6 +35,7 @@ from radarcli.dsp.averaging import (
     should_reset,
     time_average,
     time_average_block,
+    warmup_alpha,
 )
 from radarcli.dsp.covariance import (
     forward_backward,
@@ -82,4 +84,5 @@ __all__ = [
     "unitary_cube_covariance",
     "unitary_matrix",
     "unitary_sample_covariance",
+    "warmup_alpha",
 ]

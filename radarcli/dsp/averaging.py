@@ -59,7 +59,26 @@ def _fold(S: NDArray[Any], Rn: NDArray[Any], a: float) -> NDArray[Any]:
     return out
 
 
-def time_average_block(state: Any | None, R_new: Any, alpha: float, restart: Any) -> NDArray[Any]:
+def warmup_alpha(alpha: float, cycles: int) -> float:
+    """Forgetting factor of the normalized average at its ``cycles``-th cycle since a start.
+
+    ``R(c) = b_c R(c-1) + (1 - b_c) R_new(c)`` with ``b_c = alpha (1 - alpha^(c-1)) /
+    (1 - alpha^c)`` is ``sum_j alpha^(c-j) R_new(j) / sum_j alpha^(c-j)`` over the c
+    cycles since the (re)start: the steady-state window of eq. 23 normalized by the
+    weight present, instead of the first cycle standing in for the whole past (weight
+    ``alpha^(c-1)``). ``b_1 = 0`` (the start), ``b_c -> alpha``. Dimensionless.
+    """
+    a = check_alpha(alpha)
+    if isinstance(cycles, bool) or not isinstance(cycles, int | np.integer) or cycles < 1:
+        raise DspError(f"cycles = {cycles!r}: must be an integer >= 1 (cycles since a start)")
+    if a == 0.0 or cycles == 1:
+        return 0.0
+    return float(a * (1.0 - a ** (cycles - 1)) / (1.0 - a**cycles))
+
+
+def time_average_block(
+    state: Any | None, R_new: Any, alpha: float, restart: Any, *, cycles: Any = None
+) -> NDArray[Any]:
     """:func:`time_average` over consecutive cycles: ``R[j]`` for every cycle of a block.
 
     ``R[j] = R_new[j]`` where ``restart[j]`` (or for the first cycle when
@@ -74,6 +93,10 @@ def time_average_block(state: Any | None, R_new: Any, alpha: float, restart: Any
     alpha : float
         Forgetting factor, ``0 <= alpha < 1``.
     restart : array_like of bool, shape (cycles,)
+    cycles : array_like of int, shape (cycles,), optional
+        Cycles since the (re)start, this one included (1 where ``restart``): the
+        normalized warm-up, cycle j folded in with :func:`warmup_alpha` ``(alpha,
+        cycles[j])`` instead of ``alpha``. None: eq. 23 from the first cycle.
 
     Returns
     -------
@@ -83,11 +106,11 @@ def time_average_block(state: Any | None, R_new: Any, alpha: float, restart: Any
     Rn: NDArray[Any] = np.asarray(R_new)
     if Rn.ndim != 4:
         raise DspError(f"R_new: expected shape (cycles, bins, K, K), got {Rn.shape}")
-    cycles = len(Rn)
+    n_cycles = len(Rn)
     Rn = check_covariance("R_new", Rn.reshape(-1, *Rn.shape[2:])).reshape(Rn.shape)
     starts = np.asarray(restart, dtype=bool)
-    if starts.shape != (cycles,):
-        raise DspError(f"restart: shape {starts.shape} does not match {cycles} cycles")
+    if starts.shape != (n_cycles,):
+        raise DspError(f"restart: shape {starts.shape} does not match {n_cycles} cycles")
     prev = None if state is None else time_average(None, state, a)  # checked copy
     if prev is not None and (
         prev.shape != Rn.shape[1:] or np.iscomplexobj(prev) != np.iscomplexobj(Rn)
@@ -96,11 +119,21 @@ def time_average_block(state: Any | None, R_new: Any, alpha: float, restart: Any
             f"state: shape {prev.shape} / dtype {prev.dtype} does not match R_new "
             f"{Rn.shape[1:]} / {Rn.dtype}; reset with state=None"
         )
+    factors = [a] * n_cycles if cycles is None else _warmup_factors(a, cycles, n_cycles)
     out = np.empty_like(Rn)
-    for j in range(cycles):
-        out[j] = Rn[j] if prev is None or starts[j] else _fold(prev, Rn[j], a)
+    for j in range(n_cycles):
+        out[j] = Rn[j] if prev is None or starts[j] else _fold(prev, Rn[j], factors[j])
         prev = out[j]
     return out
+
+
+def _warmup_factors(alpha: float, cycles: Any, n_cycles: int) -> list[float]:
+    counts = np.asarray(cycles)
+    if counts.shape != (n_cycles,) or not np.issubdtype(counts.dtype, np.integer):
+        raise DspError(
+            f"cycles: expected {n_cycles} integers (cycles since a start), got {cycles!r}"
+        )
+    return [warmup_alpha(alpha, int(c)) for c in counts.tolist()]
 
 
 def should_reset(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radarcli.dsp import time_average, time_average_block
+from radarcli.dsp import time_average, time_average_block, warmup_alpha
 from radarcli.errors import DspError
 
 
@@ -51,3 +51,35 @@ def test_block_arguments_are_checked() -> None:
     bad[1, 2, 0, 0] = np.nan
     with pytest.raises(DspError):
         time_average_block(None, bad, 0.5, [False] * 3)
+
+
+@pytest.mark.parametrize("alpha", [0.5, 0.9])
+def test_normalized_warmup_is_the_exponential_window_over_its_weight(alpha: float) -> None:
+    """cycles= folds cycle c in with warmup_alpha: sum_j alpha^(c-j) R_j / sum_j alpha^(c-j)."""
+    rng = np.random.default_rng(7)
+    r_new = _block(rng, 7, False)
+    restart = np.zeros(7, dtype=bool)
+    restart[3] = True
+    counts = np.array([1, 2, 3, 1, 2, 3, 4])
+    out = time_average_block(None, r_new, alpha, restart, cycles=counts)
+    for j, start in ((2, 0), (6, 3)):
+        w = alpha ** np.arange(j - start, -1, -1.0)  # oldest first
+        want = np.tensordot(w / w.sum(), r_new[start : j + 1], axes=1)
+        np.testing.assert_allclose(out[j], want, rtol=1e-12)
+    np.testing.assert_array_equal(out[3], r_new[3])
+    # Two cycles with alpha = 0.9: weights 0.9 / 1.9 and 1 / 1.9, not 0.9 and 0.1.
+    assert warmup_alpha(0.9, 2) == pytest.approx(0.9 / 1.9)
+    assert warmup_alpha(0.9, 1) == 0.0 and warmup_alpha(0.0, 5) == 0.0
+    assert warmup_alpha(0.9, 2000) == pytest.approx(0.9, rel=1e-12)
+    # Split into two blocks with the state in between: the same numbers, bit for bit.
+    first = time_average_block(None, r_new[:5], alpha, restart[:5], cycles=counts[:5])
+    second = time_average_block(first[-1], r_new[5:], alpha, restart[5:], cycles=counts[5:])
+    np.testing.assert_array_equal(np.concatenate((first, second)), out)
+
+
+def test_warmup_arguments_are_checked() -> None:
+    r_new = _block(np.random.default_rng(0), 3, False)
+    with pytest.raises(DspError, match="cycles"):
+        time_average_block(None, r_new, 0.5, [True, False, False], cycles=[1, 2])
+    with pytest.raises(DspError, match="cycles = 0"):
+        warmup_alpha(0.5, 0)

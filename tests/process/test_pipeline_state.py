@@ -9,7 +9,7 @@ import pytest
 
 from radarcli.io.recording import open_recording
 from radarcli.pipeline import Pipeline, warmup_snapshots
-from radarcli.pipeline_config import preset
+from radarcli.pipeline_config import apply_overrides, preset
 from radarcli.process import run_pipeline
 from radarcli.products import TRACK_FIELDS
 
@@ -71,6 +71,43 @@ def test_warmup_snapshots() -> None:
     assert warmup_snapshots(6, 0.9, 2) == pytest.approx(6 / 0.82)
     assert warmup_snapshots(6, 0.9, 10_000) == pytest.approx(6 * 1.9 / 0.1)
     assert warmup_snapshots(3, 0.0, 50) == 3
+    # Normalized: weights 0.9 / 1.9 and 1 / 1.9 -> n 1.9^2 / 1.81, the same limit.
+    assert warmup_snapshots(6, 0.9, 2, "normalized") == pytest.approx(6 * 1.9**2 / 1.81)
+    assert warmup_snapshots(6, 0.9, 1, "normalized") == 6
+    assert warmup_snapshots(6, 0.9, 10_000, "normalized") == pytest.approx(6 * 1.9 / 0.1)
+
+
+def test_normalized_warmup_split_equals_whole_and_lowers_the_rmse(
+    scenes: dict[str, Path],
+) -> None:
+    """warmup = "normalized": a split with the state equals the whole; on side-by-side
+    (seed 11) the proposed pipeline's azimuth RMSE over cycles 2-19, where the first
+    cycle still weighs 0.9^c in eq. 23, drops by 10% (0.191 -> 0.172 deg)."""
+    cfg = apply_overrides(preset("proposed"), {"warmup": "normalized"}, "test")
+    with open_recording(scenes["side-by-side"]) as rec:
+        radar, cycles = rec.config, list(rec.cycles(stop=20))
+    rms, azimuths = {}, []
+    for name, c in (("first-cycle", preset("proposed")), ("normalized", cfg)):
+        pl = Pipeline(radar, c, image=False)
+        st, errs = pl.initial_state(), []
+        for j, cyc in enumerate(cycles):
+            res, st = pl.step(cyc.index, cyc.time_s, cyc.adc, st)
+            azimuths.append(res.targets.azimuth)
+            truth = np.array([o.azimuth_deg for o in cyc.truth or []])
+            if j >= 2:
+                errs += [float(np.min(np.abs(truth - az))) for az in res.targets.azimuth]
+        rms[name] = float(np.sqrt(np.mean(np.square(errs))))
+    assert rms["normalized"] < 0.95 * rms["first-cycle"], rms
+    # Cycle by cycle, a fresh pipeline from cycle 7 with the state: the same numbers.
+    pl = Pipeline(radar, cfg, image=False)
+    st = pl.initial_state()
+    for cyc in cycles[:7]:
+        _, st = pl.step(cyc.index, cyc.time_s, cyc.adc, st)
+    assert st.cycles_averaged == 7
+    pl2 = Pipeline(radar, cfg, image=False)
+    for j, cyc in enumerate(cycles[7:], start=7):
+        res, st = pl2.step(cyc.index, cyc.time_s, cyc.adc, st)
+        np.testing.assert_array_equal(res.targets.azimuth, azimuths[20 + j])
 
 
 def test_no_image_gives_same_targets(scenes: dict[str, Path]) -> None:
