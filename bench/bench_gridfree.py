@@ -10,6 +10,7 @@ and the side-by-side scene.
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -191,26 +192,33 @@ def _scene_rows() -> list[dict[str, Any]]:
                 "target": "proposed-esprit >= 0.98, RMSE below proposed",
             }
         )
-    return rows + _seed_rows(scen, names)
+    rows += _seed_rows(scen, names)
+    rows += _seed_rows(scen, names, warmup="normalized")
+    two = load_scenario("two-sources")
+    return rows + _seed_rows(two, names, 4) + _seed_rows(two, names, 4, warmup="normalized")
 
 
-def _seed_rows(scen: Any, names: tuple[str, ...], seeds: int = 8) -> list[dict[str, Any]]:
-    """Side-by-side seeds 0..7 pooled: azimuth RMSE over all detections and over the
-    object-cycles the first pipeline (``proposed``) reports too (the same cycles for all)."""
+def _seed_rows(
+    scen: Any, names: tuple[str, ...], seeds: int = 8, warmup: str = "first-cycle"
+) -> list[dict[str, Any]]:
+    """A scene's seeds 0..seeds-1 pooled: azimuth RMSE over all detections and over the
+    object-cycles the first pipeline (``proposed``) reports too (the same cycles for all),
+    with the pipelines' ``warmup``."""
     from radarcli.compare.matching import Gate
     from radarcli.compare.metrics import evaluate_cycle
     from radarcli.io.recording import open_recording
     from radarcli.pipeline import Pipeline
-    from radarcli.pipeline_config import preset
+    from radarcli.pipeline_config import apply_overrides, preset
     from radarcli.sim.run import simulate_to_file
 
+    configs = [apply_overrides(preset(n), {"warmup": warmup}, "bench") for n in names]
     errs: dict[str, list[np.ndarray]] = {n: [] for n in names}
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(seeds):
             path = Path(tmp) / f"s{seed}.mcap"
             simulate_to_file(scen, path, cycles=scen.cycles, seed=seed)
             with open_recording(path) as rec:
-                pipes = [Pipeline(rec.config, preset(n), image=False) for n in names]
+                pipes = [Pipeline(rec.config, c, image=False) for c in configs]
                 states = [p.initial_state() for p in pipes]
                 for cyc in rec.cycles():
                     tr = cyc.truth
@@ -234,8 +242,8 @@ def _seed_rows(scen: Any, names: tuple[str, ...], seeds: int = 8) -> list[dict[s
         both = np.isfinite(e) & np.isfinite(first)
         rows.append(
             {
-                "metric": f"side-by-side seeds 0-{seeds - 1} {n}: azimuth RMSE (deg) all / "
-                f"where {names[0]} reports the object",
+                "metric": f"{scen.name} seeds 0-{seeds - 1} {n} warmup={warmup}: azimuth RMSE "
+                f"(deg) all / where {names[0]} reports the object",
                 "value": [float(np.sqrt(np.nanmean(e**2))), float(np.sqrt(np.mean(e[both] ** 2)))],
                 "target": "proposed-esprit below proposed",
             }
@@ -248,6 +256,7 @@ TI_TOML = (
     "carrier_hz = 77.42e9\nbandwidth_hz = 3.72e9\nchirp_duration_s = 62e-6\n"
     "chirp_period_s = 184e-6\nsample_rate_hz = 2.5e6\nsamples_per_chirp = 128\n"
     "chirps_per_cycle = 128\ncycle_period_s = 0.04\nnum_channels = 8\nfield_of_view_deg = 60.0\n"
+    "array_model_error_db = -10.0\n"
 )
 
 
@@ -272,9 +281,14 @@ def _ti_rows() -> list[dict[str, Any]]:
         with open_recording(path) as rec:
             cyc = next(iter(rec.cycles()))
             res = rec.config.range_resolution_m
-            me = apply_overrides(preset("proposed"), {"model_error_db": -10.0}, "bench")
-            for label, cfg in (("proposed", preset("proposed")), ("model_error_db -10", me)):
-                pipe = Pipeline(rec.config, cfg, image=False)
+            exact = dataclasses.replace(rec.config, array_model_error_db=None)
+            weak = apply_overrides(preset("proposed"), {"model_error_db": -20.0}, "bench")
+            for label, radar, cfg in (
+                ("proposed (the radar's floor, -10 dB)", rec.config, preset("proposed")),
+                ("proposed, model_error_db = -20", rec.config, weak),
+                ("proposed, no floor (as if calibrated)", exact, preset("proposed")),
+            ):
+                pipe = Pipeline(radar, cfg, image=False)
                 out, _ = pipe.step(cyc.index, cyc.time_s, cyc.adc, pipe.initial_state())
                 _, r = pipe.covariance(cyc.adc)
                 n0 = pipe.snapshots_for(np.array([1]))

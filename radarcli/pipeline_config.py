@@ -40,7 +40,7 @@ from typing import Any, Literal, get_args
 
 from radarcli.checks import Rule, check_rules, int_in, invalid, is_real
 from radarcli.errors import ConfigError
-from radarcli.options import CfarKind, GridFreeMethod, Method, OrderRule
+from radarcli.options import CfarKind, GridFreeMethod, Method, OrderRule, Warmup
 
 #: Methods whose targets take grid-free directions; their image is the MUSIC spectrum.
 GRID_FREE_METHODS = get_args(GridFreeMethod)
@@ -300,15 +300,23 @@ class PipelineConfig:
     (``RadarConfig.azimuth_limit_deg``): :meth:`for_radar` fills them in, and
     outputs carry the resolved values.
     ``model_error_db``: an optional floor of the order rule for array model
-    errors (dB, <= 0; None = off, the default): a wave's eigenvalue must
-    exceed this fraction of the sum of the larger ones
-    (:func:`radarcli.dsp.estimate_num_sources`). For an uncalibrated array
-    (the real TI frame: -10); it also drops the second of two waves closer
-    than about a third of a beamwidth (their eigenvalues are -12 dB apart at
-    4 deg, -18 dB at 2 deg, K = 8), so it is off in every preset.
+    errors (dB, <= 0): a wave's eigenvalue must exceed this fraction of the
+    sum of the larger ones (:func:`radarcli.dsp.estimate_num_sources`). None
+    (every preset) takes the radar's ``RadarConfig.array_model_error_db``
+    (:meth:`for_radar`; -10 for TI raw captures, none for a simulated, exact
+    array), and outputs carry the resolved value. A floor also drops the
+    second of two waves closer than about a third of a beamwidth (their
+    eigenvalues are -12 dB apart at 4 deg, -18 dB at 2 deg, K = 8), so it is
+    not applied to an exact array.
     ``reset_gap_factor``: the time average restarts when two consecutive
     cycles are further apart than this many cycle periods (or their index
     jumps), since the old covariance no longer describes the scene.
+    ``warmup``: how the average starts after a (re)start: ``"first-cycle"``
+    (the default, eq. 23 from the first cycle's covariance, which keeps the
+    weight ``alpha^(c-1)`` after c cycles) or ``"normalized"`` (the
+    steady-state window normalized by the weight present,
+    :func:`radarcli.dsp.warmup_alpha`: about twice the effective snapshots
+    during the warm-up; docs/process.md).
     """
 
     name: str = "proposed"
@@ -324,6 +332,7 @@ class PipelineConfig:
     spatial_smoothing: int = 0
     reset_gap_factor: float = 2.5
     model_error_db: float | None = None
+    warmup: Warmup = "first-cycle"
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
 
@@ -401,10 +410,11 @@ class PipelineConfig:
                 "an integer >= 0 (subarray size, 0 = off)",
             ),
             Rule("reset_gap_factor", lambda v: v > 1, "must be > 1"),
+            Rule("warmup", lambda v: v in get_args(Warmup), f"one of {get_args(Warmup)}"),
             Rule(
                 "model_error_db",
                 lambda v: v is None or (is_real(v) and -300 <= v <= 0),
-                "a number in -300..0 dB (omit it for no floor)",
+                "a number in -300..0 dB (omit it for the radar's array_model_error_db)",
             ),
             Rule(
                 "window",
@@ -419,12 +429,19 @@ class PipelineConfig:
         hi = field_of_view_deg if self.azimuth_max_deg is None else float(self.azimuth_max_deg)
         return lo, hi
 
-    def for_radar(self, field_of_view_deg: float, source: str = "pipeline") -> PipelineConfig:
-        """This configuration with the azimuth grid resolved for a radar's field of view (deg).
+    def for_radar(
+        self,
+        field_of_view_deg: float,
+        source: str = "pipeline",
+        *,
+        array_model_error_db: float | None = None,
+    ) -> PipelineConfig:
+        """This configuration resolved for a radar: its field of view (deg) and array model error.
 
         A bound the configuration leaves out becomes ``+-field_of_view_deg``;
         the result is validated (a set bound on the other side of the field of
-        view's edge gives an empty grid, an error).
+        view's edge gives an empty grid, an error). ``model_error_db`` left out
+        (None) becomes the radar's ``array_model_error_db`` (dB, None: no floor).
         """
         lo, hi = self.azimuth_limits_deg(field_of_view_deg)
         if lo >= hi:
@@ -433,7 +450,10 @@ class PipelineConfig:
                 f"is invalid: an empty grid in the radar's field of view of "
                 f"+-{field_of_view_deg:g} deg"
             )
-        return dataclasses.replace(self, azimuth_min_deg=lo, azimuth_max_deg=hi)
+        floor = self.model_error_db if self.model_error_db is not None else array_model_error_db
+        return dataclasses.replace(
+            self, azimuth_min_deg=lo, azimuth_max_deg=hi, model_error_db=floor
+        )
 
     @property
     def num_azimuths(self) -> int:

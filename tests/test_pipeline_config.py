@@ -43,6 +43,15 @@ def test_grid_size() -> None:
     assert narrow.for_radar(60.0).num_azimuths == 401
 
 
+def test_order_rule_floor_defaults_to_the_radars_array_model_error() -> None:
+    """None (every preset) takes the radar's array_model_error_db; a pipeline's own wins."""
+    p = preset("proposed")
+    assert p.for_radar(60.0).model_error_db is None  # an exact array: no floor
+    assert p.for_radar(60.0, array_model_error_db=-10.0).model_error_db == -10.0
+    own = apply_overrides(p, {"model_error_db": -20}, "t")
+    assert own.for_radar(60.0, array_model_error_db=-10.0).model_error_db == -20.0
+
+
 def test_grid_outside_field_of_view_is_an_error() -> None:
     p = apply_overrides(preset("proposed"), {"azimuth_min_deg": 70}, "t")
     with pytest.raises(ConfigError, match="empty grid in the radar's field of view"):
@@ -53,10 +62,11 @@ def test_toml_file(tmp_path: Path) -> None:
     f = tmp_path / "mine.toml"
     f.write_text(
         'preset = "conventional"\nalpha = 0.5\nsources = 2\nazimuth_step_deg = 0.5\n'
-        '[detection]\ncfar = "ca"\nalpha = 0.8\n'
+        'warmup = "normalized"\n[detection]\ncfar = "ca"\nalpha = 0.8\n'
     )
     cfg = load_pipeline(str(f))
-    assert cfg.name == "mine"
+    assert cfg.name == "mine" and cfg.warmup == "normalized"
+    assert preset("proposed").warmup == "first-cycle"
     assert (cfg.unitary, cfg.alpha, cfg.sources, cfg.azimuth_step_deg) == (False, 0.5, 2, 0.5)
     assert cfg.detection.cfar == "ca"
     assert cfg.detection.alpha == 0.8
@@ -66,6 +76,7 @@ def test_toml_file(tmp_path: Path) -> None:
     ("text", "match"),
     [
         ("alpha = 1.0\n", "alpha = 1.0 is invalid"),
+        ('warmup = "fast"\n', "warmup = 'fast' is invalid"),
         ("alpha = -0.1\n", "alpha"),
         ("bogus = 1\n", "unknown key 'bogus'"),
         ("[detection]\nbogus = 1\n", "unknown key detection.bogus"),
