@@ -94,40 +94,96 @@ def _frozen(a: NDArray[Any]) -> NDArray[Any]:
     return a
 
 
+#: Columns of :attr:`TrackerState.book`.
+ID, STATUS, HITS, AGE, MISSES = range(5)
+
+
 @dataclass(frozen=True)
 class TrackerState:
     """The tracks carried from cycle to cycle, ordered by increasing id.
 
-    For T tracks: ``ids`` (T,) int64; ``status`` (T,) int64 (0 tentative,
-    1 confirmed, 2 coasting); ``x`` (T, 4) float64 ``[x, y, vx, vy]`` (m, m/s);
-    ``P`` (T, 4, 4) its covariance; ``hits`` (T,) int64, hits since birth (a
-    tentative track lives at most N cycles, so this is its M-of-N count);
-    ``age`` (T,) cycles since birth (1 in the birth cycle); ``misses`` (T,)
-    consecutive misses.
+    For T tracks: ``kinematics`` (T, 20) float64, each track's state
+    ``[x, y, vx, vy]`` (m, m/s) followed by its covariance ``P`` row-major
+    (:func:`radarcli.dsp.kalman.stack`); ``book`` (T, 5) int64, its columns
+    :data:`ID`, :data:`STATUS` (0 tentative, 1 confirmed, 2 coasting),
+    :data:`HITS` (hits since birth: a tentative track lives at most N cycles,
+    so this is its M-of-N count), :data:`AGE` (cycles since birth, 1 in the
+    birth cycle) and :data:`MISSES` (consecutive misses). The properties
+    ``ids``, ``status``, ``x``, ``P``, ``hits``, ``age``, ``misses`` are views of
+    them; :meth:`of_tracks` builds a state from those arrays.
     ``next_id``: the id the next new track gets; ``cycles``: cycles processed;
     ``time_s``: time of the last cycle (NaN before the first); ``period_s``:
     its ``dt`` (NaN when unknown). Arrays are read-only.
+
+    Why two stacked arrays and not one per quantity: a cycle's bookkeeping
+    (keeping, dropping and appending tracks) is then two array operations, not
+    seven, and the prediction one matrix product (the tracker's cost is the
+    number of NumPy calls per cycle, not their size).
     """
 
-    ids: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
-    status: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
-    x: NDArray[np.float64] = field(default_factory=lambda: _frozen(np.zeros((0, 4))))
-    P: NDArray[np.float64] = field(default_factory=lambda: _frozen(np.zeros((0, 4, 4))))
-    hits: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
-    age: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
-    misses: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros(0, np.int64)))
+    kinematics: NDArray[np.float64] = field(
+        default_factory=lambda: _frozen(np.zeros((0, kalman.STACKED)))
+    )
+    book: NDArray[np.int64] = field(default_factory=lambda: _frozen(np.zeros((0, 5), np.int64)))
     next_id: int = 0
     cycles: int = 0
     time_s: float = math.nan
     period_s: float = math.nan
 
+    @classmethod
+    def of_tracks(
+        cls,
+        *,
+        ids: Any,
+        status: Any,
+        x: Any,
+        P: Any,
+        hits: Any,
+        age: Any,
+        misses: Any,
+        **scalars: Any,
+    ) -> TrackerState:
+        """A state from per-track arrays (shapes as the properties) and the scalar fields."""
+        kin = kalman.stack(np.asarray(x, np.float64), np.asarray(P, np.float64))
+        book = np.stack([np.asarray(a, np.int64) for a in (ids, status, hits, age, misses)], 1)
+        return cls(_frozen(kin), _frozen(book), **scalars)
+
     def __len__(self) -> int:
-        return int(self.ids.size)
+        return int(self.book.shape[0])
+
+    @property
+    def ids(self) -> NDArray[np.int64]:
+        return self.book[:, ID]
+
+    @property
+    def status(self) -> NDArray[np.int64]:
+        return self.book[:, STATUS]
+
+    @property
+    def hits(self) -> NDArray[np.int64]:
+        return self.book[:, HITS]
+
+    @property
+    def age(self) -> NDArray[np.int64]:
+        return self.book[:, AGE]
+
+    @property
+    def misses(self) -> NDArray[np.int64]:
+        return self.book[:, MISSES]
+
+    @property
+    def x(self) -> NDArray[np.float64]:
+        return kalman.unstack(self.kinematics)[0]
+
+    @property
+    def P(self) -> NDArray[np.float64]:
+        return kalman.unstack(self.kinematics)[1]
 
 
 def _assign(cost: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Rows and columns of the pairs with negative cost in the optimal assignment."""
-    if cost.size == 0:
+    """Rows and columns of the pairs with negative cost in the optimal assignment
+    (none to find when no cost is negative: no pair is inside a gate)."""
+    if not np.count_nonzero(cost):  # costs are <= 0
         e = np.zeros(0, np.intp)
         return e, e
     rows, cols = scipy.optimize.linear_sum_assignment(cost)
@@ -136,34 +192,25 @@ def _assign(cost: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.int
 
 
 @dataclass(frozen=True)
-class _Tracks:
-    """The tracks being worked on in one cycle, parallel arrays as in :class:`TrackerState`,
-    and ``assigned``: each one's target this cycle (-1 none)."""
+class _Targets:
+    """What the tracker needs of one cycle's D targets, computed once per block.
 
-    ids: NDArray[np.int64]
-    status: NDArray[np.int64]
-    x: NDArray[np.float64]
-    P: NDArray[np.float64]
-    hits: NDArray[np.int64]
-    age: NDArray[np.int64]
-    misses: NDArray[np.int64]
-    assigned: NDArray[np.intp]
+    ``z`` (D, 3) ``[range m, azimuth rad, radial velocity m/s or NaN]``;
+    ``has_vr`` (D,); ``gates`` (D,): each target's gate (chi-square quantile of
+    3 or 2 degrees of freedom); ``counts`` (D + 1,): whether each counts as a
+    hit toward confirmation, False last (for "no target", index -1);
+    ``born`` (D, 20) and ``born_book`` (D, 5): the stacked state and
+    bookkeeping of a track started by each (its id still to set); ``free``
+    (D,) all True, for the tracker to clear the targets it assigns.
+    """
 
-    @staticmethod
-    def none() -> _Tracks:
-        i = np.zeros(0, np.int64)
-        return _Tracks(i, i, np.zeros((0, 4)), np.zeros((0, 4, 4)), i, i, i, np.zeros(0, np.intp))
-
-    def take(self, keep: NDArray[np.bool_]) -> _Tracks:
-        return _Tracks(*(getattr(self, f)[keep] for f in _TRACKS_FIELDS))
-
-    def concat(self, other: _Tracks) -> _Tracks:
-        return _Tracks(
-            *(np.concatenate([getattr(self, f), getattr(other, f)]) for f in _TRACKS_FIELDS)
-        )
-
-
-_TRACKS_FIELDS = ("ids", "status", "x", "P", "hits", "age", "misses", "assigned")
+    z: NDArray[np.float64]
+    has_vr: NDArray[np.bool_]
+    gates: NDArray[np.float64]
+    counts: NDArray[np.bool_]
+    born: NDArray[np.float64]
+    born_book: NDArray[np.int64]
+    free: NDArray[np.bool_]
 
 
 class Tracker:
@@ -188,6 +235,7 @@ class Tracker:
                 config.radial_velocity_std_mps,
             ]
         )
+        self.noise_cov = np.diag(self.noise_std**2)
         p = config.gate_probability
         self.gate3 = float(scipy.stats.chi2.ppf(p, 3))
         self.gate2 = float(scipy.stats.chi2.ppf(p, 2))
@@ -215,77 +263,120 @@ class Tracker:
                 f"tracker: times_s has shape {times.shape}, expected ({len(target_lists)},)"
             )
         states, assigned, cycles = [], [], []
-        for j, targets in enumerate(target_lists):
+        per_cycle = self._targets(target_lists) if self.config.tracker != "none" else None
+        for j in range(len(target_lists)):
             reset = bool(resets[j]) if resets is not None else False
             cycles.append(int(indices[j]) if indices is not None else state.cycles)
-            a, state = self._step(targets, float(times[j]), state, reset)
+            if per_cycle is None:
+                a, state = _NO_TRACKS, _untracked(state, float(times[j]))
+            else:
+                a, state = self._step(per_cycle[j], float(times[j]), state, reset)
             assigned.append(a)
             states.append(state)
         return _track_lists(states, assigned, cycles, times), states
 
+    def _targets(self, target_lists: Sequence[TargetList]) -> list[_Targets]:
+        """Each cycle's :class:`_Targets`, computed for the whole block at once (views)."""
+        sizes = [len(t) for t in target_lists]
+        z = np.empty((sum(sizes), 3))
+        for col, name in enumerate(("range", "azimuth", "radial_velocity")):
+            if z.shape[0]:
+                np.concatenate([getattr(t, name) for t in target_lists], out=z[:, col])
+        np.radians(z[:, 1], out=z[:, 1])
+        has_vr = np.isfinite(z[:, 2])
+        gates = np.where(has_vr, self.gate3, self.gate2)
+        counts = self._counts(has_vr)
+        # one False after each cycle's targets, for "no target" (index -1) of that cycle
+        ends = np.cumsum(sizes)
+        padded = np.insert(counts, ends, False)
+        xb, pb = kalman.initial_state(z, self.noise_std, self.config.initial_velocity_std_mps)
+        born_book = np.zeros((z.shape[0], 5), np.int64)
+        born_book[:, HITS] = counts
+        born_book[:, STATUS] = TRACK_TENTATIVE
+        born_book[:, AGE] = 1
+        if self.config.confirm_hits == 1:
+            born_book[:, STATUS] = np.where(counts, TRACK_CONFIRMED, TRACK_TENTATIVE)
+        born = kalman.stack(xb, pb)
+        free = np.ones(z.shape[0], bool)
+        out = []
+        for j, (lo, hi) in enumerate(zip(ends - sizes, ends, strict=True)):
+            out.append(
+                _Targets(
+                    z[lo:hi],
+                    has_vr[lo:hi],
+                    gates[lo:hi],
+                    padded[lo + j : hi + j + 1],
+                    born[lo:hi],
+                    born_book[lo:hi],
+                    free[lo:hi],
+                )
+            )
+        return out
+
     def _step(
-        self, targets: TargetList, t: float, state: TrackerState, reset: bool
+        self, targets: _Targets, t: float, state: TrackerState, reset: bool
     ) -> tuple[NDArray[np.intp], TrackerState]:
         """One cycle: each resulting track's target (-1 none) and the new state."""
         cfg = self.config
         dt = t - state.time_s
-        if cfg.tracker == "none":
-            new = TrackerState(cycles=state.cycles + 1, time_s=t, period_s=dt)
-            return np.zeros(0, np.intp), new
         restart = (
             reset
             or not dt > 0
             or (math.isfinite(state.period_s) and dt > cfg.max_gap_periods * state.period_s)
         )
-        z = np.empty((len(targets.range), 3))
-        z[:, 0] = targets.range
-        z[:, 1] = np.radians(targets.azimuth)
-        z[:, 2] = targets.radial_velocity
-        free = np.ones(z.shape[0], bool)
-        counts = self._counts(z)
+        free = targets.free
         if restart or not len(state):
-            live = _Tracks.none()
+            kin, book, assigned = _EMPTY_KIN, _EMPTY_BOOK, _NO_TRACKS
         else:
-            live = self._manage(self._associate(state, z, dt, free), counts)
-        live, next_id = self._births(live, z, np.nonzero(free)[0], state.next_id, counts)
+            tentative = state.book[:, STATUS] == TRACK_TENTATIVE
+            kin, assigned = self._associate(state, targets, dt, free, tentative)
+            kin, book, assigned = self._manage(kin, state.book, assigned, targets.counts, tentative)
+        born = free.nonzero()[0]
+        if born.size:
+            new_book = targets.born_book[born]
+            new_book[:, ID] = np.arange(state.next_id, state.next_id + born.size)
+            kin = np.concatenate([kin, targets.born[born]])
+            book = np.concatenate([book, new_book])
+            assigned = np.concatenate([assigned, born])
         new = TrackerState(
-            ids=_frozen(live.ids),
-            status=_frozen(live.status),
-            x=_frozen(live.x),
-            P=_frozen(live.P),
-            hits=_frozen(live.hits),
-            age=_frozen(live.age),
-            misses=_frozen(live.misses),
-            next_id=next_id,
+            _frozen(kin),
+            _frozen(book),
+            next_id=state.next_id + born.size,
             cycles=state.cycles + 1,
             time_s=t,
             period_s=dt if math.isfinite(dt) and dt > 0 else math.nan,
         )
-        return live.assigned, new
+        return assigned, new
 
     def _associate(
-        self, state: TrackerState, z: NDArray[np.float64], dt: float, free: NDArray[np.bool_]
-    ) -> _Tracks:
-        """Predict, gate, assign (GNN) and update; ``free`` loses the targets taken.
+        self,
+        state: TrackerState,
+        targets: _Targets,
+        dt: float,
+        free: NDArray[np.bool_],
+        tentative: NDArray[np.bool_],
+    ) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+        """Predict, gate, assign (GNN) and update; ``free`` loses the targets taken
+        (``tentative``: which tracks of ``state`` are).
 
-        Returns the tracks with their predicted-and-updated state, their
-        bookkeeping still that of ``state`` (``_manage`` advances it).
+        Returns the stacked tracks predicted and updated, and each one's target (-1 none).
         """
-        cfg = self.config
-        x, P = kalman.predict(state.x, state.P, dt, cfg.accel_std_mps2)
+        kin = kalman.predict_stacked(state.kinematics, dt, self.config.accel_std_mps2)
         assigned = np.full(len(state), -1, np.intp)
-        if z.shape[0]:
-            z_pred, H = kalman.measure(x)
-            g = kalman.gate(z, z_pred, P, H, self.noise_std)
-            cost = np.minimum(g.d2 - np.where(g.has_vr, self.gate3, self.gate2), 0.0)
-            self._assign_gnn(cost, state.status == TRACK_TENTATIVE, assigned, free)
-            rows = np.nonzero(assigned >= 0)[0]
-            if rows.size:
-                cols = assigned[rows]
-                x[rows], P[rows] = kalman.update_pairs(
-                    x[rows], P[rows], g.nu[rows, cols], g.pht[rows], g.pair_inverse(rows, cols)
-                )
-        return _Tracks(state.ids, state.status, x, P, state.hits, state.age, state.misses, assigned)
+        if not targets.z.shape[0]:
+            return kin, assigned
+        x, P = kalman.unstack(kin)
+        z_pred, H = kalman.measure(x)
+        g = kalman.gate(targets.z, z_pred, P, H, self.noise_std, targets.has_vr, self.noise_cov)
+        cost = np.minimum(g.d2 - targets.gates, 0.0)
+        self._assign_gnn(cost, tentative, assigned, free)
+        rows = (assigned >= 0).nonzero()[0]
+        if rows.size:
+            cols = assigned[rows]
+            nu, s_inv = g.pair_innovations(rows, cols), g.pair_inverse(rows, cols)
+            xr, pr = kalman.update_pairs(x[rows], P[rows], nu, g.pht[rows], s_inv)
+            kin[rows] = kalman.stack(xr, pr)
+        return kin, assigned
 
     @staticmethod
     def _assign_gnn(
@@ -296,85 +387,75 @@ class Tracker:
     ) -> None:
         """GNN on ``cost`` (tracks x targets), established tracks first: fills ``assigned``
         (the target of each track, -1 none) and clears ``free`` of the targets taken."""
-        if not tentative.any():
+        if not np.count_nonzero(tentative):
             r, c = _assign(cost)
             assigned[r], free[c] = c, False
             return
-        est, tent = np.nonzero(~tentative)[0], np.nonzero(tentative)[0]
+        est, tent = (~tentative).nonzero()[0], tentative.nonzero()[0]
         r, c = _assign(cost[est])
         assigned[est[r]], free[c] = c, False
-        left = np.nonzero(free)[0]
-        r, c = _assign(cost[tent][:, left])
-        assigned[tent[r]], free[left[c]] = left[c], False
+        rest = cost[tent]
+        rest[:, ~free] = 0.0  # taken: no better than no target (the pairs kept are < 0)
+        r, c = _assign(rest)
+        assigned[tent[r]], free[c] = c, False
 
-    def _manage(self, tr: _Tracks, counts: NDArray[np.bool_]) -> _Tracks:
+    def _manage(
+        self,
+        kin: NDArray[np.float64],
+        book: NDArray[np.int64],
+        assigned: NDArray[np.intp],
+        counts: NDArray[np.bool_],
+        tent: NDArray[np.bool_],
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.intp]]:
         """M-of-N confirmation, coasting, deletion of this cycle's hits and misses
-        (``counts``: :meth:`_counts` of the cycle's targets)."""
+        (``counts``: :attr:`_Targets.counts`; ``tent``: which tracks are tentative);
+        the tracks kept and their targets."""
         cfg = self.config
-        hit = tr.assigned >= 0
-        hits = tr.hits + counts[tr.assigned]
-        age = tr.age + 1
-        misses = np.where(hit, 0, tr.misses + 1)
-        tent = tr.status == TRACK_TENTATIVE
+        hit = assigned >= 0
+        out = book.copy()
+        hits = out[:, HITS]
+        hits += counts[assigned]
+        age = out[:, AGE]
+        age += 1
+        misses = out[:, MISSES]
+        misses += 1
+        misses[hit] = 0
         confirm = tent & (hits >= cfg.confirm_hits)
-        status = np.where(
+        out[:, STATUS] = np.where(
             tent,
             np.where(confirm, TRACK_CONFIRMED, TRACK_TENTATIVE),
             np.where(hit, TRACK_CONFIRMED, TRACK_COASTING),
         )
-        hopeless = (
-            tent & ~confirm & (hits + np.maximum(cfg.confirm_window - age, 0) < cfg.confirm_hits)
-        )
-        lost = ~tent & (misses > cfg.max_coast_cycles)
-        out = _Tracks(tr.ids, status, tr.x, tr.P, hits, age, misses, tr.assigned)
-        drop = hopeless | lost
-        return out.take(~drop) if drop.any() else out
+        # (a confirmed track has hits >= M, so it is never hopeless)
+        hopeless = tent & (hits + np.maximum(cfg.confirm_window - age, 0) < cfg.confirm_hits)
+        drop = hopeless | (~tent & (misses > cfg.max_coast_cycles))
+        if not np.count_nonzero(drop):
+            return kin, out, assigned
+        keep = ~drop
+        return kin[keep], out[keep], assigned[keep]
 
-    def _births(
-        self,
-        tr: _Tracks,
-        z: NDArray[np.float64],
-        born: NDArray[np.intp],
-        next_id: int,
-        counts: NDArray[np.bool_],
-    ) -> tuple[_Tracks, int]:
-        """A tentative track for every target left over; the next free id."""
-        nb = born.size
-        if not nb:
-            return tr, next_id
-        cfg = self.config
-        xb, pb = kalman.initial_state(z[born], self.noise_std, cfg.initial_velocity_std_mps)
-        hits = counts[born].astype(np.int64)
-        status = np.full(nb, TRACK_TENTATIVE, np.int64)
-        if cfg.confirm_hits == 1:
-            status = np.where(hits >= 1, TRACK_CONFIRMED, TRACK_TENTATIVE)
-        new = _Tracks(
-            np.arange(next_id, next_id + nb, dtype=np.int64),
-            status,
-            xb,
-            pb,
-            hits,
-            np.ones(nb, np.int64),
-            np.zeros(nb, np.int64),
-            born,
-        )
-        return tr.concat(new), next_id + nb
-
-    def _counts(self, z: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """``(D + 1,)``: whether each target counts as a hit toward confirmation, and
-        False last (for "no target", index -1).
+    def _counts(self, has_vr: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Whether each target counts as a hit toward confirmation.
 
         With ``confirm_needs_velocity`` and a radar that measures radial
         velocity, only a target with one does: a noise peak, and the trail a
         moving object leaves in the time-averaged covariances, have a lag
         product below the velocity stage's noise threshold (NaN).
         """
-        out = np.zeros(z.shape[0] + 1, dtype=bool)
         if self.config.confirm_needs_velocity and self.velocity_measured:
-            np.isfinite(z[:, 2], out=out[:-1])
-        else:
-            out[:-1] = True
-        return out
+            return has_vr
+        return np.ones_like(has_vr)
+
+
+_NO_TRACKS = _frozen(np.zeros(0, np.intp))
+_EMPTY_KIN = _frozen(np.zeros((0, kalman.STACKED)))
+_EMPTY_BOOK = _frozen(np.zeros((0, 5), np.int64))
+
+
+def _untracked(state: TrackerState, t: float) -> TrackerState:
+    """The state after a cycle with ``tracker = "none"``: counters and time only."""
+    dt = t - state.time_s
+    return TrackerState(cycles=state.cycles + 1, time_s=t, period_s=dt)
 
 
 def _track_lists(
@@ -388,13 +469,14 @@ def _track_lists(
     sizes = [len(st) for st in states]
     if not sum(sizes):
         return [TrackList.empty() for _ in states]
-    x = np.concatenate([st.x for st in states])
+    x = np.concatenate([st.kinematics[:, :4] for st in states])
+    book = np.concatenate([st.book for st in states])
     rng, az, vr = kalman.polar(x)
     cols = {
         "cycle": np.repeat(np.asarray(cycles, dtype=np.int64), sizes),
         "time": np.repeat(times, sizes),
-        "track_id": np.concatenate([st.ids for st in states]),
-        "status": np.concatenate([st.status for st in states]),
+        "track_id": book[:, ID],
+        "status": book[:, STATUS],
         "x": x[:, 0],
         "y": x[:, 1],
         "vx": x[:, 2],
@@ -404,7 +486,7 @@ def _track_lists(
         "radial_velocity": vr,
         "target_index": np.concatenate(assigned).astype(np.int64),
     }
-    for a in (x, *cols.values()):
+    for a in (x, book, *cols.values()):
         a.flags.writeable = False
     ends = np.cumsum(sizes).tolist()
     return [

@@ -321,7 +321,7 @@ def test_gnn_assignments_match_stone_soup() -> None:
     )
     p0 = np.tile(np.diag([0.25, 0.25, 0.5, 0.5]), (4, 1, 1))
     tr = Tracker(CFG)
-    state = TrackerState(
+    state = TrackerState.of_tracks(
         ids=np.arange(4),
         status=np.full(4, TRACK_CONFIRMED),
         x=x0,

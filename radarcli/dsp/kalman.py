@@ -73,6 +73,48 @@ def predict(x: F64, P: F64, dt: float, accel_std_mps2: float) -> tuple[F64, F64]
     return xp, pp
 
 
+#: Columns of a stacked track: the state ``[x, y, vx, vy]``, then its covariance row-major.
+STACKED = 20
+
+
+def stack(x: F64, P: F64) -> F64:
+    """``(T, 20)``: states ``(T, 4)`` and covariances ``(T, 4, 4)`` side by side."""
+    return np.concatenate([x.reshape(-1, 4), P.reshape(-1, 16)], axis=1)
+
+
+def unstack(s: F64) -> tuple[F64, F64]:
+    """Views of the states ``(T, 4)`` and covariances ``(T, 4, 4)`` of stacked tracks."""
+    return s[:, :4], s[:, 4:].reshape(-1, 4, 4)
+
+
+@functools.lru_cache(maxsize=64)
+def _stacked_motion(dt: float, accel_std_mps2: float) -> tuple[F64, F64]:
+    """``M`` (20, 20) and ``c`` (20,) with ``s M + c`` the stacked tracks ``dt`` later."""
+    f, ft, q = _motion(dt, accel_std_mps2)
+    m = np.zeros((STACKED, STACKED))
+    m[:4, :4] = ft
+    m[4:, 4:] = np.kron(f, f).T  # row-major vec(F P F^T) = (F kron F) vec(P)
+    c = np.zeros(STACKED)
+    c[4:] = q.ravel()
+    m.flags.writeable = c.flags.writeable = False
+    return m, c
+
+
+def predict_stacked(s: F64, dt: float, accel_std_mps2: float) -> F64:
+    """Stacked tracks ``(T, 20)`` (:func:`stack`) ``dt`` seconds later, as :func:`predict`.
+
+    One matrix product for every state and covariance: per track the 4 + 16
+    numbers go through one fixed (20, 20) map, ``x F^T`` and ``F P F^T + Q`` (the
+    Kronecker form of the covariance's congruence), where :func:`predict` takes
+    three batched products of 4 x 4 matrices. It is the same arithmetic up to the
+    order of the additions (rounding: last bits).
+    """
+    m, c = _stacked_motion(float(dt), float(accel_std_mps2))
+    out: F64 = s @ m
+    out += c
+    return out
+
+
 def measure(x: F64) -> tuple[F64, F64]:
     """Predicted measurement ``h(x)`` ``(T, 3)`` and its Jacobian ``H`` ``(T, 3, 4)``.
 
@@ -108,12 +150,29 @@ def innovation_covariance(P: F64, H: F64, noise_std: F64) -> F64:
     return s + np.diag(np.asarray(noise_std, dtype=np.float64) ** 2)
 
 
-def innovations(z: F64, z_pred: F64) -> F64:
-    """``(T, D, 3)`` innovations ``z_d - h_t``, azimuth wrapped, NaN radial velocity as 0."""
-    nu = z[None, :, :] - z_pred[:, None, :]
-    nu[..., 1] = wrap_angle(nu[..., 1])
-    vr = nu[..., 2]
-    vr[np.isnan(vr)] = 0.0
+def innovations(z: F64, z_pred: F64, has_vr: NDArray[np.bool_] | None = None) -> F64:
+    """``(T, D, 3)`` innovations ``z_d - h_t``, azimuth wrapped, NaN radial velocity as 0
+    (``has_vr`` (D,): ``isfinite(z[:, 2])`` when already known). A view of
+    :func:`_innovations_by_component`."""
+    return np.swapaxes(_innovations_by_component(z, z_pred, has_vr), 1, 2)
+
+
+def _innovations_by_component(z: F64, z_pred: F64, has_vr: NDArray[np.bool_] | None = None) -> F64:
+    """``(T, 3, D)``: the innovations of :func:`innovations`, component before measurement.
+
+    This layout makes every step a loop over the D measurements (the other,
+    ``(T, D, 3)``, loops over 3 components T x D times, which costs NumPy more
+    than the arithmetic: the tracker calls this every cycle).
+    """
+    nu = z.T[None, :, :] - z_pred[:, :, None]
+    az = nu[:, 1]  # wrapped in place, as wrap_angle
+    az += np.pi
+    np.remainder(az, 2.0 * np.pi, out=az)
+    az -= np.pi
+    if has_vr is None:
+        has_vr = np.isfinite(z[:, 2])
+    if np.count_nonzero(has_vr) < has_vr.size:
+        nu[:, 2, ~has_vr] = 0.0
     return nu
 
 
@@ -121,8 +180,9 @@ class Gating(NamedTuple):
     """What :func:`gate` found for tracks ``(T,)`` and measurements ``(D,)``.
 
     ``d2`` (T, D): squared Mahalanobis distances (2 degrees of freedom for a
-    measurement without radial velocity, else 3); ``nu`` (T, D, 3): the
-    innovations (:func:`innovations`); ``pht`` (T, 4, 3): ``P H^T``;
+    measurement without radial velocity, else 3); ``nu`` (T, 3, D): the
+    innovations (:func:`innovations`, component before measurement: see
+    :meth:`pair_innovations`); ``pht`` (T, 4, 3): ``P H^T``;
     ``s_inv`` (T, 3, 3): ``S^-1``; ``s_inv_2d`` (T, 3, 3): the inverse of the
     range-azimuth block of ``S``, zero-padded (None when every measurement has
     a radial velocity); ``has_vr`` (D,): which measurements have one.
@@ -135,12 +195,47 @@ class Gating(NamedTuple):
     s_inv_2d: F64 | None
     has_vr: NDArray[np.bool_]
 
+    def pair_innovations(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> F64:
+        """``(n, 3)``: the innovation of each track-measurement pair."""
+        nu: F64 = self.nu[rows, :, cols]
+        return nu
+
     def pair_inverse(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> F64:
         """``(n, 3, 3)``: the inverse that applies to each track-measurement pair."""
         s = self.s_inv[rows]
         if self.s_inv_2d is None:
             return s
         return np.where(self.has_vr[cols][:, None, None], s, self.s_inv_2d[rows])
+
+
+#: Entries of a symmetric 3 x 3 matrix (flat, row-major) whose products give its cofactors:
+#: cofactor k is ``s[_CO[0, k]] s[_CO[1, k]] - s[_CO[2, k]] s[_CO[3, k]]``.
+_CO = np.array(
+    [
+        [4, 2, 1, 5, 0, 2, 3, 1, 0],
+        [8, 7, 5, 6, 8, 3, 7, 6, 4],
+        [5, 1, 2, 3, 2, 0, 4, 0, 1],
+        [7, 8, 4, 8, 6, 5, 6, 7, 3],
+    ],
+    dtype=np.intp,
+)
+
+
+def inverse_sym3(S: F64) -> F64:
+    """``(T, 3, 3)`` inverses of symmetric positive definite ``S`` ``(T, 3, 3)``.
+
+    The adjugate over the determinant, in closed form: a few whole-array
+    products for all ``T`` matrices at once, where ``numpy.linalg.inv`` spends
+    most of its time per call (about 20 us) on the LAPACK set-up of matrices
+    this small. For the well-conditioned innovation covariances of the tracker
+    (condition numbers below 1e8) the result agrees with LAPACK's to a few
+    units in the last place.
+    """
+    s = S.reshape(-1, 9)
+    adj = s[:, _CO[0]] * s[:, _CO[1]] - s[:, _CO[2]] * s[:, _CO[3]]
+    det = s[:, 0] * adj[:, 0] + s[:, 1] * adj[:, 3] + s[:, 2] * adj[:, 6]
+    out: F64 = (adj / det[:, None]).reshape(-1, 3, 3)
+    return out
 
 
 def _inverse_2d(S: F64) -> F64:
@@ -158,27 +253,43 @@ def _inverse_2d(S: F64) -> F64:
 
 
 def _distances(nu: F64, s_inv: F64, s_inv_2d: F64 | None, has_vr: NDArray[np.bool_]) -> F64:
-    """``(T, D)`` ``nu^T S^-1 nu`` with each measurement's inverse (see :class:`Gating`)."""
-    d3: F64 = ((nu @ s_inv) * nu).sum(axis=-1)  # batched (D, 3) @ (3, 3) per track
+    """``(T, D)`` ``nu^T S^-1 nu`` of innovations ``(T, 3, D)`` with each measurement's
+    inverse (see :class:`Gating`)."""
+    w = s_inv @ nu  # (T, 3, D)
+    w *= nu
+    d3: F64 = w.sum(axis=1)
     if s_inv_2d is None:
         return d3
-    d2 = ((nu @ s_inv_2d) * nu).sum(axis=-1)
-    return np.asarray(np.where(has_vr[None, :], d3, d2), dtype=np.float64)
+    w2 = s_inv_2d @ nu
+    w2 *= nu
+    return np.asarray(np.where(has_vr[None, :], d3, w2.sum(axis=1)), dtype=np.float64)
 
 
-def gate(z: F64, z_pred: F64, P: F64, H: F64, noise_std: F64) -> Gating:
+def gate(
+    z: F64,
+    z_pred: F64,
+    P: F64,
+    H: F64,
+    noise_std: F64,
+    has_vr: NDArray[np.bool_] | None = None,
+    noise_cov: F64 | None = None,
+) -> Gating:
     """Distances, innovations and the terms of the update for every track and measurement.
 
     ``z`` (D, 3), ``z_pred`` (T, 3) and ``H`` (T, 3, 4) at the predicted ``P``
-    (T, 4, 4); ``noise_std`` (3,). ``S = H P H^T + R`` once, and ``P H^T`` is
-    the transpose of its first product (``P`` is symmetric).
+    (T, 4, 4); ``noise_std`` (3,); ``has_vr`` (D,): ``isfinite(z[:, 2])`` when
+    already known; ``noise_cov`` (3, 3): ``R = diag(noise_std^2)`` when already
+    made. ``S = H P H^T + R`` once (inverted in closed form,
+    :func:`inverse_sym3`), and ``P H^T`` is the transpose of its first product
+    (``P`` is symmetric).
     """
     hp = H @ P
-    S = hp @ np.swapaxes(H, -1, -2) + np.diag(np.asarray(noise_std, dtype=np.float64) ** 2)
-    s_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
-    has_vr = np.isfinite(z[:, 2])
-    s_inv_2d = None if has_vr.all() else _inverse_2d(S)
-    nu = innovations(z, z_pred)
+    S = hp @ np.swapaxes(H, -1, -2)
+    S += np.diag(np.asarray(noise_std, dtype=np.float64) ** 2) if noise_cov is None else noise_cov
+    s_inv = inverse_sym3(S)
+    has_vr = np.isfinite(z[:, 2]) if has_vr is None else has_vr
+    s_inv_2d = None if np.count_nonzero(has_vr) == has_vr.size else _inverse_2d(S)
+    nu = _innovations_by_component(z, z_pred, has_vr)
     d2 = _distances(nu, s_inv, s_inv_2d, has_vr)
     return Gating(d2, nu, np.swapaxes(hp, -1, -2), s_inv, s_inv_2d, has_vr)
 
@@ -193,7 +304,7 @@ def gate_distances(z: F64, z_pred: F64, S: F64, S_inv: F64 | None = None) -> F64
     has_vr = np.isfinite(z[:, 2])
     s_inv: F64 = np.asarray(np.linalg.inv(S) if S_inv is None else S_inv, dtype=np.float64)
     s_inv_2d = None if has_vr.all() else _inverse_2d(S)
-    return _distances(innovations(z, z_pred), s_inv, s_inv_2d, has_vr)
+    return _distances(_innovations_by_component(z, z_pred, has_vr), s_inv, s_inv_2d, has_vr)
 
 
 def update_pairs(x: F64, P: F64, nu: F64, pht: F64, s_inv: F64) -> tuple[F64, F64]:
