@@ -219,6 +219,7 @@ _CO = np.array(
     ],
     dtype=np.intp,
 )
+_CO_FLAT = _CO.ravel()
 
 
 def inverse_sym3(S: F64) -> F64:
@@ -232,9 +233,12 @@ def inverse_sym3(S: F64) -> F64:
     units in the last place.
     """
     s = S.reshape(-1, 9)
-    adj = s[:, _CO[0]] * s[:, _CO[1]] - s[:, _CO[2]] * s[:, _CO[3]]
+    f = s.take(_CO_FLAT, axis=1).reshape(-1, 4, 9)  # the four factors of each cofactor
+    adj = f[:, 0] * f[:, 1]
+    adj -= f[:, 2] * f[:, 3]
     det = s[:, 0] * adj[:, 0] + s[:, 1] * adj[:, 3] + s[:, 2] * adj[:, 6]
-    out: F64 = (adj / det[:, None]).reshape(-1, 3, 3)
+    adj /= det[:, None]
+    out: F64 = adj.reshape(-1, 3, 3)
     return out
 
 
