@@ -60,6 +60,15 @@ detection, about a hundred times this stage's time per cycle for 15 tracks and
 independent check in ``tests/test_tracker.py`` (same assignments and distances
 on a fixed case).
 
+Cost: with a few dozen tracks and targets the arrays are tiny and the stage's
+time is the number of NumPy calls per cycle (each about a microsecond), not
+their size. So everything that depends only on the targets (their measurement
+vectors, gates, hit flags and the state a track born from each would get) is
+computed once per block (:meth:`Tracker._targets`), the tracks are stacked in
+two arrays so that keeping, dropping and appending them are two calls, the
+prediction is one matrix product and ``S^-1`` is in closed form
+(:func:`radarcli.dsp.kalman.inverse_sym3`).
+
 State (:class:`TrackerState`) is explicit: processing a sequence in two pieces
 with the state carried across equals processing it whole, bit for bit, and a
 block equals its cycles one by one (the block is a loop over cycles).

@@ -387,3 +387,17 @@ def test_gnn_assignments_match_stone_soup() -> None:
             assert assoc[t].distance == pytest.approx(d2[i, theirs[i]], rel=0.02)
     # greedy nearest neighbour would give target 0 to track 1 (0.54 < 1.22)
     assert d2[1, 0] < d2[0, 0] and d2[0, 1] + d2[1, 0] > d2[0, 0] + d2[1, 1]
+
+
+def test_state_of_tracks_views() -> None:
+    x = np.arange(8.0).reshape(2, 4)
+    p = np.stack([np.eye(4), 2 * np.eye(4)])
+    st = TrackerState.of_tracks(
+        ids=[3, 7], status=[0, 1], x=x, P=p, hits=[1, 4], age=[1, 6], misses=[0, 0], next_id=8
+    )
+    assert len(st) == 2 and st.next_id == 8
+    assert st.ids.tolist() == [3, 7] and st.status.tolist() == [0, 1]
+    assert st.hits.tolist() == [1, 4] and st.age.tolist() == [1, 6]
+    assert np.array_equal(st.x, x) and np.array_equal(st.P, p)
+    with pytest.raises(ValueError):
+        st.x[0, 0] = 1.0  # read-only, as every state array

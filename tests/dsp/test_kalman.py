@@ -142,3 +142,32 @@ def test_radial_velocity_speeds_up_vx() -> None:
     assert rms_no[2] > 3 * rms_vr[2]
     # without it, vx needs > 10 cycles to reach what 3 cycles give with it
     assert np.all(rms_no[:10] > rms_vr[2])
+
+
+def _spd(rng: np.random.Generator, n: int, k: int) -> np.ndarray:
+    a = rng.standard_normal((n, k, k))
+    return a @ np.swapaxes(a, 1, 2) + 0.1 * np.eye(k)
+
+
+def test_inverse_sym3_is_the_inverse() -> None:
+    rng = np.random.default_rng(3)
+    s = _spd(rng, 500, 3) * rng.uniform(1e-4, 1e4, size=(500, 1, 1))  # scales as S's (m, rad)
+    inv = kalman.inverse_sym3(s)
+    ref = np.linalg.inv(s)
+    scale = np.abs(ref).max(axis=(1, 2), keepdims=True)
+    assert np.abs(inv - ref).max(axis=(1, 2)).max() / scale.min() < 1e-10
+    np.testing.assert_allclose(s @ inv, np.broadcast_to(np.eye(3), s.shape), atol=1e-9)
+
+
+def test_stacked_prediction_equals_predict() -> None:
+    rng = np.random.default_rng(4)
+    x, p = rng.standard_normal((9, 4)) * 30, _spd(rng, 9, 4)
+    s = kalman.stack(x, p)
+    assert s.shape == (9, kalman.STACKED)
+    xs, ps = kalman.unstack(s)
+    assert np.array_equal(xs, x) and np.array_equal(ps, p)
+    for dt in (DT, 0.3):
+        xp, pp = kalman.predict(x, p, dt, ACCEL)
+        xq, pq = kalman.unstack(kalman.predict_stacked(s, dt, ACCEL))
+        np.testing.assert_allclose(xq, xp, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(pq, pp, rtol=1e-12, atol=1e-12)
