@@ -383,8 +383,7 @@ class Tracker:
         if rows.size:
             cols = assigned[rows]
             nu, s_inv = g.pair_innovations(rows, cols), g.pair_inverse(rows, cols)
-            xr, pr = kalman.update_pairs(x[rows], P[rows], nu, g.pht[rows], s_inv)
-            kin[rows] = kalman.stack(xr, pr)
+            kin[rows] = kalman.update_stacked(kin[rows], nu, g.pht[rows], s_inv)
         return kin, assigned
 
     @staticmethod

@@ -122,7 +122,8 @@ def measure(x: F64) -> tuple[F64, F64]:
     undefined; ``r`` is floored at 1 mm.
     """
     p, v = x[:, :2], x[:, 2:]
-    r = np.maximum(np.hypot(p[:, 0], p[:, 1]), 1e-3)
+    r = np.hypot(p[:, 0], p[:, 1])
+    np.maximum(r, 1e-3, out=r)
     rc = r[:, None]
     u = p / rc  # line-of-sight unit vector (ux, uy)
     vr = u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
@@ -324,6 +325,20 @@ def update_pairs(x: F64, P: F64, nu: F64, pht: F64, s_inv: F64) -> tuple[F64, F6
     pn: F64 = P - k @ np.swapaxes(pht, -1, -2)
     pn = 0.5 * (pn + np.swapaxes(pn, -1, -2))
     return xn, pn
+
+
+def update_stacked(s: F64, nu: F64, pht: F64, s_inv: F64) -> F64:
+    """:func:`update_pairs` of stacked tracks ``(n, 20)`` (:func:`stack`): the same
+    arithmetic, written into one new stacked array."""
+    x, P = unstack(s)
+    k = pht @ s_inv
+    out = np.empty_like(s)
+    xo, po = unstack(out)
+    np.add(x, (k @ nu[:, :, None])[:, :, 0], out=xo)
+    pn = P - k @ np.swapaxes(pht, -1, -2)
+    np.add(pn, np.swapaxes(pn, -1, -2), out=po)
+    po *= 0.5
+    return out
 
 
 def update(

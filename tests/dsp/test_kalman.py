@@ -171,3 +171,12 @@ def test_stacked_prediction_equals_predict() -> None:
         xq, pq = kalman.unstack(kalman.predict_stacked(s, dt, ACCEL))
         np.testing.assert_allclose(xq, xp, rtol=1e-13, atol=1e-12)
         np.testing.assert_allclose(pq, pp, rtol=1e-12, atol=1e-12)
+
+
+def test_stacked_update_equals_update_pairs() -> None:
+    rng = np.random.default_rng(5)
+    x, p = rng.standard_normal((6, 4)) * 30, _spd(rng, 6, 4)
+    nu, pht, s_inv = rng.standard_normal((6, 3)), rng.standard_normal((6, 4, 3)), _spd(rng, 6, 3)
+    xu, pu = kalman.update_pairs(x, p, nu, pht, s_inv)
+    xs, ps = kalman.unstack(kalman.update_stacked(kalman.stack(x, p), nu, pht, s_inv))
+    assert np.array_equal(xs, xu) and np.array_equal(ps, pu)
