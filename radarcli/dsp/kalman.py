@@ -221,6 +221,7 @@ _CO = np.array(
     dtype=np.intp,
 )
 _CO_FLAT = _CO.ravel()
+_ONES3 = np.ones(3)
 
 
 def inverse_sym3(S: F64) -> F64:
@@ -237,7 +238,7 @@ def inverse_sym3(S: F64) -> F64:
     f = s.take(_CO_FLAT, axis=1).reshape(-1, 4, 9)  # the four factors of each cofactor
     adj = f[:, 0] * f[:, 1]
     adj -= f[:, 2] * f[:, 3]
-    det = s[:, 0] * adj[:, 0] + s[:, 1] * adj[:, 3] + s[:, 2] * adj[:, 6]
+    det = (s[:, :3] * adj[:, ::3]) @ _ONES3  # first row of S times first column of adj
     adj /= det[:, None]
     out: F64 = adj.reshape(-1, 3, 3)
     return out
