@@ -420,23 +420,20 @@ class Tracker:
         the tracks kept and their targets."""
         cfg = self.config
         hit = assigned >= 0
-        out = book.copy()
-        hits = out[:, HITS]
+        out = book + _NEXT_CYCLE  # age + 1, misses + 1
+        hits, age, misses = out[:, HITS], out[:, AGE], out[:, MISSES]
         hits += counts[assigned]
-        age = out[:, AGE]
-        age += 1
-        misses = out[:, MISSES]
-        misses += 1
         misses[hit] = 0
-        confirm = tent & (hits >= cfg.confirm_hits)
-        out[:, STATUS] = np.where(
+        # tentative: confirmed once M hits (0 -> 1); established: confirmed on a hit, else
+        # coasting (1 or 2 = 2 - hit); see the status values' check below the class
+        out[:, STATUS] = np.where(tent, hits >= cfg.confirm_hits, 2 - hit)
+        # a tentative track that cannot reach M hits in its first N cycles, a confirmed
+        # one that missed more than max_coast_cycles (a confirmed track has >= M hits)
+        drop = np.where(
             tent,
-            np.where(confirm, TRACK_CONFIRMED, TRACK_TENTATIVE),
-            np.where(hit, TRACK_CONFIRMED, TRACK_COASTING),
+            hits + np.maximum(cfg.confirm_window - age, 0) < cfg.confirm_hits,
+            misses > cfg.max_coast_cycles,
         )
-        # (a confirmed track has hits >= M, so it is never hopeless)
-        hopeless = tent & (hits + np.maximum(cfg.confirm_window - age, 0) < cfg.confirm_hits)
-        drop = hopeless | (~tent & (misses > cfg.max_coast_cycles))
         if not np.count_nonzero(drop):
             return kin, out, assigned
         keep = ~drop
@@ -455,6 +452,10 @@ class Tracker:
         return np.ones_like(has_vr)
 
 
+# _manage computes the new status arithmetically from these values.
+assert (TRACK_TENTATIVE, TRACK_CONFIRMED, TRACK_COASTING) == (0, 1, 2)
+#: Added to every track's bookkeeping each cycle (age and misses; a hit resets misses).
+_NEXT_CYCLE = _frozen(np.array([0, 0, 0, 1, 1], np.int64))
 _NO_TRACKS = _frozen(np.zeros(0, np.intp))
 _EMPTY_KIN = _frozen(np.zeros((0, kalman.STACKED)))
 _EMPTY_BOOK = _frozen(np.zeros((0, 5), np.int64))

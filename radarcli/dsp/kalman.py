@@ -115,6 +115,10 @@ def predict_stacked(s: F64, dt: float, accel_std_mps2: float) -> F64:
     return out
 
 
+_ONES2 = np.ones(2)
+_PERP = np.array([-1.0, 1.0])
+
+
 def measure(x: F64) -> tuple[F64, F64]:
     """Predicted measurement ``h(x)`` ``(T, 3)`` and its Jacobian ``H`` ``(T, 3, 4)``.
 
@@ -122,18 +126,17 @@ def measure(x: F64) -> tuple[F64, F64]:
     undefined; ``r`` is floored at 1 mm.
     """
     p, v = x[:, :2], x[:, 2:]
-    r = np.hypot(p[:, 0], p[:, 1])
+    z = np.empty((x.shape[0], 3))
+    r = np.hypot(p[:, 0], p[:, 1], out=z[:, 0])
     np.maximum(r, 1e-3, out=r)
     rc = r[:, None]
+    np.arctan2(p[:, 1], p[:, 0], out=z[:, 1])
     u = p / rc  # line-of-sight unit vector (ux, uy)
-    vr = u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
-    z = np.empty((x.shape[0], 3))
-    z[:, 0], z[:, 1], z[:, 2] = r, np.arctan2(p[:, 1], p[:, 0]), vr
+    vr = np.matmul(u * v, _ONES2, out=z[:, 2])
     h = np.zeros((x.shape[0], 3, 4))
     h[:, 0, :2] = h[:, 2, 2:] = u
-    h[:, 1, :2] = u[:, ::-1] / rc
-    h[:, 1, 0] *= -1.0
-    h[:, 2, :2] = (v - vr[:, None] * u) / rc
+    np.multiply(u[:, ::-1], _PERP / rc, out=h[:, 1, :2])  # (-uy, ux) / r
+    np.divide(v - vr[:, None] * u, rc, out=h[:, 2, :2])
     return z, h
 
 
