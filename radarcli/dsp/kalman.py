@@ -266,12 +266,12 @@ def _distances(nu: F64, s_inv: F64, s_inv_2d: F64 | None, has_vr: NDArray[np.boo
     inverse (see :class:`Gating`)."""
     w = s_inv @ nu  # (T, 3, D)
     w *= nu
-    d3: F64 = w.sum(axis=1)
+    d3: F64 = _ONES3 @ w  # the sum over the components (a reduction costs twice this)
     if s_inv_2d is None:
         return d3
     w2 = s_inv_2d @ nu
     w2 *= nu
-    return np.asarray(np.where(has_vr[None, :], d3, w2.sum(axis=1)), dtype=np.float64)
+    return np.asarray(np.where(has_vr[None, :], d3, _ONES3 @ w2), dtype=np.float64)
 
 
 def gate(
