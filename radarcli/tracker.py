@@ -196,8 +196,8 @@ def _assign(cost: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.int
         e = np.zeros(0, np.intp)
         return e, e
     rows, cols = scipy.optimize.linear_sum_assignment(cost)
-    keep = cost[rows, cols] < 0
-    return rows[keep], cols[keep]
+    keep = (cost[rows, cols] < 0).nonzero()[0]
+    return rows.take(keep), cols.take(keep)
 
 
 @dataclass(frozen=True)
@@ -342,9 +342,9 @@ class Tracker:
             kin, book, assigned = self._manage(kin, state.book, assigned, targets.counts, tentative)
         born = free.nonzero()[0]
         if born.size:
-            new_book = targets.born_book[born]
+            new_book = targets.born_book.take(born, axis=0)
             new_book[:, ID] = np.arange(state.next_id, state.next_id + born.size)
-            kin = np.concatenate([kin, targets.born[born]])
+            kin = np.concatenate([kin, targets.born.take(born, axis=0)])
             book = np.concatenate([book, new_book])
             assigned = np.concatenate([assigned, born])
         new = TrackerState(
@@ -371,7 +371,8 @@ class Tracker:
         Returns the stacked tracks predicted and updated, and each one's target (-1 none).
         """
         kin = kalman.predict_stacked(state.kinematics, dt, self.config.accel_std_mps2)
-        assigned = np.full(len(state), -1, np.intp)
+        assigned = np.empty(len(state), np.intp)
+        assigned.fill(-1)
         if not targets.z.shape[0]:
             return kin, assigned
         x, P = kalman.unstack(kin)
@@ -381,9 +382,11 @@ class Tracker:
         self._assign_gnn(cost, tentative, assigned, free)
         rows = (assigned >= 0).nonzero()[0]
         if rows.size:
-            cols = assigned[rows]
+            cols = assigned.take(rows)
             nu, s_inv = g.pair_innovations(rows, cols), g.pair_inverse(rows, cols)
-            kin[rows] = kalman.update_stacked(kin[rows], nu, g.pht[rows], s_inv)
+            kin[rows] = kalman.update_stacked(
+                kin.take(rows, axis=0), nu, g.pht.take(rows, axis=0), s_inv
+            )
         return kin, assigned
 
     @staticmethod
@@ -400,9 +403,9 @@ class Tracker:
             assigned[r], free[c] = c, False
             return
         est, tent = (~tentative).nonzero()[0], tentative.nonzero()[0]
-        r, c = _assign(cost[est])
+        r, c = _assign(cost.take(est, axis=0))
         assigned[est[r]], free[c] = c, False
-        rest = cost[tent]
+        rest = cost.take(tent, axis=0)
         rest[:, ~free] = 0.0  # taken: no better than no target (the pairs kept are < 0)
         r, c = _assign(rest)
         assigned[tent[r]], free[c] = c, False
@@ -422,7 +425,7 @@ class Tracker:
         hit = assigned >= 0
         out = book + _NEXT_CYCLE  # age + 1, misses + 1
         hits, age, misses = out[:, HITS], out[:, AGE], out[:, MISSES]
-        hits += counts[assigned]
+        hits += counts.take(assigned)
         misses[hit] = 0
         # tentative: confirmed once M hits (0 -> 1); established: confirmed on a hit, else
         # coasting (1 or 2 = 2 - hit); see the status values' check below the class
@@ -436,8 +439,8 @@ class Tracker:
         )
         if not np.count_nonzero(drop):
             return kin, out, assigned
-        keep = ~drop
-        return kin[keep], out[keep], assigned[keep]
+        keep = (~drop).nonzero()[0]
+        return kin.take(keep, axis=0), out.take(keep, axis=0), assigned.take(keep)
 
     def _counts(self, has_vr: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """Whether each target counts as a hit toward confirmation.

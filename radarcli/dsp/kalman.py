@@ -150,7 +150,7 @@ def polar(x: F64) -> tuple[F64, F64, F64]:
 
 def innovation_covariance(P: F64, H: F64, noise_std: F64) -> F64:
     """``S = H P H^T + R``, ``(T, 3, 3)``; ``noise_std``: (3,) standard deviations."""
-    s: F64 = H @ P @ np.swapaxes(H, -1, -2)
+    s: F64 = H @ P @ H.transpose(0, 2, 1)
     return s + np.diag(np.asarray(noise_std, dtype=np.float64) ** 2)
 
 
@@ -206,7 +206,7 @@ class Gating(NamedTuple):
 
     def pair_inverse(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> F64:
         """``(n, 3, 3)``: the inverse that applies to each track-measurement pair."""
-        s = self.s_inv[rows]
+        s = self.s_inv.take(rows, axis=0)
         if self.s_inv_2d is None:
             return s
         return np.where(self.has_vr[cols][:, None, None], s, self.s_inv_2d[rows])
@@ -293,14 +293,14 @@ def gate(
     (``P`` is symmetric).
     """
     hp = H @ P
-    S = hp @ np.swapaxes(H, -1, -2)
+    S = hp @ H.transpose(0, 2, 1)
     S += np.diag(np.asarray(noise_std, dtype=np.float64) ** 2) if noise_cov is None else noise_cov
     s_inv = inverse_sym3(S)
     has_vr = np.isfinite(z[:, 2]) if has_vr is None else has_vr
     s_inv_2d = None if np.count_nonzero(has_vr) == has_vr.size else _inverse_2d(S)
     nu = _innovations_by_component(z, z_pred, has_vr)
     d2 = _distances(nu, s_inv, s_inv_2d, has_vr)
-    return Gating(d2, nu, np.swapaxes(hp, -1, -2), s_inv, s_inv_2d, has_vr)
+    return Gating(d2, nu, hp.transpose(0, 2, 1), s_inv, s_inv_2d, has_vr)
 
 
 def gate_distances(z: F64, z_pred: F64, S: F64, S_inv: F64 | None = None) -> F64:
@@ -326,8 +326,8 @@ def update_pairs(x: F64, P: F64, nu: F64, pht: F64, s_inv: F64) -> tuple[F64, F6
     """
     k = pht @ s_inv  # (n, 4, 3)
     xn: F64 = x + (k @ nu[:, :, None])[:, :, 0]
-    pn: F64 = P - k @ np.swapaxes(pht, -1, -2)
-    pn = 0.5 * (pn + np.swapaxes(pn, -1, -2))
+    pn: F64 = P - k @ pht.transpose(0, 2, 1)
+    pn = 0.5 * (pn + pn.transpose(0, 2, 1))
     return xn, pn
 
 
@@ -339,8 +339,8 @@ def update_stacked(s: F64, nu: F64, pht: F64, s_inv: F64) -> F64:
     out = np.empty_like(s)
     xo, po = unstack(out)
     np.add(x, (k @ nu[:, :, None])[:, :, 0], out=xo)
-    pn = P - k @ np.swapaxes(pht, -1, -2)
-    np.add(pn, np.swapaxes(pn, -1, -2), out=po)
+    pn = P - k @ pht.transpose(0, 2, 1)
+    np.add(pn, pn.transpose(0, 2, 1), out=po)
     po *= 0.5
     return out
 
@@ -371,7 +371,7 @@ def update(
     s_inv: F64 = np.asarray(np.linalg.inv(S) if S_inv is None else S_inv, dtype=np.float64)
     if not has_vr.all():
         s_inv = np.where(has_vr[:, None, None], s_inv, _inverse_2d(S))
-    return update_pairs(x, P, nu, P @ np.swapaxes(H, -1, -2), s_inv)
+    return update_pairs(x, P, nu, P @ H.transpose(0, 2, 1), s_inv)
 
 
 def initial_state(z: F64, noise_std: F64, velocity_std_mps: float) -> tuple[F64, F64]:
