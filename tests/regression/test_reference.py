@@ -121,15 +121,25 @@ def _split(arrays: dict[str, np.ndarray], prefix: str) -> dict[str, np.ndarray]:
     }
 
 
-@pytest.mark.skipif(SAME_PLATFORM, reason="same platform: asserted bit for bit")
-@pytest.mark.parametrize("scene", sorted(SCENES))
-@pytest.mark.parametrize("preset", ["proposed", "conventional"])
+def _reference_and_current(
+    current: tuple[dict[str, Any], dict[str, Any]], prefix: str
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    with np.load(NPZ_PATH) as ref:
+        return _split(dict(ref), prefix), _split(current[1], prefix)
+
+
+other_platform = pytest.mark.skipif(SAME_PLATFORM, reason="same platform: asserted bit for bit")
+each_run = pytest.mark.parametrize(
+    ("scene", "preset"), [(s, p) for s in sorted(SCENES) for p in ("proposed", "conventional")]
+)
+
+
+@other_platform
+@each_run
 def test_targets_within_tolerance(
     current: tuple[dict[str, Any], dict[str, Any]], scene: str, preset: str
 ) -> None:
-    with np.load(NPZ_PATH) as ref:
-        want = _split(dict(ref), f"{scene}/{preset}/")
-    got = _split(current[1], f"{scene}/{preset}/")
+    want, got = _reference_and_current(current, f"{scene}/{preset}/")
     n_want, n_got = want["range"].size, got["range"].size
     assert abs(n_got - n_want) <= max(2, COUNT * n_want), (n_got, n_want)
     matched, total = _matched_targets(got, want)
@@ -137,17 +147,14 @@ def test_targets_within_tolerance(
     assert matched >= bound * total, f"{matched} of {total} targets matched"
 
 
-@pytest.mark.skipif(SAME_PLATFORM, reason="same platform: asserted bit for bit")
-@pytest.mark.parametrize("scene", sorted(SCENES))
-@pytest.mark.parametrize("preset", ["proposed", "conventional"])
+@other_platform
+@each_run
 def test_tracks_within_tolerance(
     current: tuple[dict[str, Any], dict[str, Any]], scene: str, preset: str
 ) -> None:
     if f"{scene}/{preset}" in MATCHED:
         pytest.skip("targets compared at a lower bound: the tracks follow them")
-    with np.load(NPZ_PATH) as ref:
-        want = _split(dict(ref), f"{scene}/{preset}/tracks/")
-    got = _split(current[1], f"{scene}/{preset}/tracks/")
+    want, got = _reference_and_current(current, f"{scene}/{preset}/tracks/")
     cycles = np.unique(np.concatenate([want["cycle"], got["cycle"]]))
     same, near, total = 0, 0, 0
     for cycle in cycles:
