@@ -51,9 +51,13 @@ With ``image=False`` the root holds only the ``time``, ``cycle`` and
 ``cycles_averaged`` variables and the axes, and the groups.
 
 The tables' rows are buffered and written in whole chunks of ``TABLE_CHUNK_ROWS``
-(the rest when the file is closed): a chunk written in part at every flush was
-deflated again each time. The file is only renamed into place when complete, so
-nothing reads it in between.
+(the rest when the file is closed), each deflated once by the writer and written
+directly (a chunk written in part at every flush was deflated again each time).
+A table's variables are made at its first write, so a table shorter than one
+chunk is one chunk of exactly its rows (no padding deflated and stored). The
+file is only renamed into place when complete, so nothing reads it in between.
+Datasets and attributes are made with :mod:`radarcli.io.hdf5_lowlevel` (the
+same objects as h5py's high-level calls, at a third of the cost).
 """
 
 from __future__ import annotations
@@ -73,6 +77,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli import __version__
+from radarcli.io.hdf5_lowlevel import new_dataset, set_attrs
 from radarcli.io.precision import IMAGE_MANTISSA_BITS, round_mantissa
 from radarcli.io.products import ProductWriter
 from radarcli.products import (
@@ -409,15 +414,27 @@ def _scale(
     long_name: str,
 ) -> h5py.Dataset:
     if data is None:
-        ds = group.create_dataset(
-            name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(1024,), fill_time=FILL_TIME
+        ds = new_dataset(
+            group, name, dtype, shape=(0,), maxshape=(None,), chunks=(1024,), fill_alloc=True
         )
     else:
-        ds = group.create_dataset(name, data=data, dtype=dtype)
+        ds = new_dataset(group, name, dtype, data=data)
     ds.make_scale(name)
-    ds.attrs["units"] = units
-    ds.attrs["long_name"] = long_name
+    set_attrs(ds, {"units": units, "long_name": long_name})
     return ds
+
+
+def _write_chunks(ds: h5py.Dataset, start: int, values: NDArray[Any], level: int) -> None:
+    """Write ``values`` to the 1-D deflated ``ds`` from row ``start`` (a chunk boundary)
+    as whole chunks, each deflated once here; the last one is padded with the fill
+    value (0), as HDF5 stores a partly written chunk."""
+    (rows,) = ds.chunks
+    data = np.ascontiguousarray(values, dtype=ds.dtype)
+    for at in range(0, data.size, rows):
+        block = data[at : at + rows]
+        if block.size < rows:
+            block = np.concatenate([block, np.zeros(rows - block.size, dtype=data.dtype)])
+        ds.id.write_direct_chunk((start + at,), zlib.compress(block.data, level), filter_mask=0)
 
 
 class Hdf5ProductWriter(ProductWriter):
@@ -452,16 +469,18 @@ class Hdf5ProductWriter(ProductWriter):
         self._buf_averaged: list[int] = []
         self._has_truth = False  # the truth table is created at the first cycle with truth
         self._origin_s: float | None = None  # the first cycle's time, "seconds since" it
+        self._time_units = time_units(None)[0]
+        self._created: set[str] = set()  # tables whose variables exist (see _create_table)
         self._method = str(self.pipeline_config.get("method", ""))
 
     def _open(self, tmp: Path) -> None:
         self._file = _GuardedFile(tmp)
         f = h5py.File(self._file, "w", track_order=True)
         self._f = f
-        for k, v in self._attrs.items():
-            f.attrs[k] = v
-        t = _scale(f, "time", None, np.float64, time_units(None)[0], "cycle time (log time)")
-        t.attrs.update({"standard_name": "time", "axis": "T", "calendar": "standard"})
+        set_attrs(f, self._attrs)
+        t = _scale(f, "time", None, np.float64, self._time_units, "cycle time (log time)")
+        set_attrs(t, {"standard_name": "time", "axis": "T", "calendar": "standard"})
+        self._ds["time"] = t
         _scale(f, "range", self.range_m, np.float64, "m", "range of the range-bin centre")
         _scale(
             f,
@@ -475,21 +494,16 @@ class Hdf5ProductWriter(ProductWriter):
             ("cycle", "radar cycle index"),
             ("cycles_averaged", _CYCLES_AVERAGED),
         ):
-            ds = f.create_dataset(
-                name,
-                shape=(0,),
-                maxshape=(None,),
-                dtype=np.int64,
-                chunks=(1024,),
-                fill_time=FILL_TIME,
+            ds = new_dataset(
+                f, name, np.int64, shape=(0,), maxshape=(None,), chunks=(1024,), fill_alloc=True
             )
-            ds.attrs["units"] = "1"
-            ds.attrs["long_name"] = long_name
+            set_attrs(ds, {"units": "1", "long_name": long_name})
             ds.dims[0].attach_scale(t)
+            self._ds[name] = ds
         if self.image:
             self._open_image(f)
         for table in self._tables:
-            self._create_table(f, table)
+            f.create_group(table.group, track_order=True)  # its variables: _create_table
 
     def _open_image(self, f: h5py.File) -> None:
         nb, na = self.range_m.size, self.azimuth_deg.size
@@ -506,35 +520,50 @@ class Hdf5ProductWriter(ProductWriter):
             shuffle=True,
         )
         units, reference = image_reference(self._method)
-        img.attrs["_FillValue"] = np.float32(np.nan)
-        img.attrs["units"] = units
-        img.attrs["reference"] = reference
-        img.attrs["long_name"] = "spatial spectrum (radar image) per range bin, dB (see reference)"
-        img.attrs["mantissa_bits"] = IMAGE_MANTISSA_BITS
-        img.attrs["warmup"] = _WARMUP
+        set_attrs(
+            img,
+            {
+                "_FillValue": np.float32(np.nan),
+                "units": units,
+                "reference": reference,
+                "long_name": "spatial spectrum (radar image) per range bin, dB (see reference)",
+                "mantissa_bits": IMAGE_MANTISSA_BITS,
+                "warmup": _WARMUP,
+            },
+        )
         for i, name in enumerate(("time", "range", "azimuth")):
             img.dims[i].attach_scale(f[name])
+        self._ds["image"] = img
 
-    def _create_table(self, f: h5py.File, table: _Table) -> None:
-        g = f.create_group(table.group, track_order=True)
+    def _create_table(self, table: _Table, chunk_rows: int) -> None:
+        """The variables of ``table`` (its group exists), chunked ``chunk_rows`` rows.
+
+        Made when its first rows are written, or at the end: a table shorter than
+        :data:`TABLE_CHUNK_ROWS` is then one chunk of exactly its rows, so no
+        padding is deflated and stored.
+        """
+        assert self._f is not None
+        g = self._f[table.group]
         index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name)
+        self._ds[f"{table.group}/{table.dim}"] = index
         for name in table.fields:
-            ds = g.create_dataset(
+            ds = new_dataset(
+                g,
                 name,
-                fill_time=FILL_TIME,
+                table.dtypes.get(name, np.float64),
                 shape=(0,),
                 maxshape=(None,),
-                dtype=table.dtypes.get(name, np.float64),
-                chunks=(TABLE_CHUNK_ROWS,),
-                compression="gzip",
-                compression_opts=self.compression_level,
+                chunks=(chunk_rows,),
+                deflate=self.compression_level,
+                fill_alloc=True,
             )
-            if table.units[name]:
-                ds.attrs["units"] = table.units[name]
-            ds.attrs["long_name"] = table.long_names[name]
-            for key, value in table.attrs.get(name, {}).items():
-                ds.attrs[key] = value
+            attrs: dict[str, Any] = {"units": table.units[name]} if table.units[name] else {}
+            if name == "time":
+                attrs["units"] = self._time_units
+            attrs["long_name"] = table.long_names[name]
+            set_attrs(ds, {**attrs, **table.attrs.get(name, {})})
             ds.dims[0].attach_scale(index)
+            self._ds[f"{table.group}/{name}"] = ds
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle's products (buffered; flushed every ``FLUSH_CYCLES`` cycles).
@@ -544,9 +573,8 @@ class Hdf5ProductWriter(ProductWriter):
         """
         assert self._f is not None  # write() checked require_open()
         if self._origin_s is None:
-            units, self._origin_s = time_units(result.time_s)
-            for name in ("time", "targets/time", "tracks/time"):
-                self._f[name].attrs["units"] = units
+            self._time_units, self._origin_s = time_units(result.time_s)
+            self._ds["time"].attrs["units"] = self._time_units  # the tables' are made with it
         if self.image:
             self._buf_chunks.append(self._image_chunk(result))
         t = result.time_s - self._origin_s
@@ -606,21 +634,12 @@ class Hdf5ProductWriter(ProductWriter):
         (``final``: all of them)."""
         f = self._f
         assert f is not None
-        # One handle per growing variable, held for the writer's lifetime: HDF5 writes
-        # a dataset's cached chunks when its last handle closes, and handles looked up
-        # per flush close whenever Python collects them, which made the allocation
-        # order, and so the file's bytes, differ from run to run.
-        if not self._ds:
-            names = ["time", "cycle", "cycles_averaged", *(["image"] if self.image else [])]
-            self._ds = {name: f[name] for name in names}
-            for t in self._tables:
-                g = f[t.group]
-                self._ds.update({f"{t.group}/{n}": g[n] for n in (t.dim, *t.fields)})
+        # One handle per growing variable (self._ds, filled as they are made), held for the
+        # writer's lifetime: HDF5 writes a dataset's cached chunks when its last handle
+        # closes, and handles looked up per flush close whenever Python collects them,
+        # which made the allocation order, and so the file's bytes, differ from run to run.
         if self._has_truth and TRUTH_TABLE not in self._tables:
-            self._create_table(f, TRUTH_TABLE)
-            f["truth/time"].attrs["units"] = f["time"].attrs["units"]
-            g = f["truth"]
-            self._ds.update({f"truth/{n}": g[n] for n in ("truth_point", *TRUTH_FIELDS)})
+            f.create_group(TRUTH_TABLE.group, track_order=True)
             self._tables = (*self._tables, TRUTH_TABLE)
         ds = self._ds
         n = len(self._buf_time)
@@ -647,14 +666,18 @@ class Hdf5ProductWriter(ProductWriter):
         f.flush()  # write the cached chunks now, at the same point in every run
 
     def _flush_table(self, table: _Table, final: bool) -> None:
+        """Write the whole chunks of the buffered rows of ``table`` (``final``: all rows),
+        each deflated here once; its variables are made at the first write."""
         buf = self._buf_rows[table.group]
-        if not buf:
-            return
-        cols = {name: np.concatenate([b[name] for b in buf]) for name in table.fields}
-        total = cols[table.fields[0]].size
+        cols = {name: np.concatenate([b[name] for b in buf]) for name in table.fields if buf}
+        total = cols[table.fields[0]].size if cols else 0
         m = total if final else total - total % TABLE_CHUNK_ROWS
         rest = {name: values[m:] for name, values in cols.items()}
         self._buf_rows[table.group] = [rest] if m < total else []
+        if table.group not in self._created and (m or final):
+            exact = final and self._rows[table.group] == 0 and 0 < total < TABLE_CHUNK_ROWS
+            self._create_table(table, total if exact else TABLE_CHUNK_ROWS)
+            self._created.add(table.group)
         if not m:
             return
         j = self._rows[table.group]
@@ -663,7 +686,10 @@ class Hdf5ProductWriter(ProductWriter):
             d.resize((j + m,))
         ds[table.dim][j : j + m] = np.arange(j, j + m)
         for name, values in cols.items():
-            ds[name][j : j + m] = values[:m]
+            if h5py.check_string_dtype(ds[name].dtype) is None:
+                _write_chunks(ds[name], j, values[:m], self.compression_level)
+            else:  # variable-length strings live in the heap: HDF5 writes them
+                ds[name][j : j + m] = values[:m]
         self._rows[table.group] = j + m
 
     def _close(self, ok: bool) -> None:
@@ -674,9 +700,12 @@ class Hdf5ProductWriter(ProductWriter):
             if ok:
                 self._f = f
                 self._flush(final=True)
-                f.attrs["num_cycles"] = self._n_cycles
-                f.attrs["num_targets"] = self._rows["targets"]
-                f.attrs["num_track_points"] = self._rows["tracks"]
+                counts = {
+                    "num_cycles": self._n_cycles,
+                    "num_targets": self._rows["targets"],
+                    "num_track_points": self._rows["tracks"],
+                }
+                set_attrs(f, counts)
                 self._file.check()
                 self._f = None
             else:
