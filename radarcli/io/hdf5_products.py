@@ -669,6 +669,8 @@ class Hdf5ProductWriter(ProductWriter):
         """Write the whole chunks of the buffered rows of ``table`` (``final``: all rows),
         each deflated here once; its variables are made at the first write."""
         buf = self._buf_rows[table.group]
+        if not final and sum(b[table.fields[0]].size for b in buf) < TABLE_CHUNK_ROWS:
+            return  # no whole chunk yet
         cols = {name: np.concatenate([b[name] for b in buf]) for name in table.fields if buf}
         total = cols[table.fields[0]].size if cols else 0
         m = total if final else total - total % TABLE_CHUNK_ROWS

@@ -25,7 +25,9 @@ may decompress to at most :data:`MAX_CHUNK_BYTES` (128 MiB) and a record
 outside chunks that is parsed may be at most :data:`MAX_RECORD_BYTES` (128
 MiB); larger ones are damage, refused before they are allocated. Chunks are
 stream-decompressed, stopping as soon as the output exceeds the size their
-header declares. Memory is thus bounded by one chunk of at most 128 MiB. A run
+header declares (a zstd frame whose own header declares exactly that size, as
+radarcli's and mcap's writers make them, is decompressed in one call into one
+buffer of that size: half the time). Memory is thus bounded by one chunk of at most 128 MiB. A run
 of zero bytes (opcode 0 is not a record) is skipped in 1 MiB reads: at the end of
 the file it is a file cut short, otherwise damage.
 """
@@ -318,10 +320,13 @@ def _decompress(compression: str, data: bytes, uncompressed_size: int) -> bytes 
 
     Stream-decompressed in pieces: output beyond ``uncompressed_size`` (at most
     :data:`MAX_CHUNK_BYTES`, checked by the header reader) stops it, whatever the
-    compressed frame claims.
+    compressed frame claims; a zstd frame that claims exactly ``uncompressed_size``
+    is decompressed in one call instead (zstd allocates what the frame claims).
     """
     out: bytes | bytearray = data
-    if compression != "":
+    if compression == "zstd" and _zstd_content_size(data) == uncompressed_size:
+        out = _zstd_whole(data, uncompressed_size)
+    elif compression != "":
         buffer = bytearray()
         try:
             for piece in _stream_decompress(compression, _Limited(BytesIO(data), len(data))):
@@ -340,6 +345,49 @@ def _decompress(compression: str, data: bytes, uncompressed_size: int) -> bytes 
             f"decompressed to {len(out)} bytes, the chunk header says {uncompressed_size}"
         )
     return out
+
+
+def _zstd_content_size(data: bytes) -> int:
+    """The content size a zstd frame header declares (-1: none, or not a frame)."""
+    import zstandard
+
+    try:
+        return int(zstandard.frame_content_size(data))
+    except zstandard.ZstdError:
+        return -1
+
+
+def _zstd_whole(data: bytes, size: int) -> bytes:
+    """Decompress a zstd frame whose header declares ``size`` bytes (checked by the
+    caller, so the one output buffer is the size the chunk header allows), in one call."""
+    import zstandard
+
+    try:
+        out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    except zstandard.ZstdError as err:
+        raise _Malformed(f"zstd decompression failed ({_describe(err)})") from None
+    return bytes(out)
+
+
+#: channel id, sequence, log time, publish time: the fixed fields of a message record.
+_MESSAGE_FIXED = struct.Struct("<HIQQ")
+
+
+def _parse_message(data: bytes | bytearray, start: int, end: int) -> Message:
+    """The message record whose body is ``data[start:end]``, read in place (one copy:
+    its payload); the fields of mcap's ``Message.read``."""
+    if end - start < _MESSAGE_FIXED.size:
+        raise _Malformed(
+            f"message record of {end - start} bytes (at least {_MESSAGE_FIXED.size} needed)"
+        )
+    channel_id, sequence, log_time, publish_time = _MESSAGE_FIXED.unpack_from(data, start)
+    return Message(
+        channel_id=channel_id,
+        sequence=sequence,
+        log_time=log_time,
+        publish_time=publish_time,
+        data=bytes(data[start + _MESSAGE_FIXED.size : end]),
+    )
 
 
 def _parse_body(opcode: int, body: bytes) -> Any:
@@ -381,7 +429,9 @@ def _split_records(
                 f"record at byte {pos} of the uncompressed chunk claims {length} bytes, "
                 f"only {n - pos - _RECORD_HEAD.size} follow"
             )
-        if opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
+        if opcode == Opcode.MESSAGE:
+            yield end, _parse_message(data, pos + _RECORD_HEAD.size, end)
+        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
             yield end, _parse_body(opcode, bytes(data[pos + _RECORD_HEAD.size : end]))
         pos = end
 
