@@ -27,9 +27,9 @@ MiB); larger ones are damage, refused before they are allocated. Chunks are
 stream-decompressed, stopping as soon as the output exceeds the size their
 header declares (a zstd frame whose own header declares exactly that size, as
 radarcli's and mcap's writers make them, is decompressed in one call into one
-buffer of that size: half the time). Memory is thus bounded by one chunk of at most 128 MiB. A run
-of zero bytes (opcode 0 is not a record) is skipped in 1 MiB reads: at the end of
-the file it is a file cut short, otherwise damage.
+buffer of that size: half the time). Memory is thus bounded by one chunk of at
+most 128 MiB. A run of zero bytes (opcode 0 is not a record) is skipped in 1 MiB
+reads: at the end of the file it is a file cut short, otherwise damage.
 """
 
 from __future__ import annotations
