@@ -379,14 +379,16 @@ def decode_adc(data: bytes, config: RadarConfig, *, source: str) -> tuple[int, i
         )
     values = np.frombuffer(raw, dtype=scalar)
     if is_integer_format(fmt):
-        bad = code_outside(values, config.adc_bits)
+        # int16 holds only 16-bit codes: the range is checked for fewer bits
+        bad = code_outside(values, config.adc_bits) if config.adc_bits < 16 else None
         if bad is not None:
             lo, hi = code_range(config.adc_bits)
             raise RecordingError(
                 f"{src}: field 'data' holds code {int(bad)} outside the {config.adc_bits}-bit "
                 f"range {lo}..{hi}"
             )
-        volts = values.astype(np.float32) * np.float32(volts_per_code(config))
+        # one pass: each int16 is exact in float32, then the one rounding of the product
+        volts = np.multiply(values, np.float32(volts_per_code(config)), dtype=np.float32)
     else:
         volts = values.astype(np.float32)
         finite = np.isfinite(volts)
