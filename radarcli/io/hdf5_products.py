@@ -51,8 +51,9 @@ With ``image=False`` the root holds only the ``time``, ``cycle`` and
 ``cycles_averaged`` variables and the axes, and the groups.
 
 The tables' rows are buffered and written in whole chunks of ``TABLE_CHUNK_ROWS``
-(the rest when the file is closed), each deflated once by the writer and written
-directly (a chunk written in part at every flush was deflated again each time).
+(the rest when the file is closed), written directly: integer chunks deflated once
+by the writer (a chunk written in part at every flush was deflated again each
+time), float chunks stored unfiltered (see :func:`_write_chunks`).
 A table's variables are made at its first write, so a table shorter than one
 chunk is one chunk of exactly its rows (no padding deflated and stored). The
 file is only renamed into place when complete, so nothing reads it in between.
@@ -426,15 +427,23 @@ def _scale(
 
 def _write_chunks(ds: h5py.Dataset, start: int, values: NDArray[Any], level: int) -> None:
     """Write ``values`` to the 1-D deflated ``ds`` from row ``start`` (a chunk boundary)
-    as whole chunks, each deflated once here; the last one is padded with the fill
-    value (0), as HDF5 stores a partly written chunk."""
+    as whole chunks, written directly; the last one is padded with the fill value (0),
+    as HDF5 stores a partly written chunk.
+
+    Integer chunks are deflated here, once. Float chunks are stored as they are,
+    flagged as not filtered (filter mask 1: every HDF5 reader then skips the
+    dataset's deflate filter for them): their full float64 mantissas deflate by
+    5-15 % at three quarters of the writer's deflate time.
+    """
     (rows,) = ds.chunks
     data = np.ascontiguousarray(values, dtype=ds.dtype)
+    raw = data.dtype.kind == "f"
     for at in range(0, data.size, rows):
         block = data[at : at + rows]
         if block.size < rows:
             block = np.concatenate([block, np.zeros(rows - block.size, dtype=data.dtype)])
-        ds.id.write_direct_chunk((start + at,), zlib.compress(block.data, level), filter_mask=0)
+        chunk = block.tobytes() if raw else zlib.compress(block.data, level)
+        ds.id.write_direct_chunk((start + at,), chunk, filter_mask=int(raw))
 
 
 class Hdf5ProductWriter(ProductWriter):

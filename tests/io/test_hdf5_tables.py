@@ -42,6 +42,9 @@ def test_short_tables_are_one_chunk_of_their_rows(recording: Path, tmp_path: Pat
             assert 0 < rows < hp.TABLE_CHUNK_ROWS
             assert f[group]["x"].chunks == (rows,)
             assert f[group]["x"].compression == "gzip"
+            # float chunks stored as they are (filter mask 1), integer ones deflated
+            assert f[group]["x"].id.get_chunk_info(0).filter_mask == 1
+            assert f[group]["cycle"].id.get_chunk_info(0).filter_mask == 0
 
 
 def test_many_chunks_give_the_same_tables(
@@ -63,6 +66,12 @@ def test_many_chunks_give_the_same_tables(
     with h5py.File(many) as f:
         assert f["tracks/x"].chunks == (7,)
         assert f["tracks/x"].id.get_num_chunks() == -(-f["tracks/x"].shape[0] // 7)
+    netcdf4 = pytest.importorskip("netCDF4")
+    with netcdf4.Dataset(many) as nc:  # the netCDF-C library reads the flagged chunks too
+        for key in ("tracks/x", "tracks/cycle", "targets/radial_velocity", "truth/range"):
+            group, name = key.split("/")
+            values = np.ma.filled(nc[group][name][:], np.nan)
+            np.testing.assert_array_equal(values, a[key][0], err_msg=key)
 
 
 def test_low_level_objects_equal_h5py_high_level(tmp_path: Path) -> None:
