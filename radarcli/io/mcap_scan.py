@@ -1099,6 +1099,9 @@ class McapOverview:
     counts_verified : bool
         False when ``message_counts`` come from a summary that could not be checked
         against message indexes (a writer that wrote none); True when scanned.
+    first_read : dict[str, Message]
+        Indexed files: the first messages :func:`first_message` found in the chunk
+        it read, for topics no earlier chunk holds (so the next call reads none).
     """
 
     path: Path
@@ -1114,6 +1117,7 @@ class McapOverview:
     first_messages: dict[str, Message] = field(default_factory=dict)
     partial_chunk_messages: int = 0
     counts_verified: bool = True
+    first_read: dict[str, Message] = field(default_factory=dict, repr=False)
 
     @property
     def topics(self) -> set[str]:
@@ -1157,14 +1161,7 @@ def overview(path: Path) -> McapOverview:
             for cid, n in stats.channel_message_counts.items():
                 if cid in summary.channels:
                     counts[summary.channels[cid].topic] = n
-            try:
-                stream.seek(0)
-                reader = SeekingReader(stream, record_size_limit=MAX_RECORD_BYTES)
-                metadata = list(reader.iter_metadata())
-            except STREAM_ERRORS as err:
-                raise RecordingError(
-                    f"{path}: a metadata record is unreadable ({_describe(err)})"
-                ) from None
+            metadata = _indexed_metadata(path, stream, summary)
             has_msgs = stats.message_count > 0
             return McapOverview(
                 path=path,
@@ -1198,6 +1195,29 @@ def overview(path: Path) -> McapOverview:
     )
 
 
+def _indexed_metadata(path: Path, stream: IO[bytes], summary: Summary) -> list[Metadata]:
+    """The metadata records the (verified) summary indexes, in index order.
+
+    What mcap's ``SeekingReader.iter_metadata`` reads, without parsing the summary again.
+    """
+    out = []
+    for mi in summary.metadata_indexes:
+        if mi.length > _RECORD_HEAD.size + MAX_RECORD_BYTES:
+            raise RecordingError(
+                f"{path}: the metadata record at byte {mi.offset} has {mi.length} bytes, beyond "
+                f"the limit of {MAX_RECORD_BYTES} (radarcli.io.mcap_scan.MAX_RECORD_BYTES)"
+            )
+        stream.seek(mi.offset)
+        record = stream.read(mi.length)
+        try:
+            if len(record) < _RECORD_HEAD.size or record[0] != Opcode.METADATA:
+                raise _Malformed(f"no metadata record at byte {mi.offset}")
+            out.append(_parse_body(Opcode.METADATA, record[_RECORD_HEAD.size :]))
+        except _Malformed as err:
+            raise RecordingError(f"{path}: a metadata record is unreadable ({err})") from None
+    return out
+
+
 def first_message(view: McapOverview, topic: str) -> Message | None:
     """The first message on ``topic`` (None if there is none).
 
@@ -1211,19 +1231,48 @@ def first_message(view: McapOverview, topic: str) -> Message | None:
     """
     if view.summary is None:
         return view.first_messages.get(topic)
+    if topic in view.first_read:
+        return view.first_read[topic]
     ids = {cid for cid, c in view.channels.items() if c.topic == topic}
     if not ids:
         return None
+    order = chunks_in_order(view.summary)
     with open_binary(view.path) as stream:
-        for number, ci in chunks_in_order(view.summary):
+        for position, (number, ci) in enumerate(order):
             if not chunk_has_channels(ci, ids):
                 continue
             try:
-                for record in read_chunk(view.path, stream, ci, number, channels=view.channels):
+                records = read_chunk(view.path, stream, ci, number, channels=view.channels)
+                for record in records:
                     if isinstance(record, Message) and record.channel_id in ids:
+                        view.first_read[topic] = record
+                        _note_first_messages(view, order, position, records)
                         return record
             except CorruptChunkError as err:
                 raise RecordingError(
                     f"{view.path}: cannot read {topic}: {err.where} is corrupt: {err.reason}"
                 ) from None
     return None
+
+
+def _note_first_messages(
+    view: McapOverview, order: list[tuple[int, ChunkIndex]], position: int, rest: Iterator[Any]
+) -> None:
+    """Keep in ``view.first_read`` the first message of every topic in the ``rest`` of
+    the records of the chunk at ``position`` of ``order`` that no earlier chunk may
+    hold: what :func:`first_message` would read again for it. A damaged record
+    further on ends this (``first_message`` then reads the chunk again)."""
+    earlier = [ci for _, ci in order[:position]]
+    wanted: dict[int, str] = {}
+    for cid, channel in view.channels.items():
+        if channel.topic in view.first_read:
+            continue
+        ids = {i for i, c in view.channels.items() if c.topic == channel.topic}
+        if not any(chunk_has_channels(ci, ids) for ci in earlier):
+            wanted[cid] = channel.topic
+    try:
+        for record in rest:
+            if isinstance(record, Message) and record.channel_id in wanted:
+                view.first_read.setdefault(wanted[record.channel_id], record)
+    except CorruptChunkError:
+        pass

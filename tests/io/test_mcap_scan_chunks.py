@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import struct
 from io import BytesIO
+from typing import Any
 
 import pytest
 import zstandard
@@ -62,3 +63,26 @@ def test_message_record_parsed_in_place_equals_mcaps() -> None:
     assert type(ours.data) is bytes
     with pytest.raises(mcap_scan._Malformed, match="message record of 21 bytes"):
         mcap_scan._parse_message(body, 0, 21)
+
+
+def test_first_messages_of_one_chunk_are_read_once(
+    synthetic_recording: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Opening reads the first ``/radar/config`` and ``/radar/adc`` messages: one chunk read."""
+    fresh = {
+        topic: mcap_scan.first_message(mcap_scan.overview(synthetic_recording.path), topic)
+        for topic in ("/radar/adc", "/ground_truth/targets", "/radar/config")
+    }
+    reads = []
+    real = mcap_scan.read_chunk
+
+    def counted(*args: Any, **kwargs: Any) -> Any:
+        reads.append(args[3])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(mcap_scan, "read_chunk", counted)
+    view = mcap_scan.overview(synthetic_recording.path)
+    assert view.summary is not None
+    for topic in ("/radar/config", "/radar/adc", "/ground_truth/targets"):
+        assert mcap_scan.first_message(view, topic) == fresh[topic]
+    assert reads == [0]
