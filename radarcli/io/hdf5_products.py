@@ -477,6 +477,7 @@ class Hdf5ProductWriter(ProductWriter):
         self._rows["truth"] = 0
         self._buf_averaged: list[int] = []
         self._has_truth = False  # the truth table is created at the first cycle with truth
+        self._buf_truth: list[tuple[int, float, tuple[Any, ...]]] = []  # (index, time, objects)
         self._origin_s: float | None = None  # the first cycle's time, "seconds since" it
         self._time_units = time_units(None)[0]
         self._created: set[str] = set()  # tables whose variables exist (see _create_table)
@@ -604,21 +605,23 @@ class Hdf5ProductWriter(ProductWriter):
         if truth is not None:
             self._has_truth = True
             if truth:
-                self._buf_rows["truth"].append(self._truth_columns(result.index, t, truth))
+                self._buf_truth.append((result.index, t, tuple(truth)))
         if len(self._buf_time) >= FLUSH_CYCLES:
             self._flush()
             self._file.check()
 
     @staticmethod
-    def _truth_columns(index: int, time_s: float, truth: Any) -> dict[str, NDArray[Any]]:
-        n = len(truth)
+    def _truth_columns(cycles: list[tuple[int, float, tuple[Any, ...]]]) -> dict[str, NDArray[Any]]:
+        """The truth table's columns of the buffered ``(index, time_s, objects)`` cycles
+        (made once per flush: one array per column, not per cycle)."""
+        rows = [(index, t, o) for index, t, objects in cycles for o in objects]
         cols: dict[str, NDArray[Any]] = {
-            "cycle": np.full(n, index, dtype=np.int64),
-            "time": np.full(n, time_s),
-            "object_id": np.array([o.object_id for o in truth], dtype=object),
+            "cycle": np.array([r[0] for r in rows], dtype=np.int64),
+            "time": np.array([r[1] for r in rows], dtype=np.float64),
+            "object_id": np.array([r[2].object_id for r in rows], dtype=object),
         }
         for name, (field, _, _) in TRUTH_VARIABLES.items():
-            cols[name] = np.array([getattr(o, field) for o in truth], dtype=np.float64)
+            cols[name] = np.array([getattr(r[2], field) for r in rows], dtype=np.float64)
         return cols
 
     def _image_chunk(self, result: CycleResult) -> bytes:
@@ -650,6 +653,9 @@ class Hdf5ProductWriter(ProductWriter):
         if self._has_truth and TRUTH_TABLE not in self._tables:
             f.create_group(TRUTH_TABLE.group, track_order=True)
             self._tables = (*self._tables, TRUTH_TABLE)
+        if self._buf_truth:
+            self._buf_rows["truth"].append(self._truth_columns(self._buf_truth))
+            self._buf_truth = []
         ds = self._ds
         n = len(self._buf_time)
         if n:
