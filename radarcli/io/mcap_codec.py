@@ -428,14 +428,38 @@ def decode_truth(data: bytes, *, source: str) -> tuple[int, tuple[TruthObject, .
     items = _field(obj, "objects", list, source=src)
     objects = []
     for i, item in enumerate(items):
+        kwargs = _truth_fields(item)
         isrc = f"{src}: objects[{i}]"
-        if not isinstance(item, dict):
-            raise RecordingError(f"{isrc} is a JSON {type(item).__name__}, expected an object")
-        kwargs = {"object_id": _field(item, "object_id", str, source=isrc)}
-        for name in TRUTH_NUMBERS:
-            kwargs[name] = _field(item, name, (int, float), source=isrc)
+        if kwargs is None:  # something is wrong: find what, to name it
+            if not isinstance(item, dict):
+                raise RecordingError(f"{isrc} is a JSON {type(item).__name__}, expected an object")
+            kwargs = {"object_id": _field(item, "object_id", str, source=isrc)}
+            for name in TRUTH_NUMBERS:
+                kwargs[name] = _field(item, name, (int, float), source=isrc)
         try:
             objects.append(TruthObject(**kwargs))
         except ConfigError as err:
             raise RecordingError(f"{isrc}: {err}") from None
     return index, tuple(objects)
+
+
+_NUMBER_TYPES = (int, float)
+
+
+def _truth_fields(item: Any) -> dict[str, Any] | None:
+    """The TruthObject fields of one JSON object, or None when one is missing or of the
+    wrong type (JSON gives exact types: a bool is not an int here)."""
+    if type(item) is not dict:
+        return None
+    try:
+        kwargs = {"object_id": item["object_id"]}
+        for name in TRUTH_NUMBERS:
+            kwargs[name] = item[name]
+    except KeyError:
+        return None
+    if type(kwargs["object_id"]) is not str:
+        return None
+    for name in TRUTH_NUMBERS:
+        if type(kwargs[name]) not in _NUMBER_TYPES:
+            return None
+    return kwargs
