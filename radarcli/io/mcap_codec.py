@@ -33,6 +33,7 @@ TRUTH_TOPIC = "/ground_truth/targets"
 PIPELINE_TOPIC = "/radar/pipeline"
 
 SampleFormat = Literal["ci16_le", "ri16_le", "cf32_le", "rf32_le"]
+_SAMPLE_FORMATS = frozenset(get_args(SampleFormat))  # checked per message: get_args is slow
 
 #: numpy dtype of one stored scalar (an I or Q value for complex formats)
 _SCALAR_DTYPE: dict[str, str] = {
@@ -65,7 +66,7 @@ def check_sample_format(sample_format: object, config: RadarConfig, *, source: s
         If it is unknown, complex for a real ADC (or vice versa), or an integer
         format with ``adc_bits`` outside 1..16.
     """
-    if sample_format not in get_args(SampleFormat):
+    if sample_format not in _SAMPLE_FORMATS:
         raise RecordingError(
             f"{source}: sample_format = {sample_format!r} is not one of "
             f"{', '.join(get_args(SampleFormat))}"
