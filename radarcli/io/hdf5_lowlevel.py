@@ -3,10 +3,12 @@
 h5py's ``Group.create_dataset`` and ``obj.attrs[name] = value`` build a
 creation property list, a datatype and a dataspace at every call (about 80 and
 45 us); a ``process`` output has 40 datasets and 100 attributes, a fixed cost of
-several ms per file. :func:`new_dataset` and :func:`set_attrs` make the same
-objects as those calls with the same arguments (``track_times=False``,
-attributes listed by name, ASCII names, the same file datatypes), reusing one
-property list and one datatype per kind. ``tests/io`` compares the files.
+several ms per file; ``ds.dims[i].attach_scale(scale)`` costs 190 us where the
+HDF5 call it makes costs 30. :func:`new_dataset`, :func:`set_attrs` and
+:func:`attach_scale` make the same objects as those calls with the same
+arguments (``track_times=False``, attributes listed by name, ASCII names, the
+same file datatypes), reusing one property list and one datatype per kind.
+``tests/io`` compares the files.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from typing import Any
 
 import h5py
 import numpy as np
-from h5py import h5a, h5d, h5p, h5s, h5t
+from h5py import h5a, h5d, h5ds, h5p, h5s, h5t
 
 
 @functools.lru_cache(maxsize=16)
@@ -102,3 +104,8 @@ def set_attrs(obj: h5py.HLObject, attrs: Mapping[str, Any]) -> None:
             attr.write(data, mtype=mem_type)
         finally:
             attr.close()
+
+
+def attach_scale(ds: h5py.Dataset, scale: h5py.Dataset, dim: int) -> None:
+    """``ds.dims[dim].attach_scale(scale)``: the same HDF5 call, without h5py's proxies."""
+    h5ds.attach_scale(ds.id, scale.id, dim)

@@ -78,7 +78,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli import __version__
-from radarcli.io.hdf5_lowlevel import new_dataset, set_attrs
+from radarcli.io.hdf5_lowlevel import attach_scale, new_dataset, set_attrs
 from radarcli.io.precision import IMAGE_MANTISSA_BITS, round_mantissa
 from radarcli.io.products import ProductWriter
 from radarcli.products import (
@@ -425,18 +425,20 @@ def _scale(
     return ds
 
 
-def _write_chunks(ds: h5py.Dataset, start: int, values: NDArray[Any], level: int) -> None:
-    """Write ``values`` to the 1-D deflated ``ds`` from row ``start`` (a chunk boundary)
-    as whole chunks, written directly; the last one is padded with the fill value (0),
-    as HDF5 stores a partly written chunk.
+def _write_chunks(
+    ds: h5py.Dataset, rows: int, dtype: Any, start: int, values: NDArray[Any], level: int
+) -> None:
+    """Write ``values`` to the 1-D deflated ``ds`` (chunks of ``rows``, ``dtype``: given, as
+    h5py looks them up at each call) from row ``start`` (a chunk boundary) as whole
+    chunks, written directly; the last one is padded with the fill value (0), as HDF5
+    stores a partly written chunk.
 
     Integer chunks are deflated here, once. Float chunks are stored as they are,
     flagged as not filtered (filter mask 1: every HDF5 reader then skips the
     dataset's deflate filter for them): their full float64 mantissas deflate by
     5-15 % at three quarters of the writer's deflate time.
     """
-    (rows,) = ds.chunks
-    data = np.ascontiguousarray(values, dtype=ds.dtype)
+    data = np.ascontiguousarray(values, dtype=dtype)
     raw = data.dtype.kind == "f"
     for at in range(0, data.size, rows):
         block = data[at : at + rows]
@@ -480,7 +482,7 @@ class Hdf5ProductWriter(ProductWriter):
         self._buf_truth: list[tuple[int, float, tuple[Any, ...]]] = []  # (index, time, objects)
         self._origin_s: float | None = None  # the first cycle's time, "seconds since" it
         self._time_units = time_units(None)[0]
-        self._created: set[str] = set()  # tables whose variables exist (see _create_table)
+        self._chunk_rows: dict[str, int] = {}  # rows per chunk of the tables made so far
         self._method = str(self.pipeline_config.get("method", ""))
 
     def _open(self, tmp: Path) -> None:
@@ -508,7 +510,7 @@ class Hdf5ProductWriter(ProductWriter):
                 f, name, np.int64, shape=(0,), maxshape=(None,), chunks=(1024,), fill_alloc=True
             )
             set_attrs(ds, {"units": "1", "long_name": long_name})
-            ds.dims[0].attach_scale(t)
+            attach_scale(ds, t, 0)
             self._ds[name] = ds
         if self.image:
             self._open_image(f)
@@ -542,7 +544,7 @@ class Hdf5ProductWriter(ProductWriter):
             },
         )
         for i, name in enumerate(("time", "range", "azimuth")):
-            img.dims[i].attach_scale(f[name])
+            attach_scale(img, f[name], i)
         self._ds["image"] = img
 
     def _create_table(self, table: _Table, chunk_rows: int) -> None:
@@ -553,6 +555,7 @@ class Hdf5ProductWriter(ProductWriter):
         padding is deflated and stored.
         """
         assert self._f is not None
+        self._chunk_rows[table.group] = chunk_rows
         g = self._f[table.group]
         index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name)
         self._ds[f"{table.group}/{table.dim}"] = index
@@ -572,7 +575,7 @@ class Hdf5ProductWriter(ProductWriter):
                 attrs["units"] = self._time_units
             attrs["long_name"] = table.long_names[name]
             set_attrs(ds, {**attrs, **table.attrs.get(name, {})})
-            ds.dims[0].attach_scale(index)
+            attach_scale(ds, index, 0)
             self._ds[f"{table.group}/{name}"] = ds
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
@@ -691,10 +694,9 @@ class Hdf5ProductWriter(ProductWriter):
         m = total if final else total - total % TABLE_CHUNK_ROWS
         rest = {name: values[m:] for name, values in cols.items()}
         self._buf_rows[table.group] = [rest] if m < total else []
-        if table.group not in self._created and (m or final):
+        if table.group not in self._chunk_rows and (m or final):
             exact = final and self._rows[table.group] == 0 and 0 < total < TABLE_CHUNK_ROWS
             self._create_table(table, total if exact else TABLE_CHUNK_ROWS)
-            self._created.add(table.group)
         if not m:
             return
         j = self._rows[table.group]
@@ -702,9 +704,11 @@ class Hdf5ProductWriter(ProductWriter):
         for d in ds.values():
             d.resize((j + m,))
         ds[table.dim][j : j + m] = np.arange(j, j + m)
+        rows = self._chunk_rows[table.group]
         for name, values in cols.items():
-            if h5py.check_string_dtype(ds[name].dtype) is None:
-                _write_chunks(ds[name], j, values[:m], self.compression_level)
+            dtype = np.dtype(table.dtypes.get(name, np.float64))
+            if h5py.check_string_dtype(dtype) is None:
+                _write_chunks(ds[name], rows, dtype, j, values[:m], self.compression_level)
             else:  # variable-length strings live in the heap: HDF5 writes them
                 ds[name][j : j + m] = values[:m]
         self._rows[table.group] = j + m
