@@ -104,6 +104,12 @@ FLUSH_CYCLES = 64
 #: rest at the end), so each chunk is deflated once instead of again at every flush.
 TABLE_CHUNK_ROWS = 4096
 
+#: Rows per chunk of the root variables over time (not filtered); written in whole
+#: chunks as the tables' are (whose index variables have the tables' chunks).
+ROOT_CHUNK_ROWS = 1024
+_ROOT_DTYPES = {"time": np.dtype(np.float64), "cycle": np.dtype(np.int64)}
+_ROOT_DTYPES["cycles_averaged"] = np.dtype(np.int64)
+
 #: zlib strategy for each byte plane of a shuffled float32 image chunk, least
 #: significant byte first. Z_RLE only codes runs of the previous byte, with no
 #: match search: with 12 mantissa bits plane 0 is all zero and plane 3 (the
@@ -413,10 +419,14 @@ def _scale(
     dtype: Any,
     units: str,
     long_name: str,
+    rows: int | None = None,
 ) -> h5py.Dataset:
+    """A dimension scale: ``data``, or growing (None) in unfiltered chunks of ``rows``
+    (default :data:`ROOT_CHUNK_ROWS`)."""
     if data is None:
+        chunks = (ROOT_CHUNK_ROWS if rows is None else rows,)
         ds = new_dataset(
-            group, name, dtype, shape=(0,), maxshape=(None,), chunks=(1024,), fill_alloc=True
+            group, name, dtype, shape=(0,), maxshape=(None,), chunks=chunks, fill_alloc=True
         )
     else:
         ds = new_dataset(group, name, dtype, data=data)
@@ -426,12 +436,12 @@ def _scale(
 
 
 def _write_chunks(
-    ds: h5py.Dataset, rows: int, dtype: Any, start: int, values: NDArray[Any], level: int
+    ds: h5py.Dataset, rows: int, dtype: Any, start: int, values: NDArray[Any], level: int | None
 ) -> None:
-    """Write ``values`` to the 1-D deflated ``ds`` (chunks of ``rows``, ``dtype``: given, as
-    h5py looks them up at each call) from row ``start`` (a chunk boundary) as whole
-    chunks, written directly; the last one is padded with the fill value (0), as HDF5
-    stores a partly written chunk.
+    """Write ``values`` to the 1-D ``ds`` (chunks of ``rows``, ``dtype``: given, as h5py
+    looks them up at each call) from row ``start`` (a chunk boundary) as whole chunks,
+    written directly; the last one is padded with the fill value (0), as HDF5 stores a
+    partly written chunk. ``level``: that of the dataset's deflate filter, None without.
 
     Integer chunks are deflated here, once. Float chunks are stored as they are,
     flagged as not filtered (filter mask 1: every HDF5 reader then skips the
@@ -439,13 +449,14 @@ def _write_chunks(
     5-15 % at three quarters of the writer's deflate time.
     """
     data = np.ascontiguousarray(values, dtype=dtype)
-    raw = data.dtype.kind == "f"
+    raw = level is None or data.dtype.kind == "f"
+    mask = int(raw and level is not None)
     for at in range(0, data.size, rows):
         block = data[at : at + rows]
         if block.size < rows:
             block = np.concatenate([block, np.zeros(rows - block.size, dtype=data.dtype)])
-        chunk = block.tobytes() if raw else zlib.compress(block.data, level)
-        ds.id.write_direct_chunk((start + at,), chunk, filter_mask=int(raw))
+        chunk = block.tobytes() if raw else zlib.compress(block.data, level or 0)
+        ds.id.write_direct_chunk((start + at,), chunk, filter_mask=mask)
 
 
 class Hdf5ProductWriter(ProductWriter):
@@ -469,15 +480,16 @@ class Hdf5ProductWriter(ProductWriter):
         self._tables: tuple[_Table, ...] = (TARGETS_TABLE, TRACKS_TABLE)
         self._rows = {t.group: 0 for t in self._tables}  # rows written per table
         self._targets_seen = 0  # targets received, written or buffered
-        self._buf_time: list[float] = []
-        self._buf_cycle: list[int] = []
+        # The root variables over time: rows not yet written (whole chunks, the rest at the end).
+        self._root: dict[str, list[Any]] = {name: [] for name in _ROOT_DTYPES}
+        self._root_rows = 0  # rows written
+        self._pending = 0  # cycles since the last flush
         self._buf_chunks: list[bytes] = []  # encoded image chunks, one per cycle
         self._image_shape = (self.range_m.size, self.azimuth_deg.size)
         self._buf_rows: dict[str, list[dict[str, NDArray[Any]]]] = {
             t.group: [] for t in (*self._tables, TRUTH_TABLE)
         }
         self._rows["truth"] = 0
-        self._buf_averaged: list[int] = []
         self._has_truth = False  # the truth table is created at the first cycle with truth
         self._buf_truth: list[tuple[int, float, tuple[Any, ...]]] = []  # (index, time, objects)
         self._origin_s: float | None = None  # the first cycle's time, "seconds since" it
@@ -507,7 +519,13 @@ class Hdf5ProductWriter(ProductWriter):
             ("cycles_averaged", _CYCLES_AVERAGED),
         ):
             ds = new_dataset(
-                f, name, np.int64, shape=(0,), maxshape=(None,), chunks=(1024,), fill_alloc=True
+                f,
+                name,
+                np.int64,
+                shape=(0,),
+                maxshape=(None,),
+                chunks=(ROOT_CHUNK_ROWS,),
+                fill_alloc=True,
             )
             set_attrs(ds, {"units": "1", "long_name": long_name})
             attach_scale(ds, t, 0)
@@ -557,7 +575,7 @@ class Hdf5ProductWriter(ProductWriter):
         assert self._f is not None
         self._chunk_rows[table.group] = chunk_rows
         g = self._f[table.group]
-        index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name)
+        index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name, chunk_rows)
         self._ds[f"{table.group}/{table.dim}"] = index
         for name in table.fields:
             ds = new_dataset(
@@ -591,9 +609,10 @@ class Hdf5ProductWriter(ProductWriter):
         if self.image:
             self._buf_chunks.append(self._image_chunk(result))
         t = result.time_s - self._origin_s
-        self._buf_time.append(t)
-        self._buf_cycle.append(result.index)
-        self._buf_averaged.append(result.cycles_averaged)
+        self._root["time"].append(t)
+        self._root["cycle"].append(result.index)
+        self._root["cycles_averaged"].append(result.cycles_averaged)
+        self._pending += 1
         if len(result.targets):
             targets: dict[str, Any] = result.targets.as_dict()
             targets["time"] = targets["time"] - self._origin_s
@@ -609,7 +628,7 @@ class Hdf5ProductWriter(ProductWriter):
             self._has_truth = True
             if truth:
                 self._buf_truth.append((result.index, t, tuple(truth)))
-        if len(self._buf_time) >= FLUSH_CYCLES:
+        if self._pending >= FLUSH_CYCLES:
             self._flush()
             self._file.check()
 
@@ -659,29 +678,33 @@ class Hdf5ProductWriter(ProductWriter):
         if self._buf_truth:
             self._buf_rows["truth"].append(self._truth_columns(self._buf_truth))
             self._buf_truth = []
-        ds = self._ds
-        n = len(self._buf_time)
-        if n:
-            i = self._n_cycles
-            for name, buf in (
-                ("time", self._buf_time),
-                ("cycle", self._buf_cycle),
-                ("cycles_averaged", self._buf_averaged),
-            ):
-                ds[name].resize((i + n,))
-                ds[name][i : i + n] = buf
-            if self.image:
-                img = ds["image"]
-                img.resize((i + n, *img.shape[1:]))
-                # Written straight to the file (no chunk cache), in cycle order.
-                for j, chunk in enumerate(self._buf_chunks):
-                    img.id.write_direct_chunk((i + j, 0, 0), chunk, filter_mask=0)
-            self._n_cycles += n
+        n = self._pending
+        if n and self.image:
+            img = self._ds["image"]
+            img.resize((self._n_cycles + n, *img.shape[1:]))
+            # Written straight to the file (no chunk cache), in cycle order.
+            for j, chunk in enumerate(self._buf_chunks):
+                img.id.write_direct_chunk((self._n_cycles + j, 0, 0), chunk, filter_mask=0)
+        self._n_cycles += n
+        self._pending, self._buf_chunks = 0, []
+        self._flush_root(final)
         for t in self._tables:
             self._flush_table(t, final)
-        self._buf_time, self._buf_cycle, self._buf_chunks = [], [], []
-        self._buf_averaged = []
         f.flush()  # write the cached chunks now, at the same point in every run
+
+    def _flush_root(self, final: bool) -> None:
+        """Write the whole chunks of the buffered root variables (``final``: all rows)."""
+        total = len(self._root["time"])
+        m = total if final else total - total % ROOT_CHUNK_ROWS
+        if not m:
+            return
+        j = self._root_rows
+        for name, dtype in _ROOT_DTYPES.items():
+            ds = self._ds[name]
+            ds.resize((j + m,))
+            _write_chunks(ds, ROOT_CHUNK_ROWS, dtype, j, np.array(self._root[name][:m]), None)
+            del self._root[name][:m]
+        self._root_rows = j + m
 
     def _flush_table(self, table: _Table, final: bool) -> None:
         """Write the whole chunks of the buffered rows of ``table`` (``final``: all rows),
@@ -703,8 +726,9 @@ class Hdf5ProductWriter(ProductWriter):
         ds = {name: self._ds[f"{table.group}/{name}"] for name in (table.dim, *table.fields)}
         for d in ds.values():
             d.resize((j + m,))
-        ds[table.dim][j : j + m] = np.arange(j, j + m)
         rows = self._chunk_rows[table.group]
+        index = np.arange(j, j + m)
+        _write_chunks(ds[table.dim], rows, np.dtype(np.int64), j, index, None)
         for name, values in cols.items():
             dtype = np.dtype(table.dtypes.get(name, np.float64))
             if h5py.check_string_dtype(dtype) is None:

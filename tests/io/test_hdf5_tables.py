@@ -20,6 +20,8 @@ from radarcli.sim.scenario import load_scenario
 def _tables(path: Path) -> dict[str, Any]:
     out: dict[str, Any] = {}
     with h5py.File(path) as f:
+        for name in ("time", "cycle", "cycles_averaged"):
+            out[name] = (f[name][()], f[name].dtype, dict(f[name].attrs.items()).keys())
         for group in ("targets", "tracks", "truth"):
             for name, ds in f[group].items():
                 out[f"{group}/{name}"] = (ds[()], ds.dtype, dict(ds.attrs.items()).keys())
@@ -56,6 +58,7 @@ def test_many_chunks_give_the_same_tables(
     process_recording(recording, one, preset("proposed"), image=False)
     monkeypatch.setattr(hp, "TABLE_CHUNK_ROWS", 7)
     monkeypatch.setattr(hp, "FLUSH_CYCLES", 4)
+    monkeypatch.setattr(hp, "ROOT_CHUNK_ROWS", 5)
     many = tmp_path / "many.h5"
     process_recording(recording, many, preset("proposed"), image=False)
     a, b = _tables(one), _tables(many)
@@ -64,7 +67,8 @@ def test_many_chunks_give_the_same_tables(
         np.testing.assert_array_equal(b[key][0], values, err_msg=key)
         assert b[key][1] == dtype and b[key][2] == attrs, key
     with h5py.File(many) as f:
-        assert f["tracks/x"].chunks == (7,)
+        assert f["tracks/x"].chunks == f["tracks/track_point"].chunks == (7,)
+        assert f["time"].chunks == (5,) and f["time"].shape == (30,)
         assert f["tracks/x"].id.get_num_chunks() == -(-f["tracks/x"].shape[0] // 7)
     netcdf4 = pytest.importorskip("netCDF4")
     with netcdf4.Dataset(many) as nc:  # the netCDF-C library reads the flagged chunks too
