@@ -368,7 +368,8 @@ def decode_adc(data: bytes, config: RadarConfig, *, source: str) -> tuple[int, i
     )
     text = _field(obj, "data", str, source=src)
     try:
-        raw = base64.b64decode(text, validate=True)
+        # base64.b64decode(text, validate=True) without its copy of the text as bytes
+        raw = binascii.a2b_base64(text, strict_mode=True)
     except (binascii.Error, ValueError) as err:
         raise RecordingError(f"{src}: field 'data' is not valid base64 ({err})") from None
     scalar = np.dtype(_SCALAR_DTYPE[fmt])
