@@ -352,7 +352,48 @@ def decode_adc(data: bytes, config: RadarConfig, *, source: str) -> tuple[int, i
         inconsistent sample format, invalid base64, a payload whose size does not
         match the shape, or non-finite float samples.
     """
-    obj = _parse_json(data, source=source)
+    split = _split_data(data)
+    if split is not None:
+        try:
+            return _decode_adc(*split, config, source=source)
+        except RecordingError:
+            pass  # named as the whole message shows it, below
+    return _decode_adc(_parse_json(data, source=source), None, config, source=source)
+
+
+#: How :func:`encode_adc` writes the last member, the base64 samples.
+_DATA_MEMBER = b', "data": "'
+
+
+def _split_data(data: bytes) -> tuple[dict[str, Any], memoryview] | None:
+    """The message as JSON without its ``data`` member, and that member's text, when it
+    ends the message as :func:`encode_adc` writes it (``, "data": "..."}``) and holds
+    no quote or backslash; else None.
+
+    Then ``json.loads(data)`` would give the same object (its last ``data`` member
+    wins) once the text is valid base64, which :func:`_decode_adc` checks, so the
+    JSON parser skips the samples' text (a third of the decoding time).
+    """
+    at = data.find(_DATA_MEMBER)
+    start, end = at + len(_DATA_MEMBER), len(data) - 2
+    if at < 0 or not data.endswith(b'"}') or end < start:
+        return None
+    if data.find(b'"', start, end) >= 0 or data.find(b"\\", start, end) >= 0:
+        return None
+    try:
+        obj = json.loads(data[:at] + b"}")
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        return None
+    if not isinstance(obj, dict):
+        return None
+    return obj, memoryview(data)[start:end]
+
+
+def _decode_adc(
+    obj: dict[str, Any], text: Any, config: RadarConfig, *, source: str
+) -> tuple[int, int, np.ndarray]:
+    """:func:`decode_adc` of the parsed message ``obj``; ``text``: its ``data`` member
+    when parsed apart (:func:`_split_data`), None to take it from ``obj``."""
     index = _cycle_index(obj, source=source)
     src = f"{source} (cycle {index})"
     time_ns = _decode_timestamp(obj, source=src)
@@ -366,7 +407,8 @@ def decode_adc(data: bytes, config: RadarConfig, *, source: str) -> tuple[int, i
     fmt = check_sample_format(
         obj.get("sample_format"), config, source=f"{src}: field 'sample_format'"
     )
-    text = _field(obj, "data", str, source=src)
+    if text is None:
+        text = _field(obj, "data", str, source=src)
     try:
         # base64.b64decode(text, validate=True) without its copy of the text as bytes
         raw = binascii.a2b_base64(text, strict_mode=True)
@@ -379,33 +421,35 @@ def decode_adc(data: bytes, config: RadarConfig, *, source: str) -> tuple[int, i
             f"{src}: field 'data' holds {len(raw)} bytes, shape {expected} in {fmt} needs "
             f"{n_scalars * scalar.itemsize}"
         )
-    values = np.frombuffer(raw, dtype=scalar)
+    volts = _volts(np.frombuffer(raw, dtype=scalar), fmt, config, source=src)
+    if is_complex_format(fmt):
+        return index, time_ns, volts.view(np.complex64).reshape(expected)
+    return index, time_ns, volts.reshape(expected)
+
+
+def _volts(values: np.ndarray, fmt: str, config: RadarConfig, *, source: str) -> np.ndarray:
+    """float32 volts of the stored scalars (codes checked against ``adc_bits``, floats
+    finite)."""
     if is_integer_format(fmt):
         # int16 holds only 16-bit codes: the range is checked for fewer bits
         bad = code_outside(values, config.adc_bits) if config.adc_bits < 16 else None
         if bad is not None:
             lo, hi = code_range(config.adc_bits)
             raise RecordingError(
-                f"{src}: field 'data' holds code {int(bad)} outside the {config.adc_bits}-bit "
-                f"range {lo}..{hi}"
+                f"{source}: field 'data' holds code {int(bad)} outside the "
+                f"{config.adc_bits}-bit range {lo}..{hi}"
             )
         # one pass: each int16 is exact in float32, then the one rounding of the product
-        volts = np.multiply(values, np.float32(volts_per_code(config)), dtype=np.float32)
-    else:
-        volts = values.astype(np.float32)
-        finite = np.isfinite(volts)
-        if not finite.all():
-            first = int(np.flatnonzero(~finite)[0])
-            raise RecordingError(
-                f"{src}: field 'data' holds a non-finite sample {volts[first]} "
-                f"at flat position {first}"
-            )
-    adc: np.ndarray
-    if is_complex_format(fmt):
-        adc = volts.view(np.complex64).reshape(expected)
-    else:
-        adc = volts.reshape(expected)
-    return index, time_ns, adc
+        return np.multiply(values, np.float32(volts_per_code(config)), dtype=np.float32)
+    volts = values.astype(np.float32)
+    finite = np.isfinite(volts)
+    if not finite.all():
+        first = int(np.flatnonzero(~finite)[0])
+        raise RecordingError(
+            f"{source}: field 'data' holds a non-finite sample {volts[first]} "
+            f"at flat position {first}"
+        )
+    return volts
 
 
 # ---- /ground_truth/targets -----------------------------------------------------------------
