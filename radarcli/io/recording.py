@@ -655,11 +655,10 @@ class Recording:
         pending: Cycle | None = None  # adc waiting for its truth
         truths: dict[int, tuple[TruthObject, ...]] = {}
         last: tuple[int, int] | None = None  # (index, time_ns) of the last accepted cycle
+        adc_source, truth_source = f"{self.path}: {ADC_TOPIC}", f"{self.path}: {TRUTH_TOPIC}"
         for topic, message in self._messages(stream, truth):
             if topic == ADC_TOPIC:
-                index, time_ns, adc = decode_adc(
-                    message.data, self.config, source=f"{self.path}: {ADC_TOPIC}"
-                )
+                index, time_ns, adc = decode_adc(message.data, self.config, source=adc_source)
                 if last is not None and (index <= last[0] or time_ns < last[1]):
                     # the writer's rule (RecordingWriter._check_order), applied on reading
                     skipped.append(
@@ -681,7 +680,7 @@ class Recording:
                 for stale in [k for k in truths if k < index]:
                     del truths[stale]
             else:
-                index, objects = decode_truth(message.data, source=f"{self.path}: {TRUTH_TOPIC}")
+                index, objects = decode_truth(message.data, source=truth_source)
                 if pending is not None and pending.index == index:
                     yield Cycle(index, pending.time_s, pending.adc, objects)
                     pending = None
