@@ -480,6 +480,10 @@ class Hdf5ProductWriter(ProductWriter):
         self._tables: tuple[_Table, ...] = (TARGETS_TABLE, TRACKS_TABLE)
         self._rows = {t.group: 0 for t in self._tables}  # rows written per table
         self._targets_seen = 0  # targets received, written or buffered
+        # The cycles' target and track lists (with the targets before them), made into
+        # columns once per flush (_table_columns), as the ground truth.
+        self._buf_targets: list[Any] = []
+        self._buf_tracks: list[tuple[int, Any]] = []
         # The root variables over time: rows not yet written (whole chunks, the rest at the end).
         self._root: dict[str, list[Any]] = {name: [] for name in _ROOT_DTYPES}
         self._root_rows = 0  # rows written
@@ -614,15 +618,9 @@ class Hdf5ProductWriter(ProductWriter):
         self._root["cycles_averaged"].append(result.cycles_averaged)
         self._pending += 1
         if len(result.targets):
-            targets: dict[str, Any] = result.targets.as_dict()
-            targets["time"] = targets["time"] - self._origin_s
-            self._buf_rows["targets"].append(targets)
+            self._buf_targets.append(result.targets)
         if len(result.tracks):
-            tracks: dict[str, Any] = result.tracks.as_dict()
-            ti = result.tracks.target_index  # of this cycle's targets: the row in /targets
-            tracks["target_index"] = np.where(ti >= 0, ti + self._targets_seen, -1)
-            tracks["time"] = tracks["time"] - self._origin_s
-            self._buf_rows["tracks"].append(tracks)
+            self._buf_tracks.append((self._targets_seen, result.tracks))
         self._targets_seen += len(result.targets)
         if truth is not None:
             self._has_truth = True
@@ -645,6 +643,26 @@ class Hdf5ProductWriter(ProductWriter):
         for name, (field, _, _) in TRUTH_VARIABLES.items():
             cols[name] = np.array([getattr(r[2], field) for r in rows], dtype=np.float64)
         return cols
+
+    def _table_columns(self) -> None:
+        """The buffered cycles' targets and tracks as one set of columns each: times
+        from the origin, ``target_index`` as the row in ``/targets`` (-1: none)."""
+        origin = 0.0 if self._origin_s is None else self._origin_s
+        if self._buf_targets:
+            parts = self._buf_targets
+            cols = {n: np.concatenate([getattr(p, n) for p in parts]) for n in TARGET_FIELDS}
+            cols["time"] = cols["time"] - origin
+            self._buf_rows["targets"].append(cols)
+            self._buf_targets = []
+        if self._buf_tracks:
+            tracks = [t for _, t in self._buf_tracks]
+            cols = {n: np.concatenate([getattr(t, n) for t in tracks]) for n in TRACK_FIELDS}
+            seen = np.repeat([s for s, _ in self._buf_tracks], [len(t) for t in tracks])
+            ti = cols["target_index"]  # of each cycle's targets
+            cols["target_index"] = np.where(ti >= 0, ti + seen, -1)
+            cols["time"] = cols["time"] - origin
+            self._buf_rows["tracks"].append(cols)
+            self._buf_tracks = []
 
     def _image_chunk(self, result: CycleResult) -> bytes:
         """The encoded chunk of one cycle's image; MUSIC rows with no wave become NaN."""
@@ -678,6 +696,7 @@ class Hdf5ProductWriter(ProductWriter):
         if self._buf_truth:
             self._buf_rows["truth"].append(self._truth_columns(self._buf_truth))
             self._buf_truth = []
+        self._table_columns()
         n = self._pending
         if n and self.image:
             img = self._ds["image"]
