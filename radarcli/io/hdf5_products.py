@@ -51,9 +51,14 @@ With ``image=False`` the root holds only the ``time``, ``cycle`` and
 ``cycles_averaged`` variables and the axes, and the groups.
 
 The tables' rows are buffered and written in whole chunks of ``TABLE_CHUNK_ROWS``
-(the rest when the file is closed): a chunk written in part at every flush was
-deflated again each time. The file is only renamed into place when complete, so
-nothing reads it in between.
+(the rest when the file is closed), written directly: integer chunks deflated once
+by the writer (a chunk written in part at every flush was deflated again each
+time), float chunks stored unfiltered (see :func:`_write_chunks`).
+A table's variables are made at its first write, so a table shorter than one
+chunk is one chunk of exactly its rows (no padding deflated and stored). The
+file is only renamed into place when complete, so nothing reads it in between.
+Datasets and attributes are made with :mod:`radarcli.io.hdf5_lowlevel` (the
+same objects as h5py's high-level calls, at a third of the cost).
 """
 
 from __future__ import annotations
@@ -73,6 +78,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radarcli import __version__
+from radarcli.io.hdf5_lowlevel import attach_scale, new_dataset, set_attrs
 from radarcli.io.precision import IMAGE_MANTISSA_BITS, round_mantissa
 from radarcli.io.products import ProductWriter
 from radarcli.products import (
@@ -97,6 +103,12 @@ FLUSH_CYCLES = 64
 #: Rows of a table's variable per chunk; table rows are written in whole chunks (the
 #: rest at the end), so each chunk is deflated once instead of again at every flush.
 TABLE_CHUNK_ROWS = 4096
+
+#: Rows per chunk of the root variables over time (not filtered); written in whole
+#: chunks as the tables' are (whose index variables have the tables' chunks).
+ROOT_CHUNK_ROWS = 1024
+_ROOT_DTYPES = {"time": np.dtype(np.float64), "cycle": np.dtype(np.int64)}
+_ROOT_DTYPES["cycles_averaged"] = np.dtype(np.int64)
 
 #: zlib strategy for each byte plane of a shuffled float32 image chunk, least
 #: significant byte first. Z_RLE only codes runs of the previous byte, with no
@@ -407,17 +419,44 @@ def _scale(
     dtype: Any,
     units: str,
     long_name: str,
+    rows: int | None = None,
 ) -> h5py.Dataset:
+    """A dimension scale: ``data``, or growing (None) in unfiltered chunks of ``rows``
+    (default :data:`ROOT_CHUNK_ROWS`)."""
     if data is None:
-        ds = group.create_dataset(
-            name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(1024,), fill_time=FILL_TIME
+        chunks = (ROOT_CHUNK_ROWS if rows is None else rows,)
+        ds = new_dataset(
+            group, name, dtype, shape=(0,), maxshape=(None,), chunks=chunks, fill_alloc=True
         )
     else:
-        ds = group.create_dataset(name, data=data, dtype=dtype)
+        ds = new_dataset(group, name, dtype, data=data)
     ds.make_scale(name)
-    ds.attrs["units"] = units
-    ds.attrs["long_name"] = long_name
+    set_attrs(ds, {"units": units, "long_name": long_name})
     return ds
+
+
+def _write_chunks(
+    ds: h5py.Dataset, rows: int, dtype: Any, start: int, values: NDArray[Any], level: int | None
+) -> None:
+    """Write ``values`` to the 1-D ``ds`` (chunks of ``rows``, ``dtype``: given, as h5py
+    looks them up at each call) from row ``start`` (a chunk boundary) as whole chunks,
+    written directly; the last one is padded with the fill value (0), as HDF5 stores a
+    partly written chunk. ``level``: that of the dataset's deflate filter, None without.
+
+    Integer chunks are deflated here, once. Float chunks are stored as they are,
+    flagged as not filtered (filter mask 1: every HDF5 reader then skips the
+    dataset's deflate filter for them): their full float64 mantissas deflate by
+    5-15 % at three quarters of the writer's deflate time.
+    """
+    data = np.ascontiguousarray(values, dtype=dtype)
+    raw = level is None or data.dtype.kind == "f"
+    mask = int(raw and level is not None)
+    for at in range(0, data.size, rows):
+        block = data[at : at + rows]
+        if block.size < rows:
+            block = np.concatenate([block, np.zeros(rows - block.size, dtype=data.dtype)])
+        chunk = block.tobytes() if raw else zlib.compress(block.data, level or 0)
+        ds.id.write_direct_chunk((start + at,), chunk, filter_mask=mask)
 
 
 class Hdf5ProductWriter(ProductWriter):
@@ -441,27 +480,35 @@ class Hdf5ProductWriter(ProductWriter):
         self._tables: tuple[_Table, ...] = (TARGETS_TABLE, TRACKS_TABLE)
         self._rows = {t.group: 0 for t in self._tables}  # rows written per table
         self._targets_seen = 0  # targets received, written or buffered
-        self._buf_time: list[float] = []
-        self._buf_cycle: list[int] = []
+        # The cycles' target and track lists (with the targets before them), made into
+        # columns once per flush (_table_columns), as the ground truth.
+        self._buf_targets: list[Any] = []
+        self._buf_tracks: list[tuple[int, Any]] = []
+        # The root variables over time: rows not yet written (whole chunks, the rest at the end).
+        self._root: dict[str, list[Any]] = {name: [] for name in _ROOT_DTYPES}
+        self._root_rows = 0  # rows written
+        self._pending = 0  # cycles since the last flush
         self._buf_chunks: list[bytes] = []  # encoded image chunks, one per cycle
         self._image_shape = (self.range_m.size, self.azimuth_deg.size)
         self._buf_rows: dict[str, list[dict[str, NDArray[Any]]]] = {
             t.group: [] for t in (*self._tables, TRUTH_TABLE)
         }
         self._rows["truth"] = 0
-        self._buf_averaged: list[int] = []
         self._has_truth = False  # the truth table is created at the first cycle with truth
+        self._buf_truth: list[tuple[int, float, tuple[Any, ...]]] = []  # (index, time, objects)
         self._origin_s: float | None = None  # the first cycle's time, "seconds since" it
+        self._time_units = time_units(None)[0]
+        self._chunk_rows: dict[str, int] = {}  # rows per chunk of the tables made so far
         self._method = str(self.pipeline_config.get("method", ""))
 
     def _open(self, tmp: Path) -> None:
         self._file = _GuardedFile(tmp)
         f = h5py.File(self._file, "w", track_order=True)
         self._f = f
-        for k, v in self._attrs.items():
-            f.attrs[k] = v
-        t = _scale(f, "time", None, np.float64, time_units(None)[0], "cycle time (log time)")
-        t.attrs.update({"standard_name": "time", "axis": "T", "calendar": "standard"})
+        set_attrs(f, self._attrs)
+        t = _scale(f, "time", None, np.float64, self._time_units, "cycle time (log time)")
+        set_attrs(t, {"standard_name": "time", "axis": "T", "calendar": "standard"})
+        self._ds["time"] = t
         _scale(f, "range", self.range_m, np.float64, "m", "range of the range-bin centre")
         _scale(
             f,
@@ -475,21 +522,22 @@ class Hdf5ProductWriter(ProductWriter):
             ("cycle", "radar cycle index"),
             ("cycles_averaged", _CYCLES_AVERAGED),
         ):
-            ds = f.create_dataset(
+            ds = new_dataset(
+                f,
                 name,
+                np.int64,
                 shape=(0,),
                 maxshape=(None,),
-                dtype=np.int64,
-                chunks=(1024,),
-                fill_time=FILL_TIME,
+                chunks=(ROOT_CHUNK_ROWS,),
+                fill_alloc=True,
             )
-            ds.attrs["units"] = "1"
-            ds.attrs["long_name"] = long_name
-            ds.dims[0].attach_scale(t)
+            set_attrs(ds, {"units": "1", "long_name": long_name})
+            attach_scale(ds, t, 0)
+            self._ds[name] = ds
         if self.image:
             self._open_image(f)
         for table in self._tables:
-            self._create_table(f, table)
+            f.create_group(table.group, track_order=True)  # its variables: _create_table
 
     def _open_image(self, f: h5py.File) -> None:
         nb, na = self.range_m.size, self.azimuth_deg.size
@@ -506,35 +554,51 @@ class Hdf5ProductWriter(ProductWriter):
             shuffle=True,
         )
         units, reference = image_reference(self._method)
-        img.attrs["_FillValue"] = np.float32(np.nan)
-        img.attrs["units"] = units
-        img.attrs["reference"] = reference
-        img.attrs["long_name"] = "spatial spectrum (radar image) per range bin, dB (see reference)"
-        img.attrs["mantissa_bits"] = IMAGE_MANTISSA_BITS
-        img.attrs["warmup"] = _WARMUP
+        set_attrs(
+            img,
+            {
+                "_FillValue": np.float32(np.nan),
+                "units": units,
+                "reference": reference,
+                "long_name": "spatial spectrum (radar image) per range bin, dB (see reference)",
+                "mantissa_bits": IMAGE_MANTISSA_BITS,
+                "warmup": _WARMUP,
+            },
+        )
         for i, name in enumerate(("time", "range", "azimuth")):
-            img.dims[i].attach_scale(f[name])
+            attach_scale(img, f[name], i)
+        self._ds["image"] = img
 
-    def _create_table(self, f: h5py.File, table: _Table) -> None:
-        g = f.create_group(table.group, track_order=True)
-        index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name)
+    def _create_table(self, table: _Table, chunk_rows: int) -> None:
+        """The variables of ``table`` (its group exists), chunked ``chunk_rows`` rows.
+
+        Made when its first rows are written, or at the end: a table shorter than
+        :data:`TABLE_CHUNK_ROWS` is then one chunk of exactly its rows, so no
+        padding is deflated and stored.
+        """
+        assert self._f is not None
+        self._chunk_rows[table.group] = chunk_rows
+        g = self._f[table.group]
+        index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name, chunk_rows)
+        self._ds[f"{table.group}/{table.dim}"] = index
         for name in table.fields:
-            ds = g.create_dataset(
+            ds = new_dataset(
+                g,
                 name,
-                fill_time=FILL_TIME,
+                table.dtypes.get(name, np.float64),
                 shape=(0,),
                 maxshape=(None,),
-                dtype=table.dtypes.get(name, np.float64),
-                chunks=(TABLE_CHUNK_ROWS,),
-                compression="gzip",
-                compression_opts=self.compression_level,
+                chunks=(chunk_rows,),
+                deflate=self.compression_level,
+                fill_alloc=True,
             )
-            if table.units[name]:
-                ds.attrs["units"] = table.units[name]
-            ds.attrs["long_name"] = table.long_names[name]
-            for key, value in table.attrs.get(name, {}).items():
-                ds.attrs[key] = value
-            ds.dims[0].attach_scale(index)
+            attrs: dict[str, Any] = {"units": table.units[name]} if table.units[name] else {}
+            if name == "time":
+                attrs["units"] = self._time_units
+            attrs["long_name"] = table.long_names[name]
+            set_attrs(ds, {**attrs, **table.attrs.get(name, {})})
+            attach_scale(ds, index, 0)
+            self._ds[f"{table.group}/{name}"] = ds
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle's products (buffered; flushed every ``FLUSH_CYCLES`` cycles).
@@ -544,45 +608,61 @@ class Hdf5ProductWriter(ProductWriter):
         """
         assert self._f is not None  # write() checked require_open()
         if self._origin_s is None:
-            units, self._origin_s = time_units(result.time_s)
-            for name in ("time", "targets/time", "tracks/time"):
-                self._f[name].attrs["units"] = units
+            self._time_units, self._origin_s = time_units(result.time_s)
+            self._ds["time"].attrs["units"] = self._time_units  # the tables' are made with it
         if self.image:
             self._buf_chunks.append(self._image_chunk(result))
         t = result.time_s - self._origin_s
-        self._buf_time.append(t)
-        self._buf_cycle.append(result.index)
-        self._buf_averaged.append(result.cycles_averaged)
+        self._root["time"].append(t)
+        self._root["cycle"].append(result.index)
+        self._root["cycles_averaged"].append(result.cycles_averaged)
+        self._pending += 1
         if len(result.targets):
-            targets: dict[str, Any] = result.targets.as_dict()
-            targets["time"] = targets["time"] - self._origin_s
-            self._buf_rows["targets"].append(targets)
+            self._buf_targets.append(result.targets)
         if len(result.tracks):
-            tracks: dict[str, Any] = result.tracks.as_dict()
-            ti = result.tracks.target_index  # of this cycle's targets: the row in /targets
-            tracks["target_index"] = np.where(ti >= 0, ti + self._targets_seen, -1)
-            tracks["time"] = tracks["time"] - self._origin_s
-            self._buf_rows["tracks"].append(tracks)
+            self._buf_tracks.append((self._targets_seen, result.tracks))
         self._targets_seen += len(result.targets)
         if truth is not None:
             self._has_truth = True
             if truth:
-                self._buf_rows["truth"].append(self._truth_columns(result.index, t, truth))
-        if len(self._buf_time) >= FLUSH_CYCLES:
+                self._buf_truth.append((result.index, t, tuple(truth)))
+        if self._pending >= FLUSH_CYCLES:
             self._flush()
             self._file.check()
 
     @staticmethod
-    def _truth_columns(index: int, time_s: float, truth: Any) -> dict[str, NDArray[Any]]:
-        n = len(truth)
+    def _truth_columns(cycles: list[tuple[int, float, tuple[Any, ...]]]) -> dict[str, NDArray[Any]]:
+        """The truth table's columns of the buffered ``(index, time_s, objects)`` cycles
+        (made once per flush: one array per column, not per cycle)."""
+        rows = [(index, t, o) for index, t, objects in cycles for o in objects]
         cols: dict[str, NDArray[Any]] = {
-            "cycle": np.full(n, index, dtype=np.int64),
-            "time": np.full(n, time_s),
-            "object_id": np.array([o.object_id for o in truth], dtype=object),
+            "cycle": np.array([r[0] for r in rows], dtype=np.int64),
+            "time": np.array([r[1] for r in rows], dtype=np.float64),
+            "object_id": np.array([r[2].object_id for r in rows], dtype=object),
         }
         for name, (field, _, _) in TRUTH_VARIABLES.items():
-            cols[name] = np.array([getattr(o, field) for o in truth], dtype=np.float64)
+            cols[name] = np.array([getattr(r[2], field) for r in rows], dtype=np.float64)
         return cols
+
+    def _table_columns(self) -> None:
+        """The buffered cycles' targets and tracks as one set of columns each: times
+        from the origin, ``target_index`` as the row in ``/targets`` (-1: none)."""
+        origin = 0.0 if self._origin_s is None else self._origin_s
+        if self._buf_targets:
+            parts = self._buf_targets
+            cols = {n: np.concatenate([getattr(p, n) for p in parts]) for n in TARGET_FIELDS}
+            cols["time"] = cols["time"] - origin
+            self._buf_rows["targets"].append(cols)
+            self._buf_targets = []
+        if self._buf_tracks:
+            tracks = [t for _, t in self._buf_tracks]
+            cols = {n: np.concatenate([getattr(t, n) for t in tracks]) for n in TRACK_FIELDS}
+            seen = np.repeat([s for s, _ in self._buf_tracks], [len(t) for t in tracks])
+            ti = cols["target_index"]  # of each cycle's targets
+            cols["target_index"] = np.where(ti >= 0, ti + seen, -1)
+            cols["time"] = cols["time"] - origin
+            self._buf_rows["tracks"].append(cols)
+            self._buf_tracks = []
 
     def _image_chunk(self, result: CycleResult) -> bytes:
         """The encoded chunk of one cycle's image; MUSIC rows with no wave become NaN."""
@@ -606,64 +686,74 @@ class Hdf5ProductWriter(ProductWriter):
         (``final``: all of them)."""
         f = self._f
         assert f is not None
-        # One handle per growing variable, held for the writer's lifetime: HDF5 writes
-        # a dataset's cached chunks when its last handle closes, and handles looked up
-        # per flush close whenever Python collects them, which made the allocation
-        # order, and so the file's bytes, differ from run to run.
-        if not self._ds:
-            names = ["time", "cycle", "cycles_averaged", *(["image"] if self.image else [])]
-            self._ds = {name: f[name] for name in names}
-            for t in self._tables:
-                g = f[t.group]
-                self._ds.update({f"{t.group}/{n}": g[n] for n in (t.dim, *t.fields)})
+        # One handle per growing variable (self._ds, filled as they are made), held for the
+        # writer's lifetime: HDF5 writes a dataset's cached chunks when its last handle
+        # closes, and handles looked up per flush close whenever Python collects them,
+        # which made the allocation order, and so the file's bytes, differ from run to run.
         if self._has_truth and TRUTH_TABLE not in self._tables:
-            self._create_table(f, TRUTH_TABLE)
-            f["truth/time"].attrs["units"] = f["time"].attrs["units"]
-            g = f["truth"]
-            self._ds.update({f"truth/{n}": g[n] for n in ("truth_point", *TRUTH_FIELDS)})
+            f.create_group(TRUTH_TABLE.group, track_order=True)
             self._tables = (*self._tables, TRUTH_TABLE)
-        ds = self._ds
-        n = len(self._buf_time)
-        if n:
-            i = self._n_cycles
-            for name, buf in (
-                ("time", self._buf_time),
-                ("cycle", self._buf_cycle),
-                ("cycles_averaged", self._buf_averaged),
-            ):
-                ds[name].resize((i + n,))
-                ds[name][i : i + n] = buf
-            if self.image:
-                img = ds["image"]
-                img.resize((i + n, *img.shape[1:]))
-                # Written straight to the file (no chunk cache), in cycle order.
-                for j, chunk in enumerate(self._buf_chunks):
-                    img.id.write_direct_chunk((i + j, 0, 0), chunk, filter_mask=0)
-            self._n_cycles += n
+        if self._buf_truth:
+            self._buf_rows["truth"].append(self._truth_columns(self._buf_truth))
+            self._buf_truth = []
+        self._table_columns()
+        n = self._pending
+        if n and self.image:
+            img = self._ds["image"]
+            img.resize((self._n_cycles + n, *img.shape[1:]))
+            # Written straight to the file (no chunk cache), in cycle order.
+            for j, chunk in enumerate(self._buf_chunks):
+                img.id.write_direct_chunk((self._n_cycles + j, 0, 0), chunk, filter_mask=0)
+        self._n_cycles += n
+        self._pending, self._buf_chunks = 0, []
+        self._flush_root(final)
         for t in self._tables:
             self._flush_table(t, final)
-        self._buf_time, self._buf_cycle, self._buf_chunks = [], [], []
-        self._buf_averaged = []
         f.flush()  # write the cached chunks now, at the same point in every run
 
-    def _flush_table(self, table: _Table, final: bool) -> None:
-        buf = self._buf_rows[table.group]
-        if not buf:
+    def _flush_root(self, final: bool) -> None:
+        """Write the whole chunks of the buffered root variables (``final``: all rows)."""
+        total = len(self._root["time"])
+        m = total if final else total - total % ROOT_CHUNK_ROWS
+        if not m:
             return
-        cols = {name: np.concatenate([b[name] for b in buf]) for name in table.fields}
-        total = cols[table.fields[0]].size
+        j = self._root_rows
+        for name, dtype in _ROOT_DTYPES.items():
+            ds = self._ds[name]
+            ds.resize((j + m,))
+            _write_chunks(ds, ROOT_CHUNK_ROWS, dtype, j, np.array(self._root[name][:m]), None)
+            del self._root[name][:m]
+        self._root_rows = j + m
+
+    def _flush_table(self, table: _Table, final: bool) -> None:
+        """Write the whole chunks of the buffered rows of ``table`` (``final``: all rows),
+        each deflated here once; its variables are made at the first write."""
+        buf = self._buf_rows[table.group]
+        if not final and sum(b[table.fields[0]].size for b in buf) < TABLE_CHUNK_ROWS:
+            return  # no whole chunk yet
+        cols = {name: np.concatenate([b[name] for b in buf]) for name in table.fields if buf}
+        total = cols[table.fields[0]].size if cols else 0
         m = total if final else total - total % TABLE_CHUNK_ROWS
         rest = {name: values[m:] for name, values in cols.items()}
         self._buf_rows[table.group] = [rest] if m < total else []
+        if table.group not in self._chunk_rows and (m or final):
+            exact = final and self._rows[table.group] == 0 and 0 < total < TABLE_CHUNK_ROWS
+            self._create_table(table, total if exact else TABLE_CHUNK_ROWS)
         if not m:
             return
         j = self._rows[table.group]
         ds = {name: self._ds[f"{table.group}/{name}"] for name in (table.dim, *table.fields)}
         for d in ds.values():
             d.resize((j + m,))
-        ds[table.dim][j : j + m] = np.arange(j, j + m)
+        rows = self._chunk_rows[table.group]
+        index = np.arange(j, j + m)
+        _write_chunks(ds[table.dim], rows, np.dtype(np.int64), j, index, None)
         for name, values in cols.items():
-            ds[name][j : j + m] = values[:m]
+            dtype = np.dtype(table.dtypes.get(name, np.float64))
+            if h5py.check_string_dtype(dtype) is None:
+                _write_chunks(ds[name], rows, dtype, j, values[:m], self.compression_level)
+            else:  # variable-length strings live in the heap: HDF5 writes them
+                ds[name][j : j + m] = values[:m]
         self._rows[table.group] = j + m
 
     def _close(self, ok: bool) -> None:
@@ -674,9 +764,12 @@ class Hdf5ProductWriter(ProductWriter):
             if ok:
                 self._f = f
                 self._flush(final=True)
-                f.attrs["num_cycles"] = self._n_cycles
-                f.attrs["num_targets"] = self._rows["targets"]
-                f.attrs["num_track_points"] = self._rows["tracks"]
+                counts = {
+                    "num_cycles": self._n_cycles,
+                    "num_targets": self._rows["targets"],
+                    "num_track_points": self._rows["tracks"],
+                }
+                set_attrs(f, counts)
                 self._file.check()
                 self._f = None
             else:
