@@ -51,9 +51,8 @@ With ``image=False`` the root holds only the ``time``, ``cycle`` and
 ``cycles_averaged`` variables and the axes, and the groups.
 
 The tables' rows are buffered and written in whole chunks of ``TABLE_CHUNK_ROWS``
-(the rest when the file is closed), written directly: integer chunks deflated once
-by the writer (a chunk written in part at every flush was deflated again each
-time), float chunks stored unfiltered (see :func:`_write_chunks`).
+(the rest when the file is closed), each deflated once by the writer and written
+directly (a chunk written in part at every flush was deflated again each time).
 A table's variables are made at its first write, so a table shorter than one
 chunk is one chunk of exactly its rows (no padding deflated and stored). The
 file is only renamed into place when complete, so nothing reads it in between.
@@ -443,20 +442,18 @@ def _write_chunks(
     written directly; the last one is padded with the fill value (0), as HDF5 stores a
     partly written chunk. ``level``: that of the dataset's deflate filter, None without.
 
-    Integer chunks are deflated here, once. Float chunks are stored as they are,
-    flagged as not filtered (filter mask 1: every HDF5 reader then skips the
-    dataset's deflate filter for them): their full float64 mantissas deflate by
-    5-15 % at three quarters of the writer's deflate time.
+    Each chunk is deflated here, once (float chunks too: storing them unfiltered,
+    flagged by the chunk's filter mask, saved a few ms a file but leaves a file that
+    a reader ignoring filter masks would misread, for 18 % more bytes without images).
     """
     data = np.ascontiguousarray(values, dtype=dtype)
-    raw = level is None or data.dtype.kind == "f"
-    mask = int(raw and level is not None)
+    raw = level is None
     for at in range(0, data.size, rows):
         block = data[at : at + rows]
         if block.size < rows:
             block = np.concatenate([block, np.zeros(rows - block.size, dtype=data.dtype)])
         chunk = block.tobytes() if raw else zlib.compress(block.data, level or 0)
-        ds.id.write_direct_chunk((start + at,), chunk, filter_mask=mask)
+        ds.id.write_direct_chunk((start + at,), chunk, filter_mask=0)
 
 
 class Hdf5ProductWriter(ProductWriter):

@@ -44,8 +44,9 @@ def test_short_tables_are_one_chunk_of_their_rows(recording: Path, tmp_path: Pat
             assert 0 < rows < hp.TABLE_CHUNK_ROWS
             assert f[group]["x"].chunks == (rows,)
             assert f[group]["x"].compression == "gzip"
-            # float chunks stored as they are (filter mask 1), integer ones deflated
-            assert f[group]["x"].id.get_chunk_info(0).filter_mask == 1
+            # every chunk deflated (none flagged unfiltered: readers that ignore filter
+            # masks read it too)
+            assert f[group]["x"].id.get_chunk_info(0).filter_mask == 0
             assert f[group]["cycle"].id.get_chunk_info(0).filter_mask == 0
 
 
@@ -71,7 +72,7 @@ def test_many_chunks_give_the_same_tables(
         assert f["time"].chunks == (5,) and f["time"].shape == (30,)
         assert f["tracks/x"].id.get_num_chunks() == -(-f["tracks/x"].shape[0] // 7)
     netcdf4 = pytest.importorskip("netCDF4")
-    with netcdf4.Dataset(many) as nc:  # the netCDF-C library reads the flagged chunks too
+    with netcdf4.Dataset(many) as nc:  # the netCDF-C library reads the directly written chunks
         for key in ("tracks/x", "tracks/cycle", "targets/radial_velocity", "truth/range"):
             group, name = key.split("/")
             values = np.ma.filled(nc[group][name][:], np.nan)
