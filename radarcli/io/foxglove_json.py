@@ -13,14 +13,13 @@ themselves come from :func:`truth_scene`, :func:`host_transform` and
 from __future__ import annotations
 
 import base64
-import json
-import re
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from radarcli.io import foxglove_scene as scene
+from radarcli.io.json_fast import JsonTemplate, dumps, number_texts, string_text
 from radarcli.products import TruthObject
 
 FRAME_ID = "radar"
@@ -36,14 +35,6 @@ TRUTH_BOX_M = (4.5, 1.8, 1.5)
 TRUTH_RGBA = (0.2, 0.9, 0.3, 0.5)
 #: Lifetime of a ground-truth entity, in cycle periods.
 TRUTH_LIFETIME_CYCLES = 1.5
-
-_ENCODE = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
-
-
-def dumps(obj: Any) -> bytes:
-    """Compact JSON bytes (no NaN: JSON has none); one encoder for every message."""
-    return _ENCODE(obj).encode()
-
 
 #: The constant part of every point cloud message, as JSON (after the timestamp).
 _POINTS_TAIL = dumps(
@@ -130,40 +121,6 @@ def truth_scene(
     )
 
 
-def _json_inner(text: str) -> str:
-    """JSON text of a string without its quotes (escaped as ``json`` escapes it)."""
-    return _ENCODE(text)[1:-1]
-
-
-class JsonTemplate:
-    """The compact JSON of a message dict whose ``slots`` vary per message, encoded once.
-
-    ``message`` holds each slot's sentinel value (from ``slots``: name -> a sentinel
-    whose JSON text occurs nowhere else); :meth:`fill` returns the JSON text with every
-    occurrence of a sentinel replaced by the given JSON text (``float.__repr__`` of a
-    float, :func:`_json_inner` of a string: what ``json`` itself writes), which equals
-    ``dumps`` of the message with those values, at a fraction of the cost.
-    """
-
-    def __init__(self, message: dict[str, Any], slots: dict[str, Any]) -> None:
-        text = _ENCODE(message)
-        # a string slot is matched (and filled) inside its quotes: it may be part of a string
-        names = {
-            _ENCODE(v)[1:-1] if isinstance(v, str) else _ENCODE(v): k for k, v in slots.items()
-        }
-        parts = re.split("(" + "|".join(re.escape(t) for t in names) + ")", text)
-        self._literals = parts[0::2]
-        self._names = [names[p] for p in parts[1::2]]
-
-    def fill(self, values: dict[str, str]) -> str:
-        """The JSON text with each slot's JSON ``values[name]``."""
-        out = [self._literals[0]]
-        for name, literal in zip(self._names, self._literals[1:], strict=True):
-            out.append(values[name])
-            out.append(literal)
-        return "".join(out)
-
-
 # sentinels of the templates' slots: JSON texts that occur nowhere else in the messages
 _SEC, _NSEC, _X, _Y = 3_141_592_653, 271_828_182, 1_234_567.125, -7_654_321.375
 _ID, _LABEL = "\x01id\x01", "\x01label\x01"
@@ -192,24 +149,25 @@ _TF_TEMPLATE = JsonTemplate(
 def truth_scene_json(stamp: dict[str, int], truth: Any, template: JsonTemplate) -> bytes:
     """``dumps(truth_scene(stamp, truth, lifetime_ns))``, from the entity ``template`` of
     that lifetime (:func:`truth_entity_template`)."""
-    sec, nsec = str(stamp["sec"]), str(stamp["nsec"])
+    sec, nsec = b"%d" % stamp["sec"], b"%d" % stamp["nsec"]
+    xy = number_texts([float(v) for o in truth for v in (o.x_m, o.y_m)])
     entities = [
         template.fill(
             {
                 "sec": sec,
                 "nsec": nsec,
-                "id": _json_inner(o.object_id),
-                "x": float.__repr__(float(o.x_m)),
-                "y": float.__repr__(float(o.y_m)),
-                "label": _json_inner(_truth_label(o)),
+                "id": string_text(o.object_id),
+                "x": xy[2 * i],
+                "y": xy[2 * i + 1],
+                "label": string_text(_truth_label(o)),
             }
         )
-        for o in truth
+        for i, o in enumerate(truth)
     ]
-    return ('{"deletions":[],"entities":[' + ",".join(entities) + "]}").encode()
+    return b'{"deletions":[],"entities":[' + b",".join(entities) + b"]}"
 
 
 def host_transform_json(stamp: dict[str, int], x_m: float) -> bytes:
     """``dumps(host_transform(stamp, x_m))``, from a template."""
-    values = {"sec": str(stamp["sec"]), "nsec": str(stamp["nsec"]), "x": float.__repr__(float(x_m))}
-    return _TF_TEMPLATE.fill(values).encode()
+    (x,) = number_texts([float(x_m)])
+    return _TF_TEMPLATE.fill({"sec": b"%d" % stamp["sec"], "nsec": b"%d" % stamp["nsec"], "x": x})

@@ -80,6 +80,7 @@ from radarcli.io.foxglove_json import (
     truth_scene,
     truth_scene_json,
 )
+from radarcli.io.json_fast import require_finite
 from radarcli.io.mcap_tracks import track_list_message, track_scene
 from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.products import ProductWriter
@@ -262,6 +263,17 @@ class McapProductWriter(ProductWriter):
 
     def _write_targets(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
         tg = result.targets
+        require_finite(
+            f"/radar/targets cycle {result.index}",
+            range_m=tg.range,
+            azimuth_deg=tg.azimuth,
+            x_m=tg.x,
+            y_m=tg.y,
+            power_db=tg.power,
+            snr_db=tg.snr,
+            # NaN: not estimated, written as null; an infinity is an error
+            radial_velocity_mps=np.where(np.isnan(tg.radial_velocity), 0.0, tg.radial_velocity),
+        )
         self._add(
             "/radar/targets",
             t,

@@ -17,6 +17,7 @@ from typing import Any
 
 from radarcli.io import foxglove_scene as scene
 from radarcli.io.foxglove_json import TRUTH_BOX_M
+from radarcli.io.json_fast import require_finite
 from radarcli.products import TRACK_COASTING, TRACK_CONFIRMED, TRACK_TENTATIVE, TrackList
 
 #: Confirmed and coasting tracks' colours (RGBA, 0..1): orange, fainter when coasting.
@@ -31,11 +32,18 @@ STATUS_NAMES = {
     TRACK_COASTING: "coasting",
 }
 
+_FLOAT_COLUMNS = ("x", "y", "vx", "vy", "range", "azimuth", "radial_velocity")
+
 
 def track_list_message(
     index: int, stamp: dict[str, int], frame_id: str, tracks: TrackList
 ) -> dict[str, Any]:
-    """The ``radarcli.TrackList`` message of one cycle's tracks (JSON-ready)."""
+    """The ``radarcli.TrackList`` message of one cycle's tracks (JSON-ready; raises
+    ValueError on a NaN or infinite value, which JSON cannot hold)."""
+    require_finite(
+        f"/radar/tracks cycle {index}",
+        **{name: getattr(tracks, name) for name in _FLOAT_COLUMNS},
+    )
     cols = {
         name: getattr(tracks, name).tolist()
         for name in ("track_id", "status", "x", "y", "vx", "vy", "range", "azimuth")

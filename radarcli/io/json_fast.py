@@ -1,0 +1,90 @@
+"""Fast compact JSON for the per-cycle messages of a process output.
+
+Most of the time of an MCAP process output without images went into formatting float64
+values as JSON text (``float.__repr__``, the shortest text that reads back as the same
+float, about 0.7 us a value on the bench machine). Here:
+
+- :func:`dumps` is orjson's encoder: the same shortest round-trip floats, about 25
+  times faster, and the same text as ``json``'s but for the exponent form of a few
+  (``1e-05`` is written ``0.00001``, ``1e16`` as ``1e+16``) and for non-ASCII
+  characters, written as UTF-8 rather than ``\\u`` escapes: decoded, the same values.
+- :func:`require_finite` keeps JSON's rule that there is no NaN, which orjson would
+  write as ``null``: message builders check their float columns with it first.
+- :class:`JsonTemplate` is a message encoded once with sentinels where its varying
+  values go, filled by ``%`` formatting of the values' JSON texts (:func:`number_texts`
+  formats many floats in one orjson call).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import orjson
+from numpy.typing import NDArray
+
+_OPTIONS = orjson.OPT_NON_STR_KEYS | orjson.OPT_SERIALIZE_NUMPY
+
+
+def dumps(obj: Any) -> bytes:
+    """Compact JSON bytes of ``obj`` (dicts, lists, str, int, float, bool, None, numpy
+    arrays and scalars); NaN and infinities become ``null`` (see :func:`require_finite`)."""
+    return orjson.dumps(obj, option=_OPTIONS)
+
+
+def require_finite(what: str, **columns: NDArray[np.floating[Any]]) -> None:
+    """Raise ValueError naming the first of ``columns`` that holds a NaN or an infinity.
+
+    ``what`` names the message (e.g. ``"/radar/tracks"``). One vectorized test over all
+    the columns; the names are looked at only on a failure.
+    """
+    if not columns:
+        return
+    if np.isfinite(np.concatenate([np.ravel(c) for c in columns.values()])).all():
+        return
+    for name, column in columns.items():
+        flat = np.ravel(column)
+        bad = np.flatnonzero(~np.isfinite(flat))
+        if bad.size:
+            raise ValueError(
+                f"{what}: {name}[{bad[0]}] = {float(flat[bad[0]])!r} is not finite "
+                "(JSON has no NaN or infinity)"
+            )
+
+
+def number_texts(values: Sequence[float]) -> list[bytes]:
+    """The JSON text of each of ``values`` (finite floats or ints), in one orjson call."""
+    if not values:
+        return []
+    return orjson.dumps(list(values))[1:-1].split(b",")
+
+
+def string_text(text: str) -> bytes:
+    """The JSON text of ``text`` without its quotes (as :func:`dumps` escapes it)."""
+    return orjson.dumps(text)[1:-1]
+
+
+class JsonTemplate:
+    """The compact JSON of a message dict whose ``slots`` vary per message, encoded once.
+
+    ``message`` holds each slot's sentinel value (``slots``: name -> a sentinel whose
+    JSON text occurs nowhere else in the message); :meth:`fill` puts the given JSON texts
+    (:func:`number_texts`, ``b"%d"`` of an int, :func:`string_text` of a string) where
+    the sentinels were, which gives ``dumps`` of the message with those values at a
+    fraction of the cost. A string slot is matched and filled inside its quotes, so it
+    may be part of a longer string. Whoever makes a template checks it on a probe
+    against ``dumps`` (a sentinel may collide with a constant of the message).
+    """
+
+    def __init__(self, message: Mapping[str, Any], slots: Mapping[str, Any]) -> None:
+        text = dumps(message)
+        names = {string_text(v) if isinstance(v, str) else dumps(v): k for k, v in slots.items()}
+        parts = re.split(b"(" + b"|".join(re.escape(t) for t in names) + b")", text)
+        self.names = tuple(names[p] for p in parts[1::2])
+        self._format = b"%b".join(p.replace(b"%", b"%%") for p in parts[0::2])
+
+    def fill(self, values: Mapping[str, bytes]) -> bytes:
+        """The JSON with each slot's JSON text ``values[name]``."""
+        return self._format % tuple(values[name] for name in self.names)
