@@ -17,13 +17,12 @@ float, about 0.7 us a value on the bench machine). Here:
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
 import orjson
-from numpy.typing import NDArray
 
 _OPTIONS = orjson.OPT_NON_STR_KEYS | orjson.OPT_SERIALIZE_NUMPY
 
@@ -34,24 +33,24 @@ def dumps(obj: Any) -> bytes:
     return orjson.dumps(obj, option=_OPTIONS)
 
 
-def require_finite(what: str, **columns: NDArray[np.floating[Any]]) -> None:
-    """Raise ValueError naming the first of ``columns`` that holds a NaN or an infinity.
+def require_finite(what: str, **columns: Sequence[float]) -> None:
+    """Raise ValueError naming the first value of ``columns`` (lists of floats, from
+    ``ndarray.tolist``) that is a NaN or an infinity.
 
-    ``what`` names the message (e.g. ``"/radar/tracks"``). One vectorized test over all
-    the columns; the names are looked at only on a failure.
+    ``what`` names the message (e.g. ``"/radar/tracks cycle 12"``). A NaN or an infinity
+    makes the sum of all the values non-finite, so one ``sum`` a column clears them;
+    the values are looked at one by one only when it does not (or when finite values
+    overflow the sum, which then raises nothing).
     """
-    if not columns:
-        return
-    if np.isfinite(np.concatenate([np.ravel(c) for c in columns.values()])).all():
+    if math.isfinite(sum(map(sum, columns.values()))):
         return
     for name, column in columns.items():
-        flat = np.ravel(column)
-        bad = np.flatnonzero(~np.isfinite(flat))
-        if bad.size:
-            raise ValueError(
-                f"{what}: {name}[{bad[0]}] = {float(flat[bad[0]])!r} is not finite "
-                "(JSON has no NaN or infinity)"
-            )
+        for i, value in enumerate(column):
+            if not math.isfinite(value):
+                raise ValueError(
+                    f"{what}: {name}[{i}] = {float(value)!r} is not finite "
+                    "(JSON has no NaN or infinity)"
+                )
 
 
 def number_texts(values: Sequence[float]) -> list[bytes]:

@@ -81,11 +81,11 @@ from radarcli.io.foxglove_json import (
     truth_scene_json,
 )
 from radarcli.io.json_fast import require_finite
-from radarcli.io.mcap_tracks import track_list_message, track_scene
+from radarcli.io.mcap_tracks import TrackSceneEncoder, track_list_message
 from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.products import ProductWriter
 from radarcli.io.schemas import schema_bytes
-from radarcli.products import CycleResult
+from radarcli.products import CycleResult, TargetList
 
 CHUNK_SIZE_BYTES = 4 * 1024 * 1024
 ZSTD_LEVEL = 1
@@ -108,6 +108,44 @@ def _stamp(time_s: float) -> dict[str, int]:
 def _number_or_null(value: float) -> float | None:
     """A float for JSON, None (``null``) for NaN, which JSON cannot hold."""
     return None if math.isnan(value) else value
+
+
+_TARGET_KEYS = ("range_m", "azimuth_deg", "x_m", "y_m", "power_db", "snr_db")
+
+
+def target_list_message(index: int, stamp: dict[str, int], targets: TargetList) -> dict[str, Any]:
+    """The ``radarcli.TargetList`` message of one cycle's targets (JSON-ready; a radial
+    velocity that was not estimated (NaN) is None; any other NaN or an infinity raises
+    ValueError, JSON having neither)."""
+    tg = targets
+    floats = [c.tolist() for c in (tg.range, tg.azimuth, tg.x, tg.y, tg.power, tg.snr)]
+    velocity = [_number_or_null(v) for v in tg.radial_velocity.tolist()]
+    require_finite(
+        f"/radar/targets cycle {index}",
+        **dict(zip(_TARGET_KEYS, floats, strict=True)),
+        radial_velocity_mps=[0.0 if v is None else v for v in velocity],
+    )
+    rows = zip(*floats, velocity, tg.cluster_size.tolist(), tg.track_id.tolist(), strict=True)
+    return {
+        "cycle_index": int(index),
+        "timestamp": stamp,
+        "frame_id": FRAME_ID,
+        "target_count": len(tg),
+        "targets": [
+            {
+                "range_m": r,
+                "azimuth_deg": az,
+                "x_m": x,
+                "y_m": y,
+                "power_db": pw,
+                "snr_db": snr,
+                "radial_velocity_mps": v,
+                "cluster_size": n,
+                "track_id": k,
+            }
+            for r, az, x, y, pw, snr, v, n, k in rows
+        ],
+    }
 
 
 class McapProductWriter(ProductWriter):
@@ -142,6 +180,7 @@ class McapProductWriter(ProductWriter):
         if isinstance(period_s, int | float) and math.isfinite(period_s) and period_s > 0:
             self._truth_lifetime_ns = round(TRUTH_LIFETIME_CYCLES * period_s * 1e9)
         self._truth_template = truth_entity_template(self._truth_lifetime_ns)
+        self._track_scene = TrackSceneEncoder(FRAME_ID)
 
     def _open(self, tmp: Path) -> None:
         self._stream = open(tmp, "wb")  # closed in _close
@@ -244,7 +283,7 @@ class McapProductWriter(ProductWriter):
         self._add(
             "/radar/tracks", t, track_list_message(result.index, stamp, FRAME_ID, result.tracks)
         )
-        self._add("/radar/tracks/scene", t, track_scene(stamp, FRAME_ID, result.tracks))
+        self._add("/radar/tracks/scene", t, self._track_scene(stamp, result.tracks))
         if truth is not None:
             self._add(
                 "/ground_truth/targets",
@@ -263,52 +302,7 @@ class McapProductWriter(ProductWriter):
 
     def _write_targets(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
         tg = result.targets
-        require_finite(
-            f"/radar/targets cycle {result.index}",
-            range_m=tg.range,
-            azimuth_deg=tg.azimuth,
-            x_m=tg.x,
-            y_m=tg.y,
-            power_db=tg.power,
-            snr_db=tg.snr,
-            # NaN: not estimated, written as null; an infinity is an error
-            radial_velocity_mps=np.where(np.isnan(tg.radial_velocity), 0.0, tg.radial_velocity),
-        )
-        self._add(
-            "/radar/targets",
-            t,
-            {
-                "cycle_index": int(result.index),
-                "timestamp": stamp,
-                "frame_id": FRAME_ID,
-                "target_count": len(tg),
-                "targets": [
-                    {
-                        "range_m": r,
-                        "azimuth_deg": az,
-                        "x_m": x,
-                        "y_m": y,
-                        "power_db": pw,
-                        "snr_db": snr,
-                        "radial_velocity_mps": _number_or_null(v),
-                        "cluster_size": n,
-                        "track_id": k,
-                    }
-                    for r, az, x, y, pw, snr, v, n, k in zip(
-                        tg.range.tolist(),
-                        tg.azimuth.tolist(),
-                        tg.x.tolist(),
-                        tg.y.tolist(),
-                        tg.power.tolist(),
-                        tg.snr.tolist(),
-                        tg.radial_velocity.tolist(),
-                        tg.cluster_size.tolist(),
-                        tg.track_id.tolist(),
-                        strict=True,
-                    )
-                ],
-            },
-        )
+        self._add("/radar/targets", t, target_list_message(result.index, stamp, tg))
         pts = np.zeros((len(tg), len(POINT_NAMES)), dtype="<f4")
         pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
         pts[:, 5] = tg.radial_velocity
