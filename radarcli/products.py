@@ -267,6 +267,11 @@ class TruthObject:
 
     def as_dict(self) -> dict[str, Any]:
         """The JSON object of ``/ground_truth/targets`` (schema ``radarcli.GroundTruth``)."""
-        out: dict[str, Any] = {"object_id": self.object_id}
-        out.update((name, float(getattr(self, name))) for name in TRUTH_NUMBERS)
-        return out
+        return {  # TRUTH_NUMBERS, written out: this runs for every object of every cycle
+            "object_id": self.object_id,
+            "x_m": float(self.x_m),
+            "y_m": float(self.y_m),
+            "range_m": float(self.range_m),
+            "azimuth_deg": float(self.azimuth_deg),
+            "radial_velocity_mps": float(self.radial_velocity_mps),
+        }

@@ -101,10 +101,6 @@ _TOPICS = {
 _IMAGE_TOPICS = {"/radar/image": "foxglove.CompressedImage", "/radar/grid": "foxglove.Grid"}
 
 
-def _stamp(time_s: float) -> dict[str, int]:
-    return scene.stamp_ns(round(time_s * 1e9))
-
-
 def _number_or_null(value: float) -> float | None:
     """A float for JSON, None (``null``) for NaN, which JSON cannot hold."""
     return None if math.isnan(value) else value
@@ -224,11 +220,11 @@ class McapProductWriter(ProductWriter):
                 self._stream = None
 
     def _add(
-        self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...] | bytes
+        self, topic: str, ns: int, payload: dict[str, Any] | tuple[bytes, ...] | bytes
     ) -> None:
-        """Add one message: a dict to encode as JSON, or its bytes (or their pieces)."""
+        """Add one message at ``ns`` (log and publish time, ns): a dict to encode as JSON,
+        or its bytes (or their pieces)."""
         assert self._writer is not None  # write() checked require_open()
-        ns = round(time_s * 1e9)
         self._writer.add_message(
             channel_id=self._channels[topic],
             log_time=ns,
@@ -253,41 +249,41 @@ class McapProductWriter(ProductWriter):
             "grid": None if self._grid is None else self._grid.to_dict(),
         }
 
-    def _write_image(self, result: CycleResult, t: float) -> None:
+    def _write_image(self, result: CycleResult, ns: int) -> None:
         if result.image_db is None:
             raise ValueError("image output requested but the result has no image")
         from radarcli.io.foxglove_proto import compressed_image
 
         assert self._grid is not None and self._grid_encoder is not None
-        ns = round(t * 1e9)
         levels = db_to_levels(result.image_db, self.colour_scale)
         png = indexed_png(levels[::-1, ::-1])
-        self._add("/radar/image", t, compressed_image(ns, FRAME_ID, png))
-        self._add("/radar/grid", t, self._grid_encoder(ns, self._grid.cells(levels).data))
+        self._add("/radar/image", ns, compressed_image(ns, FRAME_ID, png))
+        self._add("/radar/grid", ns, self._grid_encoder(ns, self._grid.cells(levels).data))
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle; ``truth`` is the input's ground truth (TruthObjects) or None."""
         t = result.time_s
-        stamp = _stamp(t)
+        ns = round(t * 1e9)
+        stamp = scene.stamp_ns(ns)
         if not self._wrote_pipeline:
-            self._add("/radar/pipeline", t, self._pipeline_message())
+            self._add("/radar/pipeline", ns, self._pipeline_message())
             self._wrote_pipeline = True
             self._t0_s = t
         if self.host_speed_mps is not None:
             assert self._t0_s is not None
             x_m = self.host_speed_mps * (t - self._t0_s)
-            self._add("/tf", t, host_transform_json(stamp, x_m))
+            self._add("/tf", ns, host_transform_json(stamp, x_m))
         if self.image:
-            self._write_image(result, t)
-        self._write_targets(result, t, stamp)
+            self._write_image(result, ns)
+        self._write_targets(result, ns, stamp)
         self._add(
-            "/radar/tracks", t, track_list_message(result.index, stamp, FRAME_ID, result.tracks)
+            "/radar/tracks", ns, track_list_message(result.index, stamp, FRAME_ID, result.tracks)
         )
-        self._add("/radar/tracks/scene", t, self._track_scene(stamp, result.tracks))
+        self._add("/radar/tracks/scene", ns, self._track_scene(stamp, result.tracks))
         if truth is not None:
             self._add(
                 "/ground_truth/targets",
-                t,
+                ns,
                 {
                     "cycle_index": int(result.index),
                     "timestamp": stamp,
@@ -298,12 +294,12 @@ class McapProductWriter(ProductWriter):
                 scene_json = dumps(truth_scene(stamp, truth, self._truth_lifetime_ns))
             else:
                 scene_json = truth_scene_json(stamp, truth, self._truth_template)
-            self._add("/ground_truth/scene", t, scene_json)
+            self._add("/ground_truth/scene", ns, scene_json)
 
-    def _write_targets(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
+    def _write_targets(self, result: CycleResult, ns: int, stamp: dict[str, int]) -> None:
         tg = result.targets
-        self._add("/radar/targets", t, target_list_message(result.index, stamp, tg))
+        self._add("/radar/targets", ns, target_list_message(result.index, stamp, tg))
         pts = np.zeros((len(tg), len(POINT_NAMES)), dtype="<f4")
         pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
         pts[:, 5] = tg.radial_velocity
-        self._add("/radar/targets/points", t, points_message(stamp, pts))
+        self._add("/radar/targets/points", ns, points_message(stamp, pts))

@@ -213,35 +213,42 @@ class McapWriter:
         an existing buffer. Everything is kept by reference until the chunk is
         written: do not change a mutable buffer after passing it.
         """
-        self._check_open()
+        if not self._started or self._finished:
+            self._check_open()
         if not 1 <= channel_id <= len(self._channels):
             raise ValueError(f"channel_id = {channel_id} is not registered")
-        pieces = (data,) if isinstance(data, bytes | bytearray | memoryview) else data
-        size = sum(len(p) if isinstance(p, bytes) else memoryview(p).nbytes for p in pieces)
-        if self._message_count == 0:
-            self._start_ns = log_time
-        elif log_time < self._start_ns:
+        if isinstance(data, bytes):  # the common case: one piece
+            size = len(data)
+        else:
+            if isinstance(data, bytearray | memoryview):
+                data = (data,)
+            size = sum(len(p) if isinstance(p, bytes) else memoryview(p).nbytes for p in data)
+        if self._message_count == 0 or log_time < self._start_ns:
             self._start_ns = log_time
         if log_time > self._end_ns:
             self._end_ns = log_time
         self._message_count += 1
-        self._message_counts[channel_id] = self._message_counts.get(channel_id, 0) + 1
-        if self._chunk_messages == 0:
-            self._chunk_start_ns = log_time
-        elif log_time < self._chunk_start_ns:
+        counts = self._message_counts
+        counts[channel_id] = counts.get(channel_id, 0) + 1
+        if self._chunk_messages == 0 or log_time < self._chunk_start_ns:
             self._chunk_start_ns = log_time
         if log_time > self._chunk_end_ns:
             self._chunk_end_ns = log_time
         self._chunk_messages += 1
-        entries = self._chunk_index_entries.setdefault(channel_id, [])
-        entries.append(log_time)
-        entries.append(self._chunk_bytes)
-        self._parts.append(
+        entries = self._chunk_index_entries.get(channel_id)
+        if entries is None:
+            entries = self._chunk_index_entries[channel_id] = []
+        entries += (log_time, self._chunk_bytes)
+        parts = self._parts
+        parts.append(
             _MESSAGE_HEAD.pack(
                 OP_MESSAGE, _MESSAGE_FIXED + size, channel_id, sequence, log_time, publish_time
             )
         )
-        self._parts.extend(pieces)
+        if isinstance(data, bytes):
+            parts.append(data)
+        else:
+            parts.extend(data)
         self._chunk_bytes += _MESSAGE_HEAD.size + size
         if self._chunk_bytes > self._chunk_size_bytes:
             self._write_chunk()

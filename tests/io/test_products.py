@@ -65,3 +65,15 @@ def test_a_recording_without_cycles_still_has_its_config(tmp_path: Path) -> None
         pass
     with open_recording(tmp_path / "r.mcap") as rec:
         assert rec.config.num_channels == 4 and list(rec.cycles()) == []
+
+
+def test_truth_as_dict_has_every_number_as_a_float() -> None:
+    """as_dict spells TRUTH_NUMBERS out (it runs per object per cycle): the same keys, in
+    order, and floats for int inputs, as radarcli.GroundTruth has them."""
+    from radarcli.products import TRUTH_NUMBERS, TruthObject
+
+    d = TruthObject("car", 40, -2, 40.05, 3, 0).as_dict()
+    assert list(d) == ["object_id", *TRUTH_NUMBERS]
+    assert d == {"object_id": "car", "x_m": 40.0, "y_m": -2.0, "range_m": 40.05,
+                 "azimuth_deg": 3.0, "radial_velocity_mps": 0.0}  # fmt: skip
+    assert all(type(d[name]) is float for name in TRUTH_NUMBERS)
