@@ -43,7 +43,7 @@ def _best(values: Sequence[float | None], better: Better) -> int | None:
     key: Callable[[float], float] = {
         "higher": lambda v: -v,
         "lower": lambda v: v,
-        "abs-lower": abs,
+        "abs-lower": lambda v: abs(v),  # not `abs`: mypy 2.5 types the dict from its generics
     }[better]
     ranked = sorted(ok, key=lambda iv: key(iv[1]))
     if math.isclose(key(ranked[0][1]), key(ranked[1][1]), rel_tol=1e-9, abs_tol=1e-12):
