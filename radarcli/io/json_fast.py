@@ -18,8 +18,9 @@ float, about 0.7 us a value on the bench machine). Here:
 from __future__ import annotations
 
 import math
+import operator
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import orjson
@@ -83,7 +84,14 @@ class JsonTemplate:
         parts = re.split(b"(" + b"|".join(re.escape(t) for t in names) + b")", text)
         self.names = tuple(names[p] for p in parts[1::2])
         self._format = b"%b".join(p.replace(b"%", b"%%") for p in parts[0::2])
+        # the values in slot order; itemgetter of two or more names gives a tuple, in C
+        names_ = self.names
+        self._get: Callable[[Mapping[str, bytes]], tuple[bytes, ...]] = (
+            operator.itemgetter(*names_)
+            if len(names_) > 1
+            else lambda values: tuple(values[n] for n in names_)
+        )
 
     def fill(self, values: Mapping[str, bytes]) -> bytes:
         """The JSON with each slot's JSON text ``values[name]``."""
-        return self._format % tuple(values[name] for name in self.names)
+        return self._format % self._get(values)

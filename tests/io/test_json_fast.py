@@ -167,3 +167,11 @@ def test_an_infinite_target_velocity_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"radial_velocity_mps\[1\] = -?inf"):
         with _writer(tmp_path / "t.mcap") as w:
             w.write(_result(0, TrackList.empty(), tg))
+
+
+def test_template_with_one_or_no_slot() -> None:
+    one = JsonTemplate({"a": 1234567.125, "b": [1, 2]}, {"x": 1234567.125})
+    assert one.names == ("x",)
+    assert one.fill({"x": b"0.5"}) == dumps({"a": 0.5, "b": [1, 2]})
+    none = JsonTemplate({"a": 1.5}, {"x": 1234567.125})
+    assert none.names == () and none.fill({}) == dumps({"a": 1.5})
