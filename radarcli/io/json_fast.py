@@ -23,6 +23,7 @@ import re
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+import numpy as np
 import orjson
 
 _OPTIONS = orjson.OPT_NON_STR_KEYS | orjson.OPT_SERIALIZE_NUMPY
@@ -52,6 +53,23 @@ def require_finite(what: str, **columns: Sequence[float]) -> None:
                     f"{what}: {name}[{i}] = {float(value)!r} is not finite "
                     "(JSON has no NaN or infinity)"
                 )
+
+
+def require_finite_tree(what: str, obj: Any, path: str = "") -> None:
+    """Raise ValueError naming the path (``pipeline.window.beta``) of the first NaN or
+    infinity anywhere in ``obj`` (dicts, lists, tuples, numpy arrays): for messages
+    written once, whose values are not in columns."""
+    if isinstance(obj, float):
+        if not math.isfinite(obj):
+            raise ValueError(f"{what}: {path or 'the value'} = {obj!r} is not finite")
+    elif isinstance(obj, dict):
+        for key, value in obj.items():
+            require_finite_tree(what, value, f"{path}.{key}" if path else str(key))
+    elif isinstance(obj, list | tuple):
+        for i, value in enumerate(obj):
+            require_finite_tree(what, value, f"{path}[{i}]")
+    elif isinstance(obj, np.ndarray | np.floating) and np.issubdtype(obj.dtype, np.floating):
+        require_finite_tree(what, np.asarray(obj).tolist(), path)
 
 
 def number_texts(values: Sequence[float]) -> list[bytes]:

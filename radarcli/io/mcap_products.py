@@ -80,7 +80,7 @@ from radarcli.io.foxglove_json import (
     truth_scene,
     truth_scene_json,
 )
-from radarcli.io.json_fast import require_finite
+from radarcli.io.json_fast import require_finite, require_finite_tree
 from radarcli.io.mcap_tracks import TrackSceneEncoder, track_list_message
 from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.products import ProductWriter
@@ -266,7 +266,9 @@ class McapProductWriter(ProductWriter):
         ns = round(t * 1e9)
         stamp = scene.stamp_ns(ns)
         if not self._wrote_pipeline:
-            self._add("/radar/pipeline", ns, self._pipeline_message())
+            pipeline = self._pipeline_message()
+            require_finite_tree("/radar/pipeline", pipeline)
+            self._add("/radar/pipeline", ns, pipeline)
             self._wrote_pipeline = True
             self._t0_s = t
         if self.host_speed_mps is not None:

@@ -175,3 +175,30 @@ def test_template_with_one_or_no_slot() -> None:
     assert one.fill({"x": b"0.5"}) == dumps({"a": 0.5, "b": [1, 2]})
     none = JsonTemplate({"a": 1.5}, {"x": 1234567.125})
     assert none.names == () and none.fill({}) == dumps({"a": 1.5})
+
+
+def test_require_finite_tree_names_the_path() -> None:
+    from radarcli.io.json_fast import require_finite_tree
+
+    ok = {"a": [1.0, 2, None, "x"], "b": {"c": np.arange(3.0)}, "d": np.float64(1.0)}
+    require_finite_tree("m", ok)
+    bad = {"pipeline": {"window": {"beta": [0.5, float("nan")]}}}
+    with pytest.raises(ValueError, match=r"m: pipeline.window.beta\[1\] = nan is not finite"):
+        require_finite_tree("m", bad)
+    with pytest.raises(ValueError, match=r"m: grid\[2\] = inf"):
+        require_finite_tree("m", {"grid": np.array([0.0, 1.0, np.inf])})
+
+
+def test_a_non_finite_configuration_value_is_refused(tmp_path: Path) -> None:
+    w = McapProductWriter(
+        tmp_path / "t.mcap",
+        range_m=np.array([0.0, np.nan]),
+        azimuth_deg=np.linspace(-20.0, 20.0, 3),
+        radar_config={"num_channels": 8},
+        pipeline_config={"name": "proposed"},
+        source="in.mcap",
+        image=False,
+    )
+    with pytest.raises(ValueError, match=r"/radar/pipeline: image_rows_range_m\[0\] = nan"):
+        with w:
+            w.write(_result(0, TrackList.empty()))
