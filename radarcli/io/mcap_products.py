@@ -161,6 +161,8 @@ class McapProductWriter(ProductWriter):
         **kwargs: Any,
     ) -> None:
         super().__init__(path, **kwargs)
+        if host_speed_mps is not None and not math.isfinite(host_speed_mps):
+            raise ValueError(f"host_speed_mps = {host_speed_mps!r} must be finite or None")
         self.colour_scale = ColourScale() if colour_scale is None else colour_scale
         self.host_speed_mps = host_speed_mps
         self._t0_s: float | None = None

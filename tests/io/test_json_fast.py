@@ -202,3 +202,17 @@ def test_a_non_finite_configuration_value_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"/radar/pipeline: image_rows_range_m\[0\] = nan"):
         with w:
             w.write(_result(0, TrackList.empty()))
+
+
+def test_a_non_finite_host_speed_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="host_speed_mps = nan must be finite or None"):
+        McapProductWriter(
+            tmp_path / "t.mcap",
+            host_speed_mps=float("nan"),
+            range_m=np.linspace(0.0, 75.0, 4),
+            azimuth_deg=np.linspace(-20.0, 20.0, 3),
+            radar_config={},
+            pipeline_config={},
+            source="in.mcap",
+            image=False,
+        )
