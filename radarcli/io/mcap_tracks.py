@@ -7,7 +7,9 @@ orange box of a car's size (:data:`radarcli.io.foxglove_json.TRUTH_BOX_M`) at it
 position, turned to its velocity (relative to the radar), a text label ``track <id>`` and
 an arrow from its centre along its velocity, as long as the distance covered in
 :data:`ARROW_SECONDS`; a coasting track is drawn fainter. Each message first deletes every
-entity, so a deleted track disappears at once.
+entity, so a deleted track disappears at once. :func:`track_scene` builds the message as a
+dict; :class:`TrackSceneEncoder` writes the same bytes from templates,
+2-2.5 times faster than ``dumps`` of that dict (6-7 times faster than the stdlib ``json``).
 """
 
 from __future__ import annotations
