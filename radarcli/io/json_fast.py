@@ -5,9 +5,10 @@ values as JSON text (``float.__repr__``, the shortest text that reads back as th
 float, about 0.7 us a value on the bench machine). Here:
 
 - :func:`dumps` is orjson's encoder: the same shortest round-trip floats, about 25
-  times faster, and the same text as ``json``'s but for the exponent form of a few
-  (``1e-05`` is written ``0.00001``, ``1e16`` as ``1e+16``) and for non-ASCII
-  characters, written as UTF-8 rather than ``\\u`` escapes: decoded, the same values.
+  times faster, and the same text as ``json``'s but for small numbers (``1e-05`` is
+  written ``0.00001``, ``1.5e-07`` as ``1.5e-7``: no zero-padded negative exponent) and
+  for non-ASCII characters, written as UTF-8 rather than ``\\u`` escapes: decoded, the
+  same values.
 - :func:`require_finite` keeps JSON's rule that there is no NaN, which orjson would
   write as ``null``: message builders check their float columns with it first.
 - :class:`JsonTemplate` is a message encoded once with sentinels where its varying
