@@ -13,6 +13,7 @@ themselves come from :func:`truth_scene`, :func:`host_transform` and
 from __future__ import annotations
 
 import base64
+import functools
 from typing import Any
 
 import numpy as np
@@ -146,24 +147,24 @@ _TF_TEMPLATE = JsonTemplate(
 )
 
 
+@functools.lru_cache(maxsize=4096)
+def _id_text(object_id: str) -> bytes:
+    """:func:`string_text` of an object id (the same few ids every cycle)."""
+    return string_text(object_id)
+
+
 def truth_scene_json(stamp: dict[str, int], truth: Any, template: JsonTemplate) -> bytes:
     """``dumps(truth_scene(stamp, truth, lifetime_ns))``, from the entity ``template`` of
     that lifetime (:func:`truth_entity_template`)."""
     sec, nsec = b"%d" % stamp["sec"], b"%d" % stamp["nsec"]
     xy = number_texts([float(v) for o in truth for v in (o.x_m, o.y_m)])
-    entities = [
-        template.fill(
-            {
-                "sec": sec,
-                "nsec": nsec,
-                "id": string_text(o.object_id),
-                "x": xy[2 * i],
-                "y": xy[2 * i + 1],
-                "label": string_text(_truth_label(o)),
-            }
-        )
-        for i, o in enumerate(truth)
-    ]
+    entities = []
+    for i, o in enumerate(truth):
+        ident = _id_text(o.object_id)
+        # the label "<id> <range, 1 decimal> m": "%.1f" writes nothing JSON must escape
+        label = ident + b" %.1f m" % o.range_m
+        values = {"sec": sec, "nsec": nsec, "id": ident, "x": xy[2 * i], "y": xy[2 * i + 1]}
+        entities.append(template.fill({**values, "label": label}))
     return b'{"deletions":[],"entities":[' + b",".join(entities) + b"]}"
 
 

@@ -114,3 +114,13 @@ class JsonTemplate:
     def fill(self, values: Mapping[str, bytes]) -> bytes:
         """The JSON with each slot's JSON text ``values[name]``."""
         return self._format % self._get(values)
+
+    def filler(self, order: Sequence[str]) -> Callable[[Sequence[bytes]], bytes]:
+        """A :meth:`fill` that takes the values as a sequence, in ``order`` (slot names),
+        rather than as a mapping: no dict to build per message."""
+        index = [list(order).index(name) for name in self.names]
+        fmt = self._format
+        if len(index) > 1:
+            get = operator.itemgetter(*index)
+            return lambda values: fmt % get(values)
+        return lambda values: fmt % tuple(values[i] for i in index)

@@ -15,6 +15,7 @@ dict; :class:`TrackSceneEncoder` writes the same bytes from templates,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -116,7 +117,7 @@ def track_scene(stamp: dict[str, int], frame_id: str, tracks: TrackList) -> dict
 
 # sentinels of the template's slots: JSON texts that occur nowhere else in an entity
 _SEC, _NSEC, _ID = 3_141_592_653, 271_828_182, "\x01id\x01"
-_FLOATS = {
+_FLOATS = {  # in the order of _slot_values
     "x": 1_234_567.125,
     "y": -7_654_321.375,
     "cube_qz": 2_345_678.25,
@@ -126,6 +127,9 @@ _FLOATS = {
     "shaft": 6_789_012.25,
     "head": 7_890_123.5,
 }
+
+
+_ORDER = ("sec", "nsec", "id", *_FLOATS)  # the values of an entity, as _encode passes them
 
 
 def _slot_values(row: tuple[int, int, float, float, float, float]) -> list[float]:
@@ -180,7 +184,7 @@ class TrackSceneEncoder:
         self.frame_id = frame_id
         stamp = {"sec": _SEC, "nsec": _NSEC}
         slots = {"sec": _SEC, "nsec": _NSEC, "id": _ID, **_FLOATS}
-        self._entities: dict[int, JsonTemplate] = {}
+        self._entities: dict[int, Callable[[Sequence[bytes]], bytes]] = {}
         for status in TRACK_RGBA:
             entity = _track_entity(stamp, frame_id, (_ID, status, 0.0, 0.0, 0.0, 0.0))
             cube, arrow, text = entity["cubes"][0], entity["arrows"][0], entity["texts"][0]
@@ -189,7 +193,7 @@ class TrackSceneEncoder:
             cube["pose"]["orientation"].update(z=_FLOATS["cube_qz"], w=_FLOATS["cube_qw"])
             arrow["pose"]["orientation"].update(z=_FLOATS["arrow_qz"], w=_FLOATS["arrow_qw"])
             arrow.update(shaft_length=_FLOATS["shaft"], head_length=_FLOATS["head"])
-            self._entities[status] = JsonTemplate(entity, slots)
+            self._entities[status] = JsonTemplate(entity, slots).filler(_ORDER)
         head = {"deletions": [scene.deletion(stamp)]}
         self._head = JsonTemplate(head, {"sec": _SEC, "nsec": _NSEC})
         probe = {"sec": 12, "nsec": 34}, _probe_tracks()
@@ -203,11 +207,11 @@ class TrackSceneEncoder:
     def _encode(self, stamp: dict[str, int], tracks: TrackList) -> bytes:
         rows = _scene_rows(tracks)
         texts = number_texts([v for row in rows for v in _slot_values(row)])
-        values = {"sec": b"%d" % stamp["sec"], "nsec": b"%d" % stamp["nsec"]}
-        entities = []
+        sec, nsec = b"%d" % stamp["sec"], b"%d" % stamp["nsec"]
         n = len(_FLOATS)
-        for k, row in enumerate(rows):
-            values["id"] = b"%d" % row[0]
-            values.update(zip(_FLOATS, texts[n * k : n * (k + 1)], strict=True))
-            entities.append(self._entities[row[1]].fill(values))
-        return self._head.fill(values)[:-1] + b',"entities":[' + b",".join(entities) + b"]}"
+        entities = [
+            self._entities[row[1]]([sec, nsec, b"%d" % row[0], *texts[n * k : n * (k + 1)]])
+            for k, row in enumerate(rows)
+        ]
+        head = self._head.fill({"sec": sec, "nsec": nsec})
+        return head[:-1] + b',"entities":[' + b",".join(entities) + b"]}"

@@ -216,3 +216,17 @@ def test_a_non_finite_host_speed_is_refused(tmp_path: Path) -> None:
             source="in.mcap",
             image=False,
         )
+
+
+def test_template_filler_equals_fill() -> None:
+    """filler takes the values as a sequence in a given order, for any slot order."""
+    message = {"a": [1234567.125, "\x01id\x01"], "b": {"c": 1234567.125, "d": 2345678.25}}
+    slots = {"x": 1234567.125, "id": "\x01id\x01", "y": 2345678.25}
+    template = JsonTemplate(message, slots)
+    values = {"x": b"-0.5", "id": b"car 7", "y": b"12"}
+    for order in (("x", "id", "y"), ("y", "x", "id", "unused")):
+        fill = template.filler(order)
+        got = fill([values.get(name, b"!") for name in order])
+        assert got == template.fill(values)
+    one = JsonTemplate({"a": 1234567.125}, {"x": 1234567.125})
+    assert one.filler(("q", "x"))([b"no", b"3"]) == dumps({"a": 3})
