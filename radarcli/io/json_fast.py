@@ -27,13 +27,22 @@ from typing import Any
 import numpy as np
 import orjson
 
-_OPTIONS = orjson.OPT_NON_STR_KEYS | orjson.OPT_SERIALIZE_NUMPY
+_OPTIONS = orjson.OPT_NON_STR_KEYS
+
+
+def _numpy_value(obj: Any) -> Any:
+    """orjson's ``default``: a numpy scalar or array as Python values, as ``json`` takes
+    them (a float32 becomes the float64 of its exact value, not float32's shortest text)."""
+    if isinstance(obj, np.generic | np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"{type(obj).__name__} is not JSON serializable")
 
 
 def dumps(obj: Any) -> bytes:
-    """Compact JSON bytes of ``obj`` (dicts, lists, str, int, float, bool, None, numpy
-    arrays and scalars); NaN and infinities become ``null`` (see :func:`require_finite`)."""
-    return orjson.dumps(obj, option=_OPTIONS)
+    """Compact JSON bytes of ``obj`` (dicts, lists, tuples, str, int, float, bool, None,
+    numpy scalars and arrays); NaN and infinities become ``null`` (see
+    :func:`require_finite`)."""
+    return orjson.dumps(obj, default=_numpy_value, option=_OPTIONS)
 
 
 def require_finite(what: str, **columns: Sequence[float]) -> None:

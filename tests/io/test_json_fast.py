@@ -30,8 +30,14 @@ def test_dumps_round_trips_float64_bit_for_bit() -> None:
     x = _float64_patterns(200_000, 0)
     back = np.array(json.loads(dumps(x.tolist())), dtype=np.float64)
     np.testing.assert_array_equal(back.view(np.uint64), x.view(np.uint64))
-    # and the numpy array itself (OPT_SERIALIZE_NUMPY) gives the same text
+    # numpy arrays and scalars give the text of their Python values; a float32 is its
+    # exact value as a float64 (what json writes for float(value)), not float32's shortest
     assert dumps(x) == dumps(x.tolist())
+    assert dumps([np.float64(0.1), np.int64(3), np.bool_(True)]) == b"[0.1,3,true]"
+    assert json.loads(dumps(np.float32(0.1))) == float(np.float32(0.1)) != 0.1
+    assert dumps(np.arange(4, dtype=np.float32)) == b"[0.0,1.0,2.0,3.0]"
+    with pytest.raises(TypeError, match="not JSON serializable"):
+        dumps({"a": object()})
 
 
 def test_dumps_decodes_to_what_json_writes() -> None:
