@@ -80,11 +80,12 @@ from radarcli.io.foxglove_json import (
     truth_scene,
     truth_scene_json,
 )
-from radarcli.io.mcap_tracks import track_list_message, track_scene
+from radarcli.io.json_fast import require_finite, require_finite_tree
+from radarcli.io.mcap_tracks import TrackSceneEncoder, track_list_message
 from radarcli.io.mcap_writer import McapWriter
 from radarcli.io.products import ProductWriter
 from radarcli.io.schemas import schema_bytes
-from radarcli.products import CycleResult
+from radarcli.products import CycleResult, TargetList
 
 CHUNK_SIZE_BYTES = 4 * 1024 * 1024
 ZSTD_LEVEL = 1
@@ -100,13 +101,47 @@ _TOPICS = {
 _IMAGE_TOPICS = {"/radar/image": "foxglove.CompressedImage", "/radar/grid": "foxglove.Grid"}
 
 
-def _stamp(time_s: float) -> dict[str, int]:
-    return scene.stamp_ns(round(time_s * 1e9))
-
-
 def _number_or_null(value: float) -> float | None:
     """A float for JSON, None (``null``) for NaN, which JSON cannot hold."""
     return None if math.isnan(value) else value
+
+
+_TARGET_KEYS = ("range_m", "azimuth_deg", "x_m", "y_m", "power_db", "snr_db")
+
+
+def target_list_message(index: int, stamp: dict[str, int], targets: TargetList) -> dict[str, Any]:
+    """The ``radarcli.TargetList`` message of one cycle's targets (JSON-ready; a radial
+    velocity that was not estimated (NaN) is None; any other NaN or an infinity raises
+    ValueError, JSON having neither)."""
+    tg = targets
+    floats = [c.tolist() for c in (tg.range, tg.azimuth, tg.x, tg.y, tg.power, tg.snr)]
+    velocity = [_number_or_null(v) for v in tg.radial_velocity.tolist()]
+    require_finite(
+        f"/radar/targets cycle {index}",
+        **dict(zip(_TARGET_KEYS, floats, strict=True)),
+        radial_velocity_mps=[0.0 if v is None else v for v in velocity],
+    )
+    rows = zip(*floats, velocity, tg.cluster_size.tolist(), tg.track_id.tolist(), strict=True)
+    return {
+        "cycle_index": int(index),
+        "timestamp": stamp,
+        "frame_id": FRAME_ID,
+        "target_count": len(tg),
+        "targets": [
+            {
+                "range_m": r,
+                "azimuth_deg": az,
+                "x_m": x,
+                "y_m": y,
+                "power_db": pw,
+                "snr_db": snr,
+                "radial_velocity_mps": v,
+                "cluster_size": n,
+                "track_id": k,
+            }
+            for r, az, x, y, pw, snr, v, n, k in rows
+        ],
+    }
 
 
 class McapProductWriter(ProductWriter):
@@ -126,6 +161,8 @@ class McapProductWriter(ProductWriter):
         **kwargs: Any,
     ) -> None:
         super().__init__(path, **kwargs)
+        if host_speed_mps is not None and not math.isfinite(host_speed_mps):
+            raise ValueError(f"host_speed_mps = {host_speed_mps!r} must be finite or None")
         self.colour_scale = ColourScale() if colour_scale is None else colour_scale
         self.host_speed_mps = host_speed_mps
         self._t0_s: float | None = None
@@ -141,6 +178,7 @@ class McapProductWriter(ProductWriter):
         if isinstance(period_s, int | float) and math.isfinite(period_s) and period_s > 0:
             self._truth_lifetime_ns = round(TRUTH_LIFETIME_CYCLES * period_s * 1e9)
         self._truth_template = truth_entity_template(self._truth_lifetime_ns)
+        self._track_scene = TrackSceneEncoder(FRAME_ID)
 
     def _open(self, tmp: Path) -> None:
         self._stream = open(tmp, "wb")  # closed in _close
@@ -184,11 +222,11 @@ class McapProductWriter(ProductWriter):
                 self._stream = None
 
     def _add(
-        self, topic: str, time_s: float, payload: dict[str, Any] | tuple[bytes, ...] | bytes
+        self, topic: str, ns: int, payload: dict[str, Any] | tuple[bytes, ...] | bytes
     ) -> None:
-        """Add one message: a dict to encode as JSON, or its bytes (or their pieces)."""
+        """Add one message at ``ns`` (log and publish time, ns): a dict to encode as JSON,
+        or its bytes (or their pieces)."""
         assert self._writer is not None  # write() checked require_open()
-        ns = round(time_s * 1e9)
         self._writer.add_message(
             channel_id=self._channels[topic],
             log_time=ns,
@@ -213,41 +251,43 @@ class McapProductWriter(ProductWriter):
             "grid": None if self._grid is None else self._grid.to_dict(),
         }
 
-    def _write_image(self, result: CycleResult, t: float) -> None:
+    def _write_image(self, result: CycleResult, ns: int) -> None:
         if result.image_db is None:
             raise ValueError("image output requested but the result has no image")
         from radarcli.io.foxglove_proto import compressed_image
 
         assert self._grid is not None and self._grid_encoder is not None
-        ns = round(t * 1e9)
         levels = db_to_levels(result.image_db, self.colour_scale)
         png = indexed_png(levels[::-1, ::-1])
-        self._add("/radar/image", t, compressed_image(ns, FRAME_ID, png))
-        self._add("/radar/grid", t, self._grid_encoder(ns, self._grid.cells(levels).data))
+        self._add("/radar/image", ns, compressed_image(ns, FRAME_ID, png))
+        self._add("/radar/grid", ns, self._grid_encoder(ns, self._grid.cells(levels).data))
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle; ``truth`` is the input's ground truth (TruthObjects) or None."""
         t = result.time_s
-        stamp = _stamp(t)
+        ns = round(t * 1e9)
+        stamp = scene.stamp_ns(ns)
         if not self._wrote_pipeline:
-            self._add("/radar/pipeline", t, self._pipeline_message())
+            pipeline = self._pipeline_message()
+            require_finite_tree("/radar/pipeline", pipeline)
+            self._add("/radar/pipeline", ns, pipeline)
             self._wrote_pipeline = True
             self._t0_s = t
         if self.host_speed_mps is not None:
             assert self._t0_s is not None
             x_m = self.host_speed_mps * (t - self._t0_s)
-            self._add("/tf", t, host_transform_json(stamp, x_m))
+            self._add("/tf", ns, host_transform_json(stamp, x_m))
         if self.image:
-            self._write_image(result, t)
-        self._write_targets(result, t, stamp)
+            self._write_image(result, ns)
+        self._write_targets(result, ns, stamp)
         self._add(
-            "/radar/tracks", t, track_list_message(result.index, stamp, FRAME_ID, result.tracks)
+            "/radar/tracks", ns, track_list_message(result.index, stamp, FRAME_ID, result.tracks)
         )
-        self._add("/radar/tracks/scene", t, track_scene(stamp, FRAME_ID, result.tracks))
+        self._add("/radar/tracks/scene", ns, self._track_scene(stamp, result.tracks))
         if truth is not None:
             self._add(
                 "/ground_truth/targets",
-                t,
+                ns,
                 {
                     "cycle_index": int(result.index),
                     "timestamp": stamp,
@@ -258,46 +298,12 @@ class McapProductWriter(ProductWriter):
                 scene_json = dumps(truth_scene(stamp, truth, self._truth_lifetime_ns))
             else:
                 scene_json = truth_scene_json(stamp, truth, self._truth_template)
-            self._add("/ground_truth/scene", t, scene_json)
+            self._add("/ground_truth/scene", ns, scene_json)
 
-    def _write_targets(self, result: CycleResult, t: float, stamp: dict[str, int]) -> None:
+    def _write_targets(self, result: CycleResult, ns: int, stamp: dict[str, int]) -> None:
         tg = result.targets
-        self._add(
-            "/radar/targets",
-            t,
-            {
-                "cycle_index": int(result.index),
-                "timestamp": stamp,
-                "frame_id": FRAME_ID,
-                "target_count": len(tg),
-                "targets": [
-                    {
-                        "range_m": r,
-                        "azimuth_deg": az,
-                        "x_m": x,
-                        "y_m": y,
-                        "power_db": pw,
-                        "snr_db": snr,
-                        "radial_velocity_mps": _number_or_null(v),
-                        "cluster_size": n,
-                        "track_id": k,
-                    }
-                    for r, az, x, y, pw, snr, v, n, k in zip(
-                        tg.range.tolist(),
-                        tg.azimuth.tolist(),
-                        tg.x.tolist(),
-                        tg.y.tolist(),
-                        tg.power.tolist(),
-                        tg.snr.tolist(),
-                        tg.radial_velocity.tolist(),
-                        tg.cluster_size.tolist(),
-                        tg.track_id.tolist(),
-                        strict=True,
-                    )
-                ],
-            },
-        )
+        self._add("/radar/targets", ns, target_list_message(result.index, stamp, tg))
         pts = np.zeros((len(tg), len(POINT_NAMES)), dtype="<f4")
         pts[:, 0], pts[:, 1], pts[:, 3], pts[:, 4] = tg.x, tg.y, tg.power, tg.snr
         pts[:, 5] = tg.radial_velocity
-        self._add("/radar/targets/points", t, points_message(stamp, pts))
+        self._add("/radar/targets/points", ns, points_message(stamp, pts))
