@@ -1,23 +1,26 @@
-"""Fast compact JSON for the per-cycle messages of a process output.
+"""Compact JSON for the per-cycle messages of a process output, with few encoder calls.
 
-Most of the time of an MCAP process output without images went into formatting float64
-values as JSON text (``float.__repr__``, the shortest text that reads back as the same
-float, about 0.7 us a value on the bench machine). Here:
+Most of the time of an MCAP process output without images went into building and
+encoding each message's dicts: the structure of a target list, a track scene or a
+truth scene is the same every cycle, only its numbers change. Here:
 
-- :func:`dumps` is orjson's encoder: the same shortest round-trip floats, about 25
-  times faster, and the same text as ``json``'s but for small numbers (``1e-05`` is
-  written ``0.00001``, ``1.5e-07`` as ``1.5e-7``: no zero-padded negative exponent) and
-  for non-ASCII characters, written as UTF-8 rather than ``\\u`` escapes: decoded, the
-  same values.
-- :func:`require_finite` keeps JSON's rule that there is no NaN, which orjson would
-  write as ``null``: message builders check their float columns with it first.
+- :func:`dumps` is the standard library's C encoder, compact (no spaces), refusing NaN
+  and infinities (JSON has none), taking numpy scalars and arrays; its float text is
+  ``float.__repr__``'s, the shortest that reads back as the same float64.
+- :func:`require_finite` checks float columns first, to name the field of a NaN.
 - :class:`JsonTemplate` is a message encoded once with sentinels where its varying
   values go, filled by ``%`` formatting of the values' JSON texts (:func:`number_texts`
-  formats many floats in one orjson call).
+  formats all the numbers of a message in one encoder call).
+
+orjson formats floats about 25 times faster than ``float.__repr__`` (about 30 ns against
+0.7 us a value here); it is not one of radarcli's dependencies (numpy, scipy, mcap,
+click, h5py and the protobuf packages of the Foxglove images), so the floats of a
+message are formatted in one call and everything else is pre-encoded.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import operator
 import re
@@ -25,24 +28,26 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-import orjson
-
-_OPTIONS = orjson.OPT_NON_STR_KEYS
 
 
 def _numpy_value(obj: Any) -> Any:
-    """orjson's ``default``: a numpy scalar or array as Python values, as ``json`` takes
-    them (a float32 becomes the float64 of its exact value, not float32's shortest text)."""
+    """The encoder's ``default``: a numpy scalar or array as Python values (a float32
+    becomes the float64 of its exact value, not float32's shortest text)."""
     if isinstance(obj, np.generic | np.ndarray):
         return obj.tolist()
     raise TypeError(f"{type(obj).__name__} is not JSON serializable")
 
 
+_ENCODE = json.JSONEncoder(
+    ensure_ascii=False, allow_nan=False, separators=(",", ":"), default=_numpy_value
+).encode
+
+
 def dumps(obj: Any) -> bytes:
-    """Compact JSON bytes of ``obj`` (dicts, lists, tuples, str, int, float, bool, None,
-    numpy scalars and arrays); NaN and infinities become ``null`` (see
-    :func:`require_finite`)."""
-    return orjson.dumps(obj, default=_numpy_value, option=_OPTIONS)
+    """Compact JSON bytes (UTF-8) of ``obj`` (dicts, lists, tuples, str, int, float, bool,
+    None, numpy scalars and arrays). A NaN or infinity raises ValueError (message
+    builders check their columns with :func:`require_finite` first, to name it)."""
+    return _ENCODE(obj).encode()
 
 
 def require_finite(what: str, **columns: Sequence[float]) -> None:
@@ -83,15 +88,15 @@ def require_finite_tree(what: str, obj: Any, path: str = "") -> None:
 
 
 def number_texts(values: Sequence[float]) -> list[bytes]:
-    """The JSON text of each of ``values`` (finite floats or ints), in one orjson call."""
+    """The JSON text of each of ``values`` (finite floats or ints), in one encoder call."""
     if not values:
         return []
-    return orjson.dumps(list(values))[1:-1].split(b",")
+    return _ENCODE(list(values)).encode()[1:-1].split(b",")
 
 
 def string_text(text: str) -> bytes:
     """The JSON text of ``text`` without its quotes (as :func:`dumps` escapes it)."""
-    return orjson.dumps(text)[1:-1]
+    return _ENCODE(text).encode()[1:-1]
 
 
 class JsonTemplate:

@@ -176,7 +176,7 @@ class TrackSceneEncoder:
 
     Each entity is its status's template (:class:`radarcli.io.json_fast.JsonTemplate`)
     filled with the stamp, the id and the 8 numbers of :func:`_slot_values`, formatted in
-    one orjson call per message. The templates are checked on probe tracks against the
+    one encoder call per message. The templates are checked on probe tracks against the
     dict path; if a sentinel collides with a constant, that path is used instead.
     """
 
