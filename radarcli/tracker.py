@@ -92,6 +92,7 @@ from radarcli.pipeline_config import TrackingConfig
 from radarcli.products import (
     TRACK_COASTING,
     TRACK_CONFIRMED,
+    TRACK_FIELDS,
     TRACK_TENTATIVE,
     TargetList,
     TrackList,
@@ -501,7 +502,8 @@ def _track_lists(
     for a in (x, book, *cols.values()):
         a.flags.writeable = False
     ends = np.cumsum(sizes).tolist()
+    columns = [cols[name] for name in TRACK_FIELDS]
     return [
-        TrackList(**{k: v[lo:hi] for k, v in cols.items()})
+        TrackList(*(c[lo:hi] for c in columns))
         for lo, hi in zip([0, *ends[:-1]], ends, strict=True)
     ]

@@ -401,3 +401,8 @@ def test_state_of_tracks_views() -> None:
     assert np.array_equal(st.x, x) and np.array_equal(st.P, p)
     with pytest.raises(ValueError):
         st.x[0, 0] = 1.0  # read-only, as every state array
+
+
+def test_track_fields_are_the_dataclass_order() -> None:
+    # _track_lists builds each TrackList positionally in TRACK_FIELDS order
+    assert tuple(f.name for f in fields(TrackList)) == tuple(TRACK_FIELDS)
