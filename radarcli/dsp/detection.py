@@ -290,7 +290,11 @@ def _mean_distribution(cumulants: tuple[float, float, float], cells: int) -> _Sh
 
 @functools.lru_cache(maxsize=64)
 def _normal_nodes() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    s = np.linspace(-8.0, 8.0, 1601)
+    # 401 nodes (step 0.04): the rule is a trapezoid over a smooth integrand, which
+    # converges geometrically; against 1601 nodes every factor of the presets agrees to
+    # 1e-12 (relative), at a quarter of the cost (the inverse CDFs at the nodes are most
+    # of a factor's time, paid once per warm-up count in each process)
+    s = np.linspace(-8.0, 8.0, 401)
     weights = stats.norm.pdf(s) * (s[1] - s[0])
     return stats.norm.cdf(s), weights / weights.sum()
 
