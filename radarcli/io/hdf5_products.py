@@ -51,8 +51,9 @@ With ``image=False`` the root holds only the ``time``, ``cycle`` and
 ``cycles_averaged`` variables and the axes, and the groups.
 
 The tables' rows are buffered and written in whole chunks of ``TABLE_CHUNK_ROWS``
-(the rest when the file is closed), each deflated once by the writer and written
-directly (a chunk written in part at every flush was deflated again each time).
+(the rest when the file is closed) and written directly: integer columns deflated once
+by the writer (a chunk written in part at every flush was deflated again each time),
+float columns without a filter (:func:`_table_deflate`).
 A table's variables are made at its first write, so a table shorter than one
 chunk is one chunk of exactly its rows (no padding deflated and stored). The
 file is only renamed into place when complete, so nothing reads it in between.
@@ -434,6 +435,18 @@ def _scale(
     return ds
 
 
+def _table_deflate(dtype: np.dtype[Any], level: int) -> int | None:
+    """The deflate level of a table column, None (no filter) for a float column.
+
+    Deflate takes a float64 column of full mantissas (positions, powers, times) down by
+    only 4-15 % at level 1, for about 0.2 us a value (0.7 ms for the 3600 track rows of
+    200 highway cycles: a sixth of the tracker's cost in ``process``); integers (cycles,
+    ids, statuses, indices) deflate well. Both are standard HDF5 datasets: a float column
+    simply has no filter.
+    """
+    return None if dtype.kind == "f" else level
+
+
 def _write_chunks(
     ds: h5py.Dataset, rows: int, dtype: Any, start: int, values: NDArray[Any], level: int | None
 ) -> None:
@@ -442,9 +455,10 @@ def _write_chunks(
     written directly; the last one is padded with the fill value (0), as HDF5 stores a
     partly written chunk. ``level``: that of the dataset's deflate filter, None without.
 
-    Each chunk is deflated here, once (float chunks too: storing them unfiltered,
-    flagged by the chunk's filter mask, saved a few ms a file but leaves a file that
-    a reader ignoring filter masks would misread, for 18 % more bytes without images).
+    Each chunk of a deflated dataset is deflated here, once (always with filter mask
+    0: a float column has no filter at all, :func:`_table_deflate`, rather than
+    chunks flagged as unfiltered in a deflated dataset, which a reader ignoring
+    filter masks would misread).
     """
     data = np.ascontiguousarray(values, dtype=dtype)
     raw = level is None
@@ -579,14 +593,15 @@ class Hdf5ProductWriter(ProductWriter):
         index = _scale(g, table.dim, None, np.int64, "1", table.dim_long_name, chunk_rows)
         self._ds[f"{table.group}/{table.dim}"] = index
         for name in table.fields:
+            dtype = np.dtype(table.dtypes.get(name, np.float64))
             ds = new_dataset(
                 g,
                 name,
-                table.dtypes.get(name, np.float64),
+                dtype,
                 shape=(0,),
                 maxshape=(None,),
                 chunks=(chunk_rows,),
-                deflate=self.compression_level,
+                deflate=_table_deflate(dtype, self.compression_level),
                 fill_alloc=True,
             )
             attrs: dict[str, Any] = {"units": table.units[name]} if table.units[name] else {}
@@ -748,7 +763,8 @@ class Hdf5ProductWriter(ProductWriter):
         for name, values in cols.items():
             dtype = np.dtype(table.dtypes.get(name, np.float64))
             if h5py.check_string_dtype(dtype) is None:
-                _write_chunks(ds[name], rows, dtype, j, values[:m], self.compression_level)
+                level = _table_deflate(dtype, self.compression_level)
+                _write_chunks(ds[name], rows, dtype, j, values[:m], level)
             else:  # variable-length strings live in the heap: HDF5 writes them
                 ds[name][j : j + m] = values[:m]
         self._rows[table.group] = j + m

@@ -43,9 +43,10 @@ def test_short_tables_are_one_chunk_of_their_rows(recording: Path, tmp_path: Pat
             rows = f[group]["cycle"].shape[0]
             assert 0 < rows < hp.TABLE_CHUNK_ROWS
             assert f[group]["x"].chunks == (rows,)
-            assert f[group]["x"].compression == "gzip"
-            # every chunk deflated (none flagged unfiltered: readers that ignore filter
-            # masks read it too)
+            # float columns without a filter, integer ones deflated; no chunk flagged
+            # as skipping its dataset's filter (readers that ignore masks read it too)
+            assert f[group]["x"].compression is None
+            assert f[group]["cycle"].compression == "gzip"
             assert f[group]["x"].id.get_chunk_info(0).filter_mask == 0
             assert f[group]["cycle"].id.get_chunk_info(0).filter_mask == 0
 
