@@ -379,7 +379,9 @@ class Tracker:
         x, P = kalman.unstack(kin)
         z_pred, H = kalman.measure(x)
         g = kalman.gate(targets.z, z_pred, P, H, self.noise_std, targets.has_vr, self.noise_cov)
-        cost = np.minimum(g.d2 - targets.gates, 0.0)
+        cost = g.d2  # in place: the distances are not needed after
+        cost -= targets.gates
+        np.minimum(cost, 0.0, out=cost)
         self._assign_gnn(cost, tentative, assigned, free)
         rows = (assigned >= 0).nonzero()[0]
         if rows.size:
@@ -407,7 +409,7 @@ class Tracker:
         r, c = _assign(cost.take(est, axis=0))
         assigned[est[r]], free[c] = c, False
         rest = cost.take(tent, axis=0)
-        rest[:, ~free] = 0.0  # taken: no better than no target (the pairs kept are < 0)
+        rest *= free  # taken: 0, no better than no target (the pairs kept are < 0)
         r, c = _assign(rest)
         assigned[tent[r]], free[c] = c, False
 
