@@ -52,7 +52,7 @@ def _tracking_overhead(rec: Path, d: Path) -> list[dict[str, Any]]:
     rows = []
     for image in (True, False):
         on_r, off_r = 0.0, 0.0
-        for _ in range(3):  # alternate, so the shared machine's load hits both alike
+        for _ in range(6):  # alternate, so the shared machine's load hits both alike
             on_r = max(on_r, _rate(rec, d / "t.h5", image, repeats=1))
             off_r = max(off_r, _rate(rec, d / "t.h5", image, repeats=1, cfg=off))
         overhead = off_r / on_r - 1.0
