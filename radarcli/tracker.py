@@ -302,10 +302,12 @@ class Tracker:
         xb, pb = kalman.initial_state(z, self.noise_std, self.config.initial_velocity_std_mps)
         born_book = np.zeros((z.shape[0], 5), np.int64)
         born_book[:, HITS] = counts
-        born_book[:, STATUS] = TRACK_TENTATIVE
         born_book[:, AGE] = 1
-        if self.config.confirm_hits == 1:
-            born_book[:, STATUS] = np.where(counts, TRACK_CONFIRMED, TRACK_TENTATIVE)
+        born_book[:, STATUS] = (
+            np.where(counts, TRACK_CONFIRMED, TRACK_TENTATIVE)
+            if self.config.confirm_hits == 1
+            else TRACK_TENTATIVE
+        )
         born = kalman.stack(xb, pb)
         free = np.ones(z.shape[0], bool)
         out = []

@@ -324,18 +324,14 @@ def update_pairs(x: F64, P: F64, nu: F64, pht: F64, s_inv: F64) -> tuple[F64, F6
     that applies (:meth:`Gating.pair_inverse`). Returns the updated ``x`` and
     ``P`` (``P - K S K^T`` with the optimal gain ``K = P H^T S^-1``, symmetrised).
     """
-    k = pht @ s_inv  # (n, 4, 3)
-    xn: F64 = x + (k @ nu[:, :, None])[:, :, 0]
-    pn: F64 = P - k @ pht.transpose(0, 2, 1)
-    pn = 0.5 * (pn + pn.transpose(0, 2, 1))
-    return xn, pn
+    return unstack(update_stacked(stack(x, P), nu, pht, s_inv))
 
 
 def update_stacked(s: F64, nu: F64, pht: F64, s_inv: F64) -> F64:
-    """:func:`update_pairs` of stacked tracks ``(n, 20)`` (:func:`stack`): the same
-    arithmetic, written into one new stacked array."""
+    """:func:`update_pairs` of stacked tracks ``(n, 20)`` (:func:`stack`), written into
+    one new stacked array (the tracker's form: no stacking per cycle)."""
     x, P = unstack(s)
-    k = pht @ s_inv
+    k = pht @ s_inv  # (n, 4, 3)
     out = np.empty_like(s)
     xo, po = unstack(out)
     np.add(x, (k @ nu[:, :, None])[:, :, 0], out=xo)

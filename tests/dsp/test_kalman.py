@@ -173,10 +173,16 @@ def test_stacked_prediction_equals_predict() -> None:
         np.testing.assert_allclose(pq, pp, rtol=1e-12, atol=1e-12)
 
 
-def test_stacked_update_equals_update_pairs() -> None:
+def test_stacked_update_is_the_kalman_update() -> None:
+    # against the textbook form x + K nu, P - K S K^T with K = P H^T S^-1
     rng = np.random.default_rng(5)
     x, p = rng.standard_normal((6, 4)) * 30, _spd(rng, 6, 4)
     nu, pht, s_inv = rng.standard_normal((6, 3)), rng.standard_normal((6, 4, 3)), _spd(rng, 6, 3)
-    xu, pu = kalman.update_pairs(x, p, nu, pht, s_inv)
     xs, ps = kalman.unstack(kalman.update_stacked(kalman.stack(x, p), nu, pht, s_inv))
-    assert np.array_equal(xs, xu) and np.array_equal(ps, pu)
+    k = pht @ s_inv
+    s = np.linalg.inv(s_inv)
+    np.testing.assert_allclose(xs, x + np.einsum("nij,nj->ni", k, nu), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ps, p - k @ s @ np.swapaxes(k, 1, 2), rtol=1e-9, atol=1e-9)
+    assert np.array_equal(ps, np.swapaxes(ps, 1, 2))
+    xu, pu = kalman.update_pairs(x, p, nu, pht, s_inv)
+    assert np.array_equal(xu, xs) and np.array_equal(pu, ps)
