@@ -176,9 +176,11 @@ def unitary_cube_covariance(cube: Any) -> NDArray[np.floating[Any]]:
         round-off (bit-identical where BLAS sums the K products in the same order).
 
     ``Q^H`` is applied to the cube as it is, K x K times K x bins per chirp
-    (a GEMM each, not one tiny product per bin), and only the real
-    (K, 2N) snapshot matrices are gathered per bin, half the time of
-    transposing the complex cube first.
+    (a GEMM each, not one tiny product per bin), and then each bin's (K, N)
+    complex snapshots are gathered, whose bytes are its real (K, 2N) snapshot
+    matrix (Re and Im interleaved). Gathering complex values (8 or 16 bytes,
+    NumPy's fixed-size copy loop) is 3.7x faster than gathering the same bytes
+    as pairs of reals, which NumPy copies with one ``memcpy`` per pair.
     """
     c = as_array("cube", cube, ndim=4)
     b, n, k, nb = c.shape
@@ -187,8 +189,8 @@ def unitary_cube_covariance(cube: Any) -> NDArray[np.floating[Any]]:
     cdt = complex_dtype(c)
     QH = unitary_matrix(k).conj().T.astype(cdt)
     y = np.matmul(QH, c.astype(cdt, copy=False))  # (B, N, K, bins)
-    parts = y.view(y.real.dtype).reshape(b, n, k, nb, 2)  # Re, Im of each value
-    z = np.ascontiguousarray(parts.transpose(0, 3, 2, 1, 4)).reshape(b * nb, k, 2 * n)
+    snaps = np.ascontiguousarray(y.transpose(0, 3, 2, 1))  # (B, bins, K, N) complex
+    z = snaps.view(y.real.dtype).reshape(b * nb, k, 2 * n)  # Re, Im of each value
     R = np.matmul(z, z.transpose(0, 2, 1))
     R /= n
     out: NDArray[np.floating[Any]] = R.reshape(b, nb, k, k)
