@@ -16,6 +16,7 @@ from radarcli.dsp import (
     steering_matrix,
     time_average,
     unitary_covariance,
+    unitary_cube_covariance,
     unitary_matrix,
     unitary_sample_covariance,
 )
@@ -135,3 +136,11 @@ def test_non_finite_samples_are_rejected() -> None:
         range_fft(x)
     with pytest.raises(DspError, match="x: non-finite"):
         sample_covariance(x.transpose(2, 1, 0))
+    # a non-finite imaginary part alone, in a contiguous single-precision cube (the test
+    # looks at the real and imaginary parts as one real array there)
+    cube = _data(1, (2, 3, 8, 16), np.complex128).astype(np.complex64)
+    for bad in (complex(0.5, np.inf), complex(0.5, np.nan)):
+        c = cube.copy()
+        c[1, 0, 7, 15] = bad
+        with pytest.raises(DspError, match=r"cube: non-finite value .* at index \(1, 0, 7, 15\)"):
+            unitary_cube_covariance(c)
