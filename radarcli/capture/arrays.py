@@ -111,6 +111,11 @@ class ArraySource:
         if not self.path.is_file():
             raise UsageError(f"{self.path}: array file not found")
         if suffix == ".npy":
+            if options.dataset is not None:
+                raise UsageError(
+                    f"--dataset {options.dataset!r}: {self.path} is a .npy file, which holds "
+                    "one array (--dataset names a .npz member or an HDF5 dataset)"
+                )
             try:
                 self._data: Any = np.load(self.path, mmap_mode="r", allow_pickle=False)
             except (ValueError, OSError) as err:

@@ -94,8 +94,11 @@ def _directory_items(paths: list[str], output: Path, fmt: str, keep_tree: bool) 
     return items
 
 
-def _db_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
-    """``--image-db-range`` checked: two finite dB values, low < high (UsageError otherwise)."""
+def _db_range(
+    value: tuple[float, float] | None, outputs: list[str], image: bool
+) -> tuple[float, float] | None:
+    """``--image-db-range`` checked: two finite dB values, low < high, for MCAP outputs with
+    images (UsageError otherwise: the option would be ignored)."""
     if value is None:
         return None
     from radarcli.errors import ConfigError, UsageError
@@ -108,6 +111,14 @@ def _db_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
             f"--image-db-range = {value[0]:g} {value[1]:g} is invalid: needs two finite dB "
             "values, LOW < HIGH"
         ) from None
+    hdf5 = next((o for o in outputs if not o.lower().endswith(".mcap")), None)
+    if hdf5 is not None:
+        raise UsageError(
+            f"--image-db-range: {hdf5} is HDF5, whose image is stored in dB without a colour "
+            "scale (the option sets an MCAP output's colour image)"
+        )
+    if not image:
+        raise UsageError("--image-db-range with --no-image: the output has no image to colour")
     return value
 
 
@@ -269,7 +280,7 @@ def command(
     if report is not None and report != "-":
         read = [p for p in (pipeline_spec, from_list) if p is not None and Path(p).is_file()]
         check_report(report, items, read)
-    db_range = _db_range(image_db_range)
+    db_range = _db_range(image_db_range, [it.output for it in items], not no_image)
     options = BatchOptions(
         cfg, image=not no_image, force=force, strict=strict, image_db_range=db_range
     )

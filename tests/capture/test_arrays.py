@@ -89,6 +89,9 @@ def test_mismatches_are_reported(tmp_path: Path) -> None:
         ArraySource(src, ArrayOptions(axes="chirp,channel,sample"))
     with pytest.raises(UsageError, match=r"missing axis 'sample'"):
         ArrayOptions(axes="frame,chirp,channel")
+    # a .npy holds one array: --dataset would be ignored, so it is refused
+    with pytest.raises(UsageError, match=r"--dataset 'adc': .*cap.npy is a .npy file"):
+        ArraySource(src, ArrayOptions(dataset="adc"))
     with pytest.raises(CaptureError, match=r"chirps_per_cycle"):
         load_toml_config(_toml(tmp_path, SMALL_TOML.replace("= 3\n", "= 0\n"), "bad.toml"))
     np.save(src, _codes((2, 3, 4, 32)) + 0.5)

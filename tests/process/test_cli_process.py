@@ -84,6 +84,23 @@ def test_bad_pipeline_options(
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("name", "extra", "needle"),
+    [
+        ("o.h5", [], "o.h5 is HDF5, whose image is stored in dB without a colour scale"),
+        ("o.mcap", ["--no-image"], "--image-db-range with --no-image: the output has no image"),
+    ],
+)
+def test_image_db_range_that_would_be_ignored(
+    scenes: dict[str, Path], tmp_path: Path, name: str, extra: list[str], needle: str
+) -> None:
+    out = tmp_path / name
+    args = ("process", str(scenes["two-sources"]), "-o", str(out), "--image-db-range", "0", "40")
+    c, _, err = run(*args, *extra)
+    assert c == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
 def test_bad_inputs(tmp_path: Path) -> None:
     notmcap = tmp_path / "notes.mcap"
     notmcap.write_text("hello, this is not a recording\n")
