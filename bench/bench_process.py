@@ -7,6 +7,9 @@ with and without images, with the tracker against ``tracker = "none"``, and the 
 the outputs with images. On a 10x longer recording: the rate without images (the
 files' fixed cost spread over 2000 cycles), and the peak memory of the job with images,
 each run in a fresh process (``ru_maxrss``), as a ratio to the short one.
+
+``process_recording`` is timed in this process with glibc's malloc thresholds set as
+``radarcli process`` sets them for every input (:func:`radarcli.batch.tune_malloc`).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from radarcli.batch import tune_malloc
 from radarcli.pipeline_config import apply_overrides, preset
 from radarcli.process import process_recording
 from radarcli.sim.run import simulate_to_file
@@ -87,7 +91,9 @@ def _peak_rss_mb(rec: Path, out: Path) -> float:
         import resource, sys
         sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})
         from bench.bench_process import bench_config
+        from radarcli.batch import tune_malloc
         from radarcli.process import process_recording
+        tune_malloc()
         process_recording({str(rec)!r}, {str(out)!r}, bench_config(), force=True)
         print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
         """
@@ -97,6 +103,7 @@ def _peak_rss_mb(rec: Path, out: Path) -> float:
 
 
 def main() -> list[dict[str, Any]]:
+    tune_malloc()  # as radarcli process does (batch.run_one)
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="radarcli-bench-") as tmp:
         d = Path(tmp)

@@ -75,17 +75,31 @@ class BatchOptions:
     image_db_range: tuple[float, float] | None = None
 
 
-def _tune_malloc() -> None:
-    """Undo a small ``MALLOC_TRIM_THRESHOLD_`` (Dask's nanny sets 65536 for its workers).
+_malloc_tuned = False
 
-    With that variable set, glibc stops adapting its mmap threshold, so every
-    array of 128 KiB or more (a cycle's image, its covariances) is mmapped and
-    unmapped again each cycle, which slows a recording down by half as much again.
-    Large thresholds restore heap reuse; memory stays bounded by the pipeline's
-    constant working set. Linux/glibc only; a no-op elsewhere.
+
+def tune_malloc() -> None:
+    """Large glibc malloc thresholds for this process, so that freed arrays are reused.
+
+    A block of cycles allocates arrays of hundreds of KiB to a few MiB (range cubes,
+    covariances, beam maps, images). By default glibc gives the free memory at the top
+    of its heap back to the OS above its trim threshold and maps an array above its
+    mmap threshold afresh, so each block page-faulted its arrays in again: 5,000-8,000
+    faults in a 200-cycle job without images, about 7 % of its time on this project's
+    VM (a fault is dear in a VM). Dask's nanny makes it worse: its workers get
+    ``MALLOC_TRIM_THRESHOLD_=65536``, which also stops glibc from adapting its mmap
+    threshold, so every array of 128 KiB or more is mapped and unmapped each cycle (a
+    recording took half as long again). Thresholds of 32 MiB (mmap) and 64 MiB (trim)
+    keep the memory for reuse; memory stays bounded by the pipeline's constant working
+    set (``make bench``: the peak of 2000 cycles against 200). Once per process,
+    Linux/glibc only, a no-op elsewhere; :func:`run_one` calls it, so every input of
+    ``radarcli process`` (in the command's process, a pool worker or a Dask worker)
+    runs with it.
     """
-    if not os.environ.get("MALLOC_TRIM_THRESHOLD_") or not sys.platform.startswith("linux"):
+    global _malloc_tuned
+    if _malloc_tuned or not sys.platform.startswith("linux"):
         return
+    _malloc_tuned = True
     try:
         import ctypes
 
@@ -106,7 +120,7 @@ def run_one(
     """Process one item; a bad input is reported as failed, not raised (unless ``reraise``)."""
     from radarcli.process import process_recording
 
-    _tune_malloc()
+    tune_malloc()
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         # UserWarnings (e.g. a truncated recording) are collected and reported by the

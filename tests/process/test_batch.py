@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import jsonschema
@@ -195,3 +198,44 @@ def test_a_killed_worker_fails_its_inputs_in_one_line(tmp_path: Path) -> None:
     res = _pool_result(fut, BatchItem("in.mcap", "out.h5"))
     assert (res.status, res.exit_code) == ("failed", 1)
     assert res.error == "in.mcap: not processed: a worker process ended unexpectedly (killed?)"
+
+
+_MAPPED = """
+import ctypes, sys
+import numpy as np
+libc = ctypes.CDLL("libc.so.6")
+if not hasattr(libc, "mallinfo2"):
+    print("skip"); sys.exit()
+class Info(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_size_t) for n in (
+        "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+        "fordblks", "keepcost")]
+libc.mallinfo2.restype = Info
+if sys.argv[1] == "tuned":
+    from radarcli.batch import tune_malloc
+    tune_malloc()
+before = libc.mallinfo2().hblkhd  # bytes in blocks glibc mapped for themselves
+a = np.ones(1 << 19)  # 4 MiB, as a block's covariances or beam maps
+print(libc.mallinfo2().hblkhd - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_tune_malloc_keeps_arrays_on_the_heap() -> None:
+    """With Dask's ``MALLOC_TRIM_THRESHOLD_=65536`` glibc maps every array of 128 KiB or
+    more by itself (and unmaps it when freed: page faults at every reuse); after
+    :func:`tune_malloc` a 4 MiB array comes from the heap, whose memory is reused."""
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+
+    def mapped(mode: str) -> str:
+        run = subprocess.run(
+            [sys.executable, "-c", _MAPPED, mode], env=env, capture_output=True, text=True
+        )
+        assert run.returncode == 0, run.stderr
+        return run.stdout.strip()
+
+    plain, tuned = mapped("plain"), mapped("tuned")
+    if plain == "skip":
+        pytest.skip("glibc without mallinfo2")
+    assert int(plain) >= 4 << 20  # the array is a block of its own
+    assert int(tuned) == 0
