@@ -122,9 +122,10 @@ def averaged_lag_covariance(
     cc = np.conj(c)
     out = np.empty((b, k, k, nb), dtype=c.dtype)
     lag = np.empty((k, k, nb), dtype=c.dtype)
-    # 1 / (N - 1) on the real and imaginary parts: the values of ``lag /= N - 1``
-    # (NumPy divides a complex by a real-valued one as a product with the reciprocal),
-    # without its complex division per element, which cost 8 % of `process`
+    # 1 / (N - 1) on the real and imaginary parts: the values of ``lag /= N - 1`` (NumPy
+    # divides a complex by a real-valued one as a product with the reciprocal; only the
+    # sign of an exact zero can differ), without its complex division per element, which
+    # was 8 % of the instructions of `process` without images
     lag_parts = lag.view(lag.real.dtype)
     scale = lag_parts.dtype.type(1) / lag_parts.dtype.type(n - 1)
     prev = previous
