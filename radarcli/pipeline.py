@@ -709,9 +709,12 @@ class Pipeline:
             pi, c, b, a = w_parent[i], w_cycle[i], w_bin[i], w_az[i]
             if pi in strongest and w_db[i] < strongest[pi] - floor_db:
                 continue
-            dup = any(
-                abs(k - a) < merge_deg for n in (b - 1, b, b + 1) for k in kept_az.get((c, n), ())
-            )
+            dup = False
+            for n in (b - 1, b, b + 1):  # most waves have no kept wave near: no generator
+                kept = kept_az.get((c, n))
+                if kept is not None and any(abs(k - a) < merge_deg for k in kept):
+                    dup = True
+                    break
             if not dup and not w_det[i]:
                 dup = not own[i]
             if not dup:
