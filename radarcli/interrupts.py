@@ -90,3 +90,27 @@ def check() -> None:
     """Raise :class:`Interrupted` if a signal arrived since the last check."""
     if _pending:
         raise Interrupted(_pending.pop())
+
+
+def start_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker now, with SIGHUP blocked in it (POSIX).
+
+    The tracker is a child process that frees the shared memory and semaphores of
+    processes that die; it ignores SIGINT and SIGTERM but not SIGHUP, which a closed
+    terminal sends to the whole process group. Killed by it, it was relaunched
+    without what had been registered, and every release then printed a KeyError
+    traceback (``record --live``: one per shared-memory block and semaphore). A
+    blocked signal stays blocked across fork and exec, so the tracker never gets it;
+    this process blocks it only while the tracker starts, and gets it afterwards (not
+    lost). A no-op when the tracker runs already, off the main thread, and where there
+    is no SIGHUP. Call it before the first shared memory, semaphore or ``spawn`` process.
+    """
+    if not hasattr(signal, "SIGHUP") or threading.current_thread() is not threading.main_thread():
+        return
+    from multiprocessing import resource_tracker
+
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGHUP})
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)

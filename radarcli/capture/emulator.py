@@ -25,6 +25,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Protocol
 
+from radarcli import interrupts
 from radarcli.capture.convert import ti_setup
 from radarcli.capture.dca1000 import ByteStream, Readable, split_files
 from radarcli.capture.dca_control import (
@@ -253,12 +254,13 @@ def serve(
 class EmulatorProcess:
     """The emulator in its own process (its own interpreter and GIL); a context manager.
 
-    The process is started with ``spawn`` and ignores SIGINT, so Ctrl-C stops the
-    recording, which then stops the board.
+    The process is started with ``spawn`` and ignores SIGINT and SIGHUP, so Ctrl-C or a
+    closed terminal stops the recording, which then stops the board.
     """
 
     def __init__(self, cfg: EmulatorConfig) -> None:
         source_frames(cfg.source, cfg.frame_bytes)  # errors here, not in the child
+        interrupts.start_resource_tracker()  # before its semaphores: survives a SIGHUP
         ctx = multiprocessing.get_context("spawn")
         self._stop = ctx.Event()
         self._reply, child_end = ctx.Pipe(duplex=False)
@@ -289,7 +291,11 @@ class EmulatorProcess:
 def _child(cfg: EmulatorConfig, stop: _Flag, reply: Connection) -> None:
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Ctrl-C and a closed terminal (SIGHUP) reach the whole process group: the recording
+    # stops on them and then stops this board
+    for sig in (signal.SIGINT, getattr(signal, "SIGHUP", None)):
+        if sig is not None:
+            signal.signal(sig, signal.SIG_IGN)
     try:
         serve(cfg, stop, ready=lambda: reply.send(""))
     except CaptureError as err:

@@ -28,6 +28,7 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
+from radarcli import interrupts
 from radarcli.errors import CaptureError
 
 SLOT_BYTES = 1536  # one datagram (a DCA1000 packet is at most 1,470 bytes)
@@ -62,7 +63,9 @@ def _size(slots: int) -> int:
 def _receive(sock: socket.socket, name: str, slots: int, source_ip: str, ready: Connection) -> None:
     """The receiver process: datagrams from ``source_ip`` into the ring until told to stop
     (others, a stray sender on the data port, are counted and dropped)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
+    for sig in (signal.SIGINT, getattr(signal, "SIGHUP", None)):  # the main process's to handle
+        if sig is not None:  # (Ctrl-C, a closed terminal: sent to the whole process group)
+            signal.signal(sig, signal.SIG_IGN)
     shm = shared_memory.SharedMemory(name=name)
     ring = _Ring(shm, slots)
     counters, sizes, times, view = ring.counters, ring.sizes, ring.times, ring.view
@@ -115,6 +118,7 @@ class Receiver:
         self.slots = slots
         self._stopped = False
         self._foreign = 0
+        interrupts.start_resource_tracker()  # before the shared memory: survives a SIGHUP
         self._shm = _reserved_shared_memory(_size(slots))
         self._ring = _Ring(self._shm, slots)
         self._ring.counters[:] = 0

@@ -268,6 +268,35 @@ def test_a_signal_stops_the_capture_and_keeps_the_cycles(tmp_path: Path, signum:
     assert meta["stop_reason"] == f"stopped by {name}" and meta["lost_packets"] == "0"
 
 
+def test_a_closed_terminal_stops_the_capture_cleanly(tmp_path: Path) -> None:
+    """SIGHUP to the whole process group, as a closed terminal sends it: the recording
+    stops and keeps its cycles; the helper processes (receiver, emulated board,
+    multiprocessing's resource tracker) survive it, so the board is stopped and no
+    traceback is printed (the tracker used to die, be relaunched and print a KeyError
+    for each shared-memory block and semaphore)."""
+    source, cfg = make_capture(tmp_path, frames=10)
+    addr = address()
+    out = tmp_path / "live.mcap"
+    cmd = [sys.executable, "-c", "from radarcli.cli import main; main()", "record", "--live"]
+    cmd += ["--emulate", str(source)]
+    cmd += ["--config", str(cfg), "-o", str(out), "--emulate-rate", "2"]
+    cmd += ["--config-port", str(addr.config_port), "--data-port", str(addr.data_port)]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
+    time.sleep(2.5)
+    os.killpg(proc.pid, signal.SIGHUP)
+    stdout, stderr = proc.communicate(timeout=20)
+    err = stderr.decode()
+    assert proc.returncode == 0, err
+    assert "stop: stopped by SIGHUP" in stdout.decode()
+    assert "Traceback" not in err and "resource_tracker" not in err, err
+    assert "did not answer" not in err, err  # the emulated board got 'record stop'
+    idx, _, meta = cycles(out)
+    assert len(idx) >= 1 and idx == list(range(len(idx)))
+    assert meta["stop_reason"] == "stopped by SIGHUP" and meta["lost_packets"] == "0"
+
+
 def test_a_wrong_radar_port_fails_before_the_board_is_touched(tmp_path: Path) -> None:
     _, cfg = make_capture(tmp_path, frames=1)
     addr = address()
