@@ -258,6 +258,7 @@ def _run_pool(
         )
     else:  # pragma: no cover - Windows
         ctx = multiprocessing.get_context("spawn")
+    interrupts.start_resource_tracker()  # before the pool's semaphores: survives a SIGHUP
     pool = ProcessPoolExecutor(
         max_workers=jobs, mp_context=ctx, initializer=_worker_start, initargs=(os.getpid(),)
     )

@@ -243,6 +243,41 @@ def test_ctrl_c_while_the_workers_start(tmp_path: Path, drive: list[Path], seed:
     assert _marked_pids(marker) == [] and _temporaries(out_dir) == []
 
 
+def test_a_closed_terminal_during_a_parallel_batch(tmp_path: Path, drive: list[Path]) -> None:
+    """SIGHUP to the whole process group while the workers write: exit 129, no temporary
+    and no process left, and multiprocessing's resource tracker, in the group too, survives
+    (it used to die of it, be relaunched and print a KeyError traceback per semaphore).
+
+    Not asserted: no traceback at all. In 3 of some 90 such runs by hand (the signal at
+    other moments) the batch process also got a SIGTERM of unknown origin while it shut
+    its pool down and printed an "Exception ignored" traceback from a weakref callback;
+    the session note of 2026-12-25 has it as an open defect."""
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    marker = uuid.uuid4().hex
+    args = ["process", *map(str, drive), "-o", str(out_dir), "--jobs", "2", "--format", "mcap"]
+    proc = _start(args, tmp_path / "log", marker, session=True)
+    deadline = time.monotonic() + 30
+    while not _temporaries(out_dir):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail(f"no temporary appeared in {out_dir} (exit {proc.poll()})")
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGHUP)
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    err = (tmp_path / "log").read_text()
+    assert proc.returncode == 129 and "radarcli: interrupted (SIGHUP)" in err, err
+    assert "resource_tracker" not in err and "KeyError" not in err, err
+    deadline = time.monotonic() + 5
+    while _marked_pids(marker) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _marked_pids(marker) == [] and _temporaries(out_dir) == []
+
+
 @pytest.fixture
 def full_disk(tmp_path: Path) -> Iterator[Path]:
     """A 1 MiB tmpfs, filled up (needs root: skipped when mounting is not allowed)."""
