@@ -246,8 +246,8 @@ def test_radar_cli_errors_name_the_command() -> None:
 # --- Ctrl-C and SIGTERM: record stop, every complete cycle kept ----------------------------
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_stops_the_capture_and_keeps_the_cycles(tmp_path: Path, signum: int) -> None:
+def _emulated_live_command(tmp_path: Path) -> tuple[list[str], Path]:
+    """``radarcli record --live --emulate`` of a 10-frame capture at 2 MB/s, and its output."""
     source, cfg = make_capture(tmp_path, frames=10)
     addr = address()
     out = tmp_path / "live.mcap"
@@ -255,6 +255,12 @@ def test_a_signal_stops_the_capture_and_keeps_the_cycles(tmp_path: Path, signum:
     cmd += ["--emulate", str(source)]
     cmd += ["--config", str(cfg), "-o", str(out), "--emulate-rate", "2"]
     cmd += ["--config-port", str(addr.config_port), "--data-port", str(addr.data_port)]
+    return cmd, out
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_the_capture_and_keeps_the_cycles(tmp_path: Path, signum: int) -> None:
+    cmd, out = _emulated_live_command(tmp_path)
     env = {**os.environ, "PYTHONWARNINGS": "error"}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     time.sleep(2.5)
@@ -274,13 +280,7 @@ def test_a_closed_terminal_stops_the_capture_cleanly(tmp_path: Path) -> None:
     multiprocessing's resource tracker) survive it, so the board is stopped and no
     traceback is printed (the tracker used to die, be relaunched and print a KeyError
     for each shared-memory block and semaphore)."""
-    source, cfg = make_capture(tmp_path, frames=10)
-    addr = address()
-    out = tmp_path / "live.mcap"
-    cmd = [sys.executable, "-c", "from radarcli.cli import main; main()", "record", "--live"]
-    cmd += ["--emulate", str(source)]
-    cmd += ["--config", str(cfg), "-o", str(out), "--emulate-rate", "2"]
-    cmd += ["--config-port", str(addr.config_port), "--data-port", str(addr.data_port)]
+    cmd, out = _emulated_live_command(tmp_path)
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
     )

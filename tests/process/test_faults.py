@@ -229,14 +229,25 @@ def test_ctrl_c_while_the_workers_start(tmp_path: Path, drive: list[Path], seed:
             pytest.fail(f"no forkserver started (exit {proc.poll()})")
         time.sleep(0.005)
     time.sleep(random.Random(seed).uniform(0.0, 0.4))
-    os.killpg(proc.pid, signal.SIGINT)
+    err = _signal_group(proc, signal.SIGINT, tmp_path / "log")
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    _assert_all_gone(marker, out_dir)
+
+
+def _signal_group(proc: subprocess.Popen[bytes], sig: int, log: Path) -> str:
+    """Send ``sig`` to the process group of ``proc`` (a session leader), wait for it to
+    end (SIGKILL after 20 s) and return its stderr."""
+    os.killpg(proc.pid, sig)
     try:
         proc.wait(timeout=20)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         raise
-    err = (tmp_path / "log").read_text()
-    assert proc.returncode == 130 and "Traceback" not in err, err
+    return log.read_text()
+
+
+def _assert_all_gone(marker: str, out_dir: Path) -> None:
+    """No process of the run left (within 5 s) and no temporary in ``out_dir``."""
     deadline = time.monotonic() + 5
     while _marked_pids(marker) and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -263,19 +274,10 @@ def test_a_closed_terminal_during_a_parallel_batch(tmp_path: Path, drive: list[P
             os.killpg(proc.pid, signal.SIGKILL)
             pytest.fail(f"no temporary appeared in {out_dir} (exit {proc.poll()})")
         time.sleep(0.01)
-    os.killpg(proc.pid, signal.SIGHUP)
-    try:
-        proc.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        raise
-    err = (tmp_path / "log").read_text()
+    err = _signal_group(proc, signal.SIGHUP, tmp_path / "log")
     assert proc.returncode == 129 and "radarcli: interrupted (SIGHUP)" in err, err
     assert "resource_tracker" not in err and "KeyError" not in err, err
-    deadline = time.monotonic() + 5
-    while _marked_pids(marker) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert _marked_pids(marker) == [] and _temporaries(out_dir) == []
+    _assert_all_gone(marker, out_dir)
 
 
 @pytest.fixture
