@@ -75,9 +75,6 @@ class BatchOptions:
     image_db_range: tuple[float, float] | None = None
 
 
-_malloc_tuned = False
-
-
 def tune_malloc() -> None:
     """Large glibc malloc thresholds for this process, so that freed arrays are reused.
 
@@ -91,15 +88,13 @@ def tune_malloc() -> None:
     threshold, so every array of 128 KiB or more is mapped and unmapped each cycle (a
     recording took half as long again). Thresholds of 32 MiB (mmap) and 64 MiB (trim)
     keep the memory for reuse; memory stays bounded by the pipeline's constant working
-    set (``make bench``: the peak of 2000 cycles against 200). Once per process,
-    Linux/glibc only, a no-op elsewhere; :func:`run_one` calls it, so every input of
+    set (``make bench``: the peak of 2000 cycles against 200). Setting them again is
+    harmless. Linux/glibc only, a no-op elsewhere; :func:`run_one` calls it, so every input of
     ``radarcli process`` (in the command's process, a pool worker or a Dask worker)
     runs with it.
     """
-    global _malloc_tuned
-    if _malloc_tuned or not sys.platform.startswith("linux"):
+    if not sys.platform.startswith("linux"):
         return
-    _malloc_tuned = True
     try:
         import ctypes
 

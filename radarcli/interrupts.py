@@ -114,3 +114,12 @@ def start_resource_tracker() -> None:
         resource_tracker.ensure_running()
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def leave_to_main_process() -> None:
+    """In a helper process (receiver, emulated board): ignore Ctrl-C (SIGINT) and a closed
+    terminal (SIGHUP). Both reach the whole process group; the main process stops on them
+    and then stops its helpers."""
+    for name in ("SIGINT", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)

@@ -289,13 +289,7 @@ class EmulatorProcess:
 
 
 def _child(cfg: EmulatorConfig, stop: _Flag, reply: Connection) -> None:
-    import signal
-
-    # Ctrl-C and a closed terminal (SIGHUP) reach the whole process group: the recording
-    # stops on them and then stops this board
-    for sig in (signal.SIGINT, getattr(signal, "SIGHUP", None)):
-        if sig is not None:
-            signal.signal(sig, signal.SIG_IGN)
+    interrupts.leave_to_main_process()  # the recording stops on Ctrl-C, then stops this board
     try:
         serve(cfg, stop, ready=lambda: reply.send(""))
     except CaptureError as err:

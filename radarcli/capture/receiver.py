@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
 import socket
 import time
 from multiprocessing import shared_memory
@@ -63,9 +62,7 @@ def _size(slots: int) -> int:
 def _receive(sock: socket.socket, name: str, slots: int, source_ip: str, ready: Connection) -> None:
     """The receiver process: datagrams from ``source_ip`` into the ring until told to stop
     (others, a stray sender on the data port, are counted and dropped)."""
-    for sig in (signal.SIGINT, getattr(signal, "SIGHUP", None)):  # the main process's to handle
-        if sig is not None:  # (Ctrl-C, a closed terminal: sent to the whole process group)
-            signal.signal(sig, signal.SIG_IGN)
+    interrupts.leave_to_main_process()
     shm = shared_memory.SharedMemory(name=name)
     ring = _Ring(shm, slots)
     counters, sizes, times, view = ring.counters, ring.sizes, ring.times, ring.view

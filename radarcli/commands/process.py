@@ -103,6 +103,7 @@ def _db_range(
         return None
     from radarcli.errors import ConfigError, UsageError
     from radarcli.io.foxglove_image import ColourScale
+    from radarcli.process import output_kind
 
     try:
         ColourScale(*value)
@@ -111,7 +112,7 @@ def _db_range(
             f"--image-db-range = {value[0]:g} {value[1]:g} is invalid: needs two finite dB "
             "values, LOW < HIGH"
         ) from None
-    hdf5 = next((o for o in outputs if not o.lower().endswith(".mcap")), None)
+    hdf5 = next((o for o in outputs if output_kind(o) == "h5"), None)
     if hdf5 is not None:
         raise UsageError(
             f"--image-db-range: {hdf5} is HDF5, whose image is stored in dB without a colour "
