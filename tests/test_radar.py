@@ -9,14 +9,27 @@ import pytest
 from radarcli.errors import ConfigError
 from radarcli.radar import GratingLobeWarning, RadarConfig
 
+_BAD_FIELDS = [
+    *(
+        ("field_of_view_deg", bad, "0 < field_of_view_deg <= 90")
+        for bad in [0, 0.0, -1, -1.0, 91, 90.0001, math.nan, math.inf, "60", True]
+    ),
+    *(
+        ("array_model_error_db", bad, "-100 < array_model_error_db < 0")
+        for bad in [0, 0.0, 3.0, -100, -150.0, math.nan, -math.inf, "-10", True]
+    ),
+]
 
-@pytest.mark.parametrize("bad", [0, 0.0, -1, -1.0, 91, 90.0001, math.nan, math.inf, "60", True])
-def test_field_of_view_out_of_range_or_not_a_number_names_field_and_value(bad: object) -> None:
+
+@pytest.mark.parametrize(("field", "bad", "rule"), _BAD_FIELDS)
+def test_out_of_range_or_not_a_number_names_field_value_and_rule(
+    field: str, bad: object, rule: str
+) -> None:
     with pytest.raises(ConfigError) as info:
-        RadarConfig(field_of_view_deg=bad)  # type: ignore[arg-type]
+        RadarConfig(**{field: bad})
     msg = str(info.value)
-    assert f"field_of_view_deg = {bad!r} is invalid" in msg
-    assert "0 < field_of_view_deg <= 90" in msg
+    assert f"{field} = {bad!r} is invalid" in msg
+    assert rule in msg
 
 
 def test_field_of_view_error_from_dict_names_source_and_field() -> None:
@@ -100,17 +113,6 @@ def test_numpy_and_int_values_still_accepted() -> None:
 
     cfg = RadarConfig(carrier_hz=np.float32(77e9), adc_full_scale_v=2, noise_figure_db=None)  # type: ignore[arg-type]
     assert cfg.wavelength_m == pytest.approx(299_792_458.0 / 77e9)
-
-
-@pytest.mark.parametrize("bad", [0, 0.0, 3.0, -100, -150.0, math.nan, -math.inf, "-10", True])
-def test_array_model_error_out_of_range_or_not_a_number_names_field_and_value(
-    bad: object,
-) -> None:
-    with pytest.raises(ConfigError) as info:
-        RadarConfig(array_model_error_db=bad)  # type: ignore[arg-type]
-    msg = str(info.value)
-    assert f"array_model_error_db = {bad!r} is invalid" in msg
-    assert "-100 < array_model_error_db < 0" in msg
 
 
 def test_array_model_error_round_trips_and_reads_as_none_when_missing() -> None:
