@@ -187,8 +187,9 @@ def _scene_rows() -> list[dict[str, Any]]:
         assert t is not None
         rows.append(
             {
-                "metric": f"side-by-side {run.name}: pairs resolved / azimuth RMSE (deg)",
-                "value": [t.pair_resolution_rate, t.azimuth_rmse_deg],
+                "metric": f"side-by-side {run.name}: pairs resolved / azimuth RMSE (deg), "
+                f"all / on the {t.common_object_cycles} object-cycles all three report",
+                "value": [t.pair_resolution_rate, t.azimuth_rmse_deg, t.azimuth_rmse_common_deg],
                 "target": "proposed-esprit >= 0.98, RMSE below proposed",
             }
         )
@@ -202,53 +203,40 @@ def _seed_rows(
     scen: Any, names: tuple[str, ...], seeds: int = 8, warmup: str = "first-cycle"
 ) -> list[dict[str, Any]]:
     """A scene's seeds 0..seeds-1 pooled: azimuth RMSE over all detections and over the
-    object-cycles the first pipeline (``proposed``) reports too (the same cycles for all),
+    object-cycles every pipeline reports (``compare``'s ``azimuth_rmse_common_deg``),
     with the pipelines' ``warmup``."""
-    from radarcli.compare.matching import Gate
-    from radarcli.compare.metrics import evaluate_cycle
-    from radarcli.io.recording import open_recording
-    from radarcli.pipeline import Pipeline
+    from radarcli.compare.run import compare_recording
     from radarcli.pipeline_config import apply_overrides, preset
     from radarcli.sim.run import simulate_to_file
 
     configs = [apply_overrides(preset(n), {"warmup": warmup}, "bench") for n in names]
-    errs: dict[str, list[np.ndarray]] = {n: [] for n in names}
+    # per pipeline: [squared error sums, counts] over all matches and the common ones
+    sums = {n: np.zeros((2, 2)) for n in names}
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(seeds):
             path = Path(tmp) / f"s{seed}.mcap"
             simulate_to_file(scen, path, cycles=scen.cycles, seed=seed)
-            with open_recording(path) as rec:
-                pipes = [Pipeline(rec.config, c, image=False) for c in configs]
-                states = [p.initial_state() for p in pipes]
-                for cyc in rec.cycles():
-                    tr = cyc.truth
-                    assert tr is not None
-                    for k, p in enumerate(pipes):
-                        res, states[k] = p.step(cyc.index, cyc.time_s, cyc.adc, states[k])
-                        ev = evaluate_cycle(
-                            cyc.index,
-                            [o.object_id for o in tr],
-                            [o.range_m for o in tr],
-                            [o.azimuth_deg for o in tr],
-                            res.targets.range,
-                            res.targets.azimuth,
-                            Gate(),
-                        )
-                        errs[names[k]].append(ev.azimuth_error_deg)
-    first = np.concatenate(errs[names[0]])
-    rows = []
-    for n in names:
-        e = np.concatenate(errs[n])
-        both = np.isfinite(e) & np.isfinite(first)
-        rows.append(
-            {
-                "metric": f"{scen.name} seeds 0-{seeds - 1} {n} warmup={warmup}: azimuth RMSE "
-                f"(deg) all / where {names[0]} reports the object",
-                "value": [float(np.sqrt(np.nanmean(e**2))), float(np.sqrt(np.mean(e[both] ** 2)))],
-                "target": "proposed-esprit below proposed",
-            }
-        )
-    return rows
+            for run in compare_recording(path, configs).runs:
+                t = run.truth
+                assert t is not None
+                matched = sum(o.cycles_detected for o in t.objects)
+                for k, (rmse, n) in enumerate(
+                    (
+                        (t.azimuth_rmse_deg, matched),
+                        (t.azimuth_rmse_common_deg, t.common_object_cycles),
+                    )
+                ):
+                    if n:
+                        sums[run.name][k] += (n * rmse**2, n)
+    return [
+        {
+            "metric": f"{scen.name} seeds 0-{seeds - 1} {n} warmup={warmup}: azimuth RMSE "
+            "(deg) all / where every pipeline reports the object",
+            "value": [float(np.sqrt(sq / c)) for sq, c in sums[n]],
+            "target": "proposed-esprit below proposed",
+        }
+        for n in names
+    ]
 
 
 TI_FRAME = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "openradar-frames"

@@ -195,6 +195,13 @@ class TruthMetrics:
         Targets not matched but inside the gate of an object that has its
         matched target (a second target of one object), per cycle; these are
         also counted in ``false_targets_per_cycle``.
+    common_object_cycles : int
+        Object-cycles in ``truth_metrics``'s ``common`` (default: every matched one).
+    azimuth_rmse_common_deg : float
+        Azimuth RMSE over those object-cycles only (deg). With ``common`` from
+        :func:`detected_by_all` the pipelines' errors are taken on the same
+        cases: ``azimuth_rmse_deg`` rewards a pipeline for missing the hardest
+        cycles (a missed object has no error), this does not.
     """
 
     cycles: int
@@ -208,6 +215,8 @@ class TruthMetrics:
     pair_resolution_rate: float
     radial_velocity_rmse_mps: float
     duplicate_targets_per_cycle: float
+    common_object_cycles: int
+    azimuth_rmse_common_deg: float
 
 
 def _finite(x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -244,8 +253,28 @@ def longest_run(indices: Sequence[int], detected: Sequence[bool]) -> int:
     return best
 
 
+def detected_by_all(runs: Sequence[Sequence[CycleEvaluation]]) -> list[NDArray[np.bool_]]:
+    """Per cycle, the (T,) objects that every run's targets matched.
+
+    ``runs``: each pipeline's evaluations of the same cycles, in cycle order (the
+    same cycle indices and object ids in every run).
+    """
+    if not runs:
+        return []
+    first = runs[0]
+    for evals in runs[1:]:
+        if len(evals) != len(first) or any(
+            (a.index, a.object_ids) != (b.index, b.object_ids)
+            for a, b in zip(first, evals, strict=True)
+        ):
+            raise DspError("detected_by_all: the runs did not evaluate the same cycles and objects")
+    return [np.logical_and.reduce([evals[c].detected for evals in runs]) for c in range(len(first))]
+
+
 def truth_metrics(
-    evaluations: Sequence[CycleEvaluation], range_resolution_m: float
+    evaluations: Sequence[CycleEvaluation],
+    range_resolution_m: float,
+    common: Sequence[NDArray[np.bool_]] | None = None,
 ) -> TruthMetrics:
     """Summarise a pipeline's cycle evaluations over a recording.
 
@@ -254,9 +283,17 @@ def truth_metrics(
     evaluations : sequence of CycleEvaluation, in cycle order
     range_resolution_m : float
         Two objects whose true ranges differ by at most this (m) are a pair at the same range.
+    common : per cycle a (T,) mask of object-cycles, each detected in this run, for
+        ``azimuth_rmse_common_deg`` (:func:`detected_by_all`); None: every detected one.
     """
     if not (range_resolution_m > 0):
         raise DspError(f"range_resolution_m = {range_resolution_m!r}: must be > 0")
+    if common is None:
+        common = [e.detected for e in evaluations]
+    if len(common) != len(evaluations) or any(
+        np.any(m & ~e.detected) for m, e in zip(common, evaluations, strict=True)
+    ):
+        raise DspError("truth_metrics: common must mark detected object-cycles of every cycle")
     per: dict[str, dict[str, list[Any]]] = {}
     pair_total = pair_resolved = 0
     for ev in evaluations:
@@ -297,6 +334,9 @@ def truth_metrics(
     all_az = np.concatenate([e.azimuth_error_deg[e.detected] for e in evaluations] or [np.zeros(0)])
     all_r = np.concatenate([e.range_error_m[e.detected] for e in evaluations] or [np.zeros(0)])
     all_v = np.concatenate([e.radial_velocity_error_mps for e in evaluations] or [np.zeros(0)])
+    common_az = np.concatenate(
+        [e.azimuth_error_deg[m] for e, m in zip(evaluations, common, strict=True)] or [np.zeros(0)]
+    )
     present = sum(o.cycles_present for o in objects)
     n = len(evaluations)
     return TruthMetrics(
@@ -313,6 +353,8 @@ def truth_metrics(
         duplicate_targets_per_cycle=(sum(e.num_duplicates for e in evaluations) / n)
         if n
         else math.nan,
+        common_object_cycles=int(common_az.size),
+        azimuth_rmse_common_deg=_rms(common_az),
     )
 
 

@@ -92,6 +92,12 @@ _TRUTH_ROWS: tuple[tuple[str, Callable[[Any], float], str, Better], ...] = (
     ("  detection rate {id}", lambda o: o.detection_rate, ".3f", "higher"),
     ("azimuth bias (deg)", lambda t: t.azimuth_bias_deg, "+.3f", "abs-lower"),
     ("azimuth RMSE (deg)", lambda t: t.azimuth_rmse_deg, ".3f", "lower"),
+    (
+        "  on the {common} object-cycles all pipelines detect (deg)",
+        lambda t: t.azimuth_rmse_common_deg,
+        ".3f",
+        "lower",
+    ),
     ("  azimuth RMSE {id} (deg)", lambda o: o.azimuth_rmse_deg, ".3f", "lower"),
     ("range RMSE (m)", lambda t: t.range_rmse_m, ".3f", "lower"),
     ("radial velocity RMSE (m/s)", lambda t: t.radial_velocity_rmse_mps, ".3f", "lower"),
@@ -148,8 +154,11 @@ def _truth_rows(c: Comparison) -> list[Row]:
     t0 = tm[0]
     rows: list[Row] = []
     for label, value, fmt, better in _TRUTH_ROWS:
+        if "{common}" in label and len(tm) == 1:
+            continue  # the same as the azimuth RMSE
         if "{id}" not in label:
-            rows.append((label.format(pairs=t0.pair_cycles), [value(t) for t in tm], fmt, better))
+            named = label.format(pairs=t0.pair_cycles, common=t0.common_object_cycles)
+            rows.append((named, [value(t) for t in tm], fmt, better))
             continue
         for j, obj in enumerate(t0.objects):
             values = [value(t.objects[j]) for t in tm]
@@ -257,6 +266,8 @@ def comparison_json(c: Comparison) -> dict[str, Any]:
                 "detection_rate": _num(t.detection_rate),
                 "azimuth_bias_deg": _num(t.azimuth_bias_deg),
                 "azimuth_rmse_deg": _num(t.azimuth_rmse_deg),
+                "common_object_cycles": t.common_object_cycles,
+                "azimuth_rmse_common_deg": _num(t.azimuth_rmse_common_deg),
                 "range_rmse_m": _num(t.range_rmse_m),
                 "false_targets_per_cycle": _num(t.false_targets_per_cycle),
                 "pair_cycles": t.pair_cycles,

@@ -29,6 +29,7 @@ from radarcli.compare.metrics import (
     TruthMetrics,
     agreement,
     agreement_cycle,
+    detected_by_all,
     evaluate_cycle,
     truth_metrics,
 )
@@ -205,7 +206,7 @@ def compare_recording(
         has_truth=truth.seen,
         gate=gate,
         range_resolution_m=radar.range_resolution_m,
-        runs=tuple(run.result(len(times), truth.seen, radar.range_resolution_m) for run in runs),
+        runs=_results(runs, len(times), truth.seen, radar.range_resolution_m),
         agreements=tuple(agreement(names[i], names[j], agree[(i, j)]) for i, j in pairs),
         truth_tracks={k: (np.asarray(v[0]), np.asarray(v[1])) for k, v in truth.tracks.items()},
         truth_times={k: np.asarray(v, dtype=np.float64) for k, v in truth.times.items()},
@@ -245,14 +246,19 @@ class _Run:
         self.tracks.append(res.tracks.confirmed())
         return res
 
-    def result(self, cycles: int, has_truth: bool, range_resolution_m: float) -> PipelineRun:
+    def result(
+        self, cycles: int, range_resolution_m: float, common: list[NDArray[np.bool_]] | None
+    ) -> PipelineRun:
+        """The run's products; ``common`` (None: no ground truth) the object-cycles that
+        every pipeline detected (:func:`~radarcli.compare.metrics.detected_by_all`)."""
         config = self.pipeline.config
+        has_truth = common is not None
         return PipelineRun(
             config=config,
             cycles=cycles,
             targets=self.targets,
             seconds=self.seconds,
-            truth=truth_metrics(self.evals, range_resolution_m) if has_truth else None,
+            truth=truth_metrics(self.evals, range_resolution_m, common) if has_truth else None,
             target_x_m=np.concatenate(self.x_m).astype(np.float64),
             target_y_m=np.concatenate(self.y_m).astype(np.float64),
             tracking=self.scorer.result()
@@ -261,6 +267,13 @@ class _Run:
             tracks=TrackList.concatenate(self.tracks),
             target_time_s=np.concatenate(self.time_s).astype(np.float64),
         )
+
+
+def _results(
+    runs: list[_Run], cycles: int, has_truth: bool, range_resolution_m: float
+) -> tuple[PipelineRun, ...]:
+    common = detected_by_all([run.evals for run in runs]) if has_truth else None
+    return tuple(run.result(cycles, range_resolution_m, common) for run in runs)
 
 
 def _runs(

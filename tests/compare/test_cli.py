@@ -55,6 +55,8 @@ def test_json_is_documented_and_versioned(side_by_side: Path) -> None:
         "detection_rate",
         "azimuth_bias_deg",
         "azimuth_rmse_deg",
+        "common_object_cycles",
+        "azimuth_rmse_common_deg",
         "range_rmse_m",
         "false_targets_per_cycle",
         "pair_cycles",

@@ -7,6 +7,7 @@ from radarcli.compare.matching import Gate, in_gate
 from radarcli.compare.metrics import (
     agreement,
     agreement_cycle,
+    detected_by_all,
     evaluate_cycle,
     longest_run,
     truth_metrics,
@@ -53,6 +54,41 @@ def test_missed_cycles_lower_detection_rate_and_break_runs() -> None:
     # a and b are 0.3 m apart (< 0.75 m): a pair at the same range every cycle
     assert m.pair_cycles == 20
     assert m.pair_resolution_rate == pytest.approx(17 / 20)
+
+
+def test_common_rmse_takes_every_pipeline_on_the_same_object_cycles() -> None:
+    # pipeline A misses b in cycles 0-1 (the hard ones), where B reports it 1.9 deg off
+    # (inside the 2 deg gate); B is 0.5 deg off on a everywhere, A 1 deg off on a and
+    # exact on b
+    n = 6
+    a_runs = _two_object_cycles(n, {0, 1})
+    b_runs = []
+    for i in range(n):
+        b_az = -4.0 + (1.9 if i < 2 else 0.0)
+        b_runs.append(
+            evaluate_cycle(
+                i, ["a", "b"], [50.0, 50.3], [0.0, -4.0], [50.0, 50.3], [0.5, b_az], GATE
+            )
+        )
+    common = detected_by_all([a_runs, b_runs])
+    assert [m.tolist() for m in common] == [[True, False]] * 2 + [[True, True]] * 4
+    ma = truth_metrics(a_runs, 0.75, common)
+    mb = truth_metrics(b_runs, 0.75, common)
+    assert ma.common_object_cycles == mb.common_object_cycles == 10
+    # over all matches B is worse (its 1.9 deg errors count), on the common cases better
+    assert mb.azimuth_rmse_deg == pytest.approx(math.sqrt((6 * 0.25 + 2 * 1.9**2) / 12))
+    assert ma.azimuth_rmse_deg == pytest.approx(math.sqrt(6 / 10))
+    assert mb.azimuth_rmse_deg > ma.azimuth_rmse_deg
+    assert ma.azimuth_rmse_common_deg == pytest.approx(math.sqrt(6 / 10))
+    assert mb.azimuth_rmse_common_deg == pytest.approx(math.sqrt(6 * 0.25 / 10))
+    # alone, a pipeline's common set is its matches
+    alone = truth_metrics(b_runs, 0.75)
+    assert alone.common_object_cycles == 12
+    assert alone.azimuth_rmse_common_deg == alone.azimuth_rmse_deg
+    with pytest.raises(DspError, match="same cycles"):
+        detected_by_all([a_runs, b_runs[:-1]])
+    with pytest.raises(DspError, match="common"):
+        truth_metrics(a_runs, 0.75, [np.ones(2, bool)] * n)  # b is missed in cycles 0-1
 
 
 def test_pairs_farther_than_one_resolution_are_not_counted() -> None:

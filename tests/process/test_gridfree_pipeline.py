@@ -52,6 +52,12 @@ def test_side_by_side_pairs_with_grid_free_directions(compared: Comparison) -> N
     # the reference: proposed 0.27 deg before the rank-aware order rule
     assert _truth(compared, "proposed-esprit").azimuth_rmse_deg < 0.27
     assert _truth(compared, "proposed-root-music").azimuth_rmse_deg < music.azimuth_rmse_deg
+    # on the object-cycles all three detect (proposed misses vehicle2 in cycles 0-1,
+    # which the grid-free ones resolve ~1 deg off), both are closer than proposed
+    for name in ("proposed-esprit", "proposed-root-music"):
+        t = _truth(compared, name)
+        assert t.common_object_cycles == music.common_object_cycles < 80
+        assert t.azimuth_rmse_common_deg < music.azimuth_rmse_common_deg
 
 
 def test_cycle_zero_after_a_reset_has_the_supported_number_of_waves(side_by_side: Path) -> None:
