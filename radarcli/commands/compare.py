@@ -257,7 +257,8 @@ def command(
     """Compare pipelines on one RECORDING, or reproduce the paper's studies.
 
     With ground truth (simulated recordings) the table gives, per pipeline,
-    detection rate, azimuth bias and RMSE, range RMSE, false targets, the
+    detection rate, azimuth bias and RMSE (also on the object-cycles that every
+    pipeline detects, the same cases for all), range RMSE, false targets, the
     resolution rate of pairs at the same range, the longest run each object is
     held and the time per cycle; the better value of each row is marked `*`.
     Without ground truth it gives targets per cycle and the agreement between
