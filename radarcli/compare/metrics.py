@@ -290,12 +290,42 @@ def truth_metrics(
         raise DspError(f"range_resolution_m = {range_resolution_m!r}: must be > 0")
     if common is None:
         common = [e.detected for e in evaluations]
-    if len(common) != len(evaluations) or any(
+    elif len(common) != len(evaluations) or any(
         np.any(m & ~e.detected) for m, e in zip(common, evaluations, strict=True)
     ):
         raise DspError("truth_metrics: common must mark detected object-cycles of every cycle")
+    objects = _object_metrics(evaluations)
+    pair_total, pair_resolved = _pairs_at_same_range(evaluations, range_resolution_m)
+    all_az = np.concatenate([e.azimuth_error_deg[e.detected] for e in evaluations] or [np.zeros(0)])
+    all_r = np.concatenate([e.range_error_m[e.detected] for e in evaluations] or [np.zeros(0)])
+    all_v = np.concatenate([e.radial_velocity_error_mps for e in evaluations] or [np.zeros(0)])
+    common_az = np.concatenate(
+        [e.azimuth_error_deg[m] for e, m in zip(evaluations, common, strict=True)] or [np.zeros(0)]
+    )
+    present = sum(o.cycles_present for o in objects)
+    n = len(evaluations)
+    return TruthMetrics(
+        cycles=n,
+        objects=objects,
+        detection_rate=(sum(o.cycles_detected for o in objects) / present) if present else math.nan,
+        azimuth_bias_deg=_mean(all_az),
+        azimuth_rmse_deg=_rms(all_az),
+        range_rmse_m=_rms(all_r),
+        false_targets_per_cycle=(sum(e.num_false for e in evaluations) / n) if n else math.nan,
+        pair_cycles=pair_total,
+        pair_resolution_rate=(pair_resolved / pair_total) if pair_total else math.nan,
+        radial_velocity_rmse_mps=_rms(_finite(all_v)),
+        duplicate_targets_per_cycle=(sum(e.num_duplicates for e in evaluations) / n)
+        if n
+        else math.nan,
+        common_object_cycles=int(common_az.size),
+        azimuth_rmse_common_deg=_rms(common_az),
+    )
+
+
+def _object_metrics(evaluations: Sequence[CycleEvaluation]) -> tuple[ObjectMetrics, ...]:
+    """Each true object's metrics over the evaluations, in order of first appearance."""
     per: dict[str, dict[str, list[Any]]] = {}
-    pair_total = pair_resolved = 0
     for ev in evaluations:
         det = ev.detected
         for j, oid in enumerate(ev.object_ids):
@@ -307,11 +337,6 @@ def truth_metrics(
                 d["az"].append(ev.azimuth_error_deg[j])
                 d["r"].append(ev.range_error_m[j])
                 d["v"].append(ev.radial_velocity_error_mps[j])
-        r = ev.truth_range_m
-        i, k = np.triu_indices(r.size, 1)
-        same = np.abs(r[i] - r[k]) <= range_resolution_m
-        pair_total += int(same.sum())
-        pair_resolved += int((same & det[i] & det[k]).sum())
     objects = []
     for oid, d in per.items():
         az = np.asarray(d["az"], dtype=np.float64)
@@ -331,31 +356,22 @@ def truth_metrics(
                 duplicate_targets_per_cycle=sum(d["dup"]) / n_present,
             )
         )
-    all_az = np.concatenate([e.azimuth_error_deg[e.detected] for e in evaluations] or [np.zeros(0)])
-    all_r = np.concatenate([e.range_error_m[e.detected] for e in evaluations] or [np.zeros(0)])
-    all_v = np.concatenate([e.radial_velocity_error_mps for e in evaluations] or [np.zeros(0)])
-    common_az = np.concatenate(
-        [e.azimuth_error_deg[m] for e, m in zip(evaluations, common, strict=True)] or [np.zeros(0)]
-    )
-    present = sum(o.cycles_present for o in objects)
-    n = len(evaluations)
-    return TruthMetrics(
-        cycles=n,
-        objects=tuple(objects),
-        detection_rate=(sum(o.cycles_detected for o in objects) / present) if present else math.nan,
-        azimuth_bias_deg=_mean(all_az),
-        azimuth_rmse_deg=_rms(all_az),
-        range_rmse_m=_rms(all_r),
-        false_targets_per_cycle=(sum(e.num_false for e in evaluations) / n) if n else math.nan,
-        pair_cycles=pair_total,
-        pair_resolution_rate=(pair_resolved / pair_total) if pair_total else math.nan,
-        radial_velocity_rmse_mps=_rms(_finite(all_v)),
-        duplicate_targets_per_cycle=(sum(e.num_duplicates for e in evaluations) / n)
-        if n
-        else math.nan,
-        common_object_cycles=int(common_az.size),
-        azimuth_rmse_common_deg=_rms(common_az),
-    )
+    return tuple(objects)
+
+
+def _pairs_at_same_range(
+    evaluations: Sequence[CycleEvaluation], range_resolution_m: float
+) -> tuple[int, int]:
+    """Object pairs within ``range_resolution_m`` summed over cycles, and of them those
+    with both objects detected."""
+    total = resolved = 0
+    for ev in evaluations:
+        det, r = ev.detected, ev.truth_range_m
+        i, k = np.triu_indices(r.size, 1)
+        same = np.abs(r[i] - r[k]) <= range_resolution_m
+        total += int(same.sum())
+        resolved += int((same & det[i] & det[k]).sum())
+    return total, resolved
 
 
 @dataclass(frozen=True)
