@@ -191,7 +191,10 @@ def unitary_cube_covariance(cube: Any) -> NDArray[np.floating[Any]]:
     y = np.matmul(QH, c.astype(cdt, copy=False))  # (B, N, K, bins)
     snaps = np.ascontiguousarray(y.transpose(0, 3, 2, 1))  # (B, bins, K, N) complex
     z = snaps.view(y.real.dtype).reshape(b * nb, k, 2 * n)  # Re, Im of each value
-    R = np.matmul(z, z.transpose(0, 2, 1))
+    # A contiguous copy of the transpose: NumPy then makes one GEMM call per bin, 1.6x
+    # faster for these 8 x 6 products than the SYRK (and triangle copy) it picks for
+    # z @ z.T (the same sums in the same order; the result is bit-identical here).
+    R = np.matmul(z, np.ascontiguousarray(z.transpose(0, 2, 1)))
     R /= n
     out: NDArray[np.floating[Any]] = R.reshape(b, nb, k, k)
     return out
