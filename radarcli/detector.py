@@ -35,10 +35,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.signal
 from numpy.typing import NDArray
 
 from radarcli.dsp import detection as ddet
+from radarcli.dsp.windows import get_window
 from radarcli.errors import ConfigError, DspError
 from radarcli.pipeline_config import PipelineConfig
 from radarcli.radar import RadarConfig
@@ -116,7 +116,7 @@ class Detector:
         self.beam_azimuth_deg = az[keep]
         self.weights = np.ascontiguousarray(w[:, keep])
         samples = radar.samples_per_chirp
-        window = scipy.signal.get_window(config.window, samples)
+        window = get_window(config.window, samples)
         self.stride = ddet.training_stride(window, samples)
         bins = radar.num_range_bins
         try:

@@ -58,7 +58,7 @@ MAX_AZIMUTHS = 10_001
 
 
 def _valid_window(name: str) -> bool:
-    from scipy.signal import get_window
+    from radarcli.dsp.windows import get_window
 
     try:
         get_window(name, 8)

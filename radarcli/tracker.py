@@ -83,7 +83,7 @@ from typing import Any
 
 import numpy as np
 import scipy.optimize
-import scipy.stats
+import scipy.special
 from numpy.typing import NDArray
 
 from radarcli.dsp import kalman
@@ -190,6 +190,12 @@ class TrackerState:
         return kalman.unstack(self.kinematics)[1]
 
 
+def chi2_quantile(probability: float, dof: int) -> float:
+    """The chi-square quantile ``scipy.stats.chi2.ppf(probability, dof)``, the same float,
+    from ``scipy.special`` (``scipy.stats`` takes 0.25 s to import, for every ``process``)."""
+    return float(2.0 * scipy.special.gammaincinv(dof / 2, probability))
+
+
 def _assign(cost: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Rows and columns of the pairs with negative cost in the optimal assignment
     (none to find when no cost is negative: no pair is inside a gate)."""
@@ -247,8 +253,8 @@ class Tracker:
         )
         self.noise_cov = np.diag(self.noise_std**2)
         p = config.gate_probability
-        self.gate3 = float(scipy.stats.chi2.ppf(p, 3))
-        self.gate2 = float(scipy.stats.chi2.ppf(p, 2))
+        self.gate3 = chi2_quantile(p, 3)
+        self.gate2 = chi2_quantile(p, 2)
 
     def step_block(
         self,

@@ -29,7 +29,7 @@ from typing import Any, get_args
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import optimize, special, stats
+from scipy import optimize, special
 
 from radarcli.dsp._rows import row_product
 from radarcli.dsp.covariance import unitary_matrix
@@ -295,8 +295,10 @@ def _normal_nodes() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     # 1e-12 (relative), at a quarter of the cost (the inverse CDFs at the nodes are most
     # of a factor's time, paid once per warm-up count in each process)
     s = np.linspace(-8.0, 8.0, 401)
-    weights = stats.norm.pdf(s) * (s[1] - s[0])
-    return stats.norm.cdf(s), weights / weights.sum()
+    # the standard normal pdf and cdf as scipy.stats.norm computes them (without importing
+    # scipy.stats, 0.25 s: radarcli.dsp.windows)
+    weights = np.exp(-(s**2) / 2.0) / np.sqrt(2 * np.pi) * (s[1] - s[0])
+    return special.ndtr(s), weights / weights.sum()
 
 
 def _noise_estimate_nodes(

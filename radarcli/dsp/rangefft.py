@@ -6,10 +6,10 @@ from typing import Any, get_args
 
 import numpy as np
 import scipy.fft
-import scipy.signal
 from numpy.typing import NDArray
 
 from radarcli.dsp._validate import as_array, complex_dtype, float_dtype
+from radarcli.dsp.windows import get_window
 from radarcli.errors import DspError
 from radarcli.options import AdcKind
 
@@ -57,7 +57,7 @@ def range_fft(
         raise DspError(f"adc: adc_kind = 'real' but adc has complex dtype {x.dtype}")
     fdt = float_dtype(x) if np.issubdtype(x.dtype, np.inexact) else np.float64
     try:
-        w = scipy.signal.get_window(window, S)
+        w = get_window(window, S)
     except (ValueError, TypeError) as err:
         raise DspError(f"window = {window!r}: not a scipy.signal.get_window spec ({err})") from None
     w = np.asarray(w, dtype=np.float64)
