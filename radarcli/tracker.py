@@ -83,7 +83,6 @@ from typing import Any
 
 import numpy as np
 import scipy.optimize
-import scipy.special
 from numpy.typing import NDArray
 
 from radarcli.dsp import kalman
@@ -190,12 +189,6 @@ class TrackerState:
         return kalman.unstack(self.kinematics)[1]
 
 
-def chi2_quantile(probability: float, dof: int) -> float:
-    """The chi-square quantile ``scipy.stats.chi2.ppf(probability, dof)``, the same float,
-    from ``scipy.special`` (``scipy.stats`` takes 0.25 s to import, for every ``process``)."""
-    return float(2.0 * scipy.special.gammaincinv(dof / 2, probability))
-
-
 def _assign(cost: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Rows and columns of the pairs with negative cost in the optimal assignment
     (none to find when no cost is negative: no pair is inside a gate)."""
@@ -253,8 +246,8 @@ class Tracker:
         )
         self.noise_cov = np.diag(self.noise_std**2)
         p = config.gate_probability
-        self.gate3 = chi2_quantile(p, 3)
-        self.gate2 = chi2_quantile(p, 2)
+        self.gate3 = kalman.gate_threshold(p, 3)
+        self.gate2 = kalman.gate_threshold(p, 2)
 
     def step_block(
         self,

@@ -31,6 +31,7 @@ import functools
 from typing import NamedTuple
 
 import numpy as np
+import scipy.special
 from numpy.typing import NDArray
 
 F64 = NDArray[np.float64]
@@ -178,6 +179,13 @@ def _innovations_by_component(z: F64, z_pred: F64, has_vr: NDArray[np.bool_] | N
     if np.count_nonzero(has_vr) < has_vr.size:
         nu[:, 2, ~has_vr] = 0.0
     return nu
+
+
+def gate_threshold(probability: float, dof: int) -> float:
+    """The squared Mahalanobis distance that a measurement with ``dof`` components falls
+    within with ``probability``: the chi-square quantile, ``scipy.stats.chi2.ppf``'s float,
+    from ``scipy.special`` (``scipy.stats`` takes 0.25 s to import, for every ``process``)."""
+    return float(2.0 * scipy.special.gammaincinv(dof / 2, probability))
 
 
 class Gating(NamedTuple):

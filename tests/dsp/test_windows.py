@@ -13,8 +13,8 @@ import scipy.signal
 import scipy.stats
 
 from radarcli.dsp import detection
+from radarcli.dsp.kalman import gate_threshold
 from radarcli.dsp.windows import COSINE_SUMS, get_window
-from radarcli.tracker import chi2_quantile
 
 LENGTHS = [1, 2, 3, 4, 7, 8, 16, 63, 64, 100, 128, 255, 256, 512, 1024]
 
@@ -55,7 +55,7 @@ def test_bad_specs_raise_as_scipy_does(spec: str, n: float) -> None:
 def test_replacements_of_scipy_stats_give_the_same_floats() -> None:
     for p in (0.5, 0.9, 0.99, 0.999, 0.9999):
         for dof in (2, 3):
-            assert chi2_quantile(p, dof) == float(scipy.stats.chi2.ppf(p, dof))
+            assert gate_threshold(p, dof) == float(scipy.stats.chi2.ppf(p, dof))
     detection._normal_nodes.cache_clear()
     u, weights = detection._normal_nodes()
     s = np.linspace(-8.0, 8.0, 401)
