@@ -3,8 +3,8 @@
 Three panels: an Image panel on the colour image (``/radar/image``); a 3D panel seen from
 above in frame ``radar`` with the bird's-eye grid (``/radar/grid``, turbo over its uint8
 levels: the image's colours), the targets (``/radar/targets/points``, coloured by SNR), the
-ground truth (``/ground_truth/scene``) and the tracks (``/radar/tracks/scene``, once the
-tracker writes them); and a Plot of the targets per cycle (``/radar/targets.target_count``).
+ground truth (``/ground_truth/scene``) and the confirmed tracks (``/radar/tracks/scene``);
+and a Plot of the targets per cycle (``/radar/targets.target_count``).
 Foxglove: Layouts, Import from file. :func:`layout` is pure: a JSON-able dict.
 """
 

@@ -93,10 +93,14 @@ _TOPICS = {
     "/radar/pipeline": "radarcli.Pipeline",
     "/radar/targets": "radarcli.TargetList",
     "/radar/targets/points": "foxglove.PointCloud",
-    "/ground_truth/targets": "radarcli.GroundTruth",
-    "/ground_truth/scene": "foxglove.SceneUpdate",
     "/radar/tracks": "radarcli.TrackList",
     "/radar/tracks/scene": "foxglove.SceneUpdate",
+}
+#: Registered with the first cycle that has ground truth (a simulated input), so that the
+#: output of a real recording has no empty ground-truth channels.
+_TRUTH_TOPICS = {
+    "/ground_truth/targets": "radarcli.GroundTruth",
+    "/ground_truth/scene": "foxglove.SceneUpdate",
 }
 _IMAGE_TOPICS = {"/radar/image": "foxglove.CompressedImage", "/radar/grid": "foxglove.Grid"}
 
@@ -184,23 +188,12 @@ class McapProductWriter(ProductWriter):
         self._stream = open(tmp, "wb")  # closed in _close
         w = McapWriter(self._stream, chunk_size_bytes=CHUNK_SIZE_BYTES, zstd_level=ZSTD_LEVEL)
         w.start(profile="", library=f"radarcli {__version__}")
+        self._writer = w
         topics = {**_TOPICS, **(_IMAGE_TOPICS if self.image else {})}
         if self.host_speed_mps is not None:
             topics["/tf"] = "foxglove.FrameTransform"
         for topic, schema in topics.items():
-            if topic in _IMAGE_TOPICS:
-                from radarcli.io import foxglove_proto  # protobuf is slow to import
-
-                data = foxglove_proto.schema_data(schema)
-                sid = w.register_schema(schema, encoding="protobuf", data=data)
-                encoding = "protobuf"
-            else:
-                sid = w.register_schema(schema, encoding="jsonschema", data=schema_bytes(schema))
-                encoding = "json"
-            self._channels[topic] = w.register_channel(
-                topic=topic, message_encoding=encoding, schema_id=sid
-            )
-            self._seq[topic] = 0
+            self._register(topic, schema)
         w.add_metadata(
             "radarcli",
             {"radarcli_version": __version__, "source": self.source, "kind": "process"},
@@ -210,7 +203,24 @@ class McapProductWriter(ProductWriter):
 
             self._grid = grid_plan(self.range_m, self.azimuth_deg)
             self._grid_encoder = foxglove_proto.GridEncoder(self._grid, FRAME_ID)
-        self._writer = w
+
+    def _register(self, topic: str, schema: str) -> None:
+        """Add the channel ``topic`` with its schema (protobuf for the image topics)."""
+        w = self._writer
+        assert w is not None
+        if topic in _IMAGE_TOPICS:
+            from radarcli.io import foxglove_proto  # protobuf is slow to import
+
+            data = foxglove_proto.schema_data(schema)
+            sid = w.register_schema(schema, encoding="protobuf", data=data)
+            encoding = "protobuf"
+        else:
+            sid = w.register_schema(schema, encoding="jsonschema", data=schema_bytes(schema))
+            encoding = "json"
+        self._channels[topic] = w.register_channel(
+            topic=topic, message_encoding=encoding, schema_id=sid
+        )
+        self._seq[topic] = 0
 
     def _close(self, ok: bool) -> None:
         try:
@@ -285,6 +295,9 @@ class McapProductWriter(ProductWriter):
         )
         self._add("/radar/tracks/scene", ns, self._track_scene(stamp, result.tracks))
         if truth is not None:
+            if "/ground_truth/targets" not in self._channels:  # registered with the first truth
+                for topic, schema in _TRUTH_TOPICS.items():
+                    self._register(topic, schema)
             self._add(
                 "/ground_truth/targets",
                 ns,

@@ -195,8 +195,8 @@ def read_tracks(path: str | os.PathLike[str], select: CycleSelection) -> Iterato
     p = Path(path)
     if not has_tracks(p):
         raise UsageError(
-            f"{p}: has no tracks (no HDF5 group 'tracks' / MCAP channel "
-            f"{mcap_outputs.TRACKS_TOPIC}): process it with tracking"
+            f'{p}: has no tracks: it was processed with tracker = "none" (or by a radarcli '
+            f"without {mcap_outputs.TRACKS_TOPIC}); process it with tracking"
         )
     return _blocks(p, "tracks", TRACK_COLUMNS, select)
 

@@ -116,3 +116,4 @@ def test_no_tracks_is_one_line_exit_2(sbs_outputs, name):
     res = _run(str(sbs_outputs[name]), "--tracks")
     assert res.exit_code == 2 and res.stdout == ""
     assert res.stderr.count("\n") == 1 and "has no tracks" in res.stderr
+    assert 'tracker = "none"' in res.stderr  # the reason, not "no group" (it has an empty one)

@@ -236,6 +236,26 @@ def test_truth_scene_has_a_box_and_a_label_per_object(tmp_path: Path) -> None:
     assert topics.count("/ground_truth/scene") == 2 and topics[0] == "/radar/pipeline"
 
 
+def test_ground_truth_channels_only_with_ground_truth(tmp_path: Path) -> None:
+    """A real recording's output has no empty ground-truth channels; a simulated one's has
+    both, registered with the first truth and listed in the summary (seeking reader)."""
+    from radarcli.products import TruthObject
+
+    _write(tmp_path / "real.mcap", 2)
+    car = (TruthObject("car", 40.0, 2.0, math.hypot(40.0, 2.0), 2.86, 0.5),)
+    _write(tmp_path / "sim.mcap", 2, car)
+    truth_topics = {"/ground_truth/targets", "/ground_truth/scene"}
+    for name, want in (("real.mcap", set()), ("sim.mcap", truth_topics)):
+        with open(tmp_path / name, "rb") as f:
+            summary = make_reader(f).get_summary()
+        assert summary is not None
+        topics = {c.topic for c in summary.channels.values()}
+        assert topics & truth_topics == want, name
+        assert "/radar/tracks" in topics and "/radar/targets" in topics
+        counts = summary.statistics.channel_message_counts
+        assert {summary.channels[k].topic: v for k, v in counts.items()}.keys() == topics
+
+
 def _targets(cycle: int, velocity: list[float], cluster: list[int]) -> TargetList:
     n = len(velocity)
     rng = np.arange(n, dtype=np.float64)
