@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -313,12 +314,18 @@ class Pipeline:
         return cube[0], r[0]
 
     def step(
-        self, index: int, time_s: float, adc: NDArray[np.generic], state: PipelineState
+        self,
+        index: int,
+        time_s: float,
+        adc: NDArray[np.generic],
+        state: PipelineState,
+        time_ns: int | None = None,
     ) -> tuple[CycleResult, PipelineState]:
         """Process one ADC cycle (N, K, S) and return its products and the new state."""
         adc = np.asarray(adc)
         self._check_adc(adc, block=False)
-        results, states = self.step_block([index], [time_s], adc[None], state)
+        times_ns = None if time_ns is None else [time_ns]
+        results, states = self.step_block([index], [time_s], adc[None], state, times_ns)
         return results[0], states[0]
 
     def step_block(
@@ -327,6 +334,7 @@ class Pipeline:
         times_s: Any,
         adc: NDArray[np.generic],
         state: PipelineState,
+        times_ns: Sequence[int] | None = None,
     ) -> tuple[list[CycleResult], list[PipelineState]]:
         """Process consecutive cycles at once: the same products as :meth:`step` cycle by cycle.
 
@@ -335,6 +343,8 @@ class Pipeline:
         indices, times_s : (B,) cycle indices and times (s), in recording order.
         adc : (B, N, K, S) the cycles' ADC samples.
         state : the state before the first of them.
+        times_ns : (B,) the cycles' exact log times (ns), carried to the results'
+            ``time_ns`` (the outputs' timestamps); None: none known.
 
         Returns
         -------
@@ -346,6 +356,8 @@ class Pipeline:
         the same numbers; the time average is the only link between cycles.
         """
         idx, tim, adc = self._block_inputs(indices, times_s, adc)
+        if times_ns is not None and len(times_ns) != len(idx):
+            raise ValueError(f"{len(idx)} indices and {len(times_ns)} times_ns differ")
         if not idx:
             return [], []
         cube, r_new = self._covariance(adc)
@@ -393,6 +405,7 @@ class Pipeline:
                 tracks=tracks[j],
                 image_waves=None if waves is None else waves[j],
                 cycles_averaged=averaged[j],
+                time_ns=None if times_ns is None else int(times_ns[j]),
             )
             for j in range(B)
         ]

@@ -128,6 +128,7 @@ def _run_blocks(
             [c.time_s for c in pending],
             np.stack([c.adc for c in pending]),
             st,
+            [c.time_ns for c in pending],
         )
         st = states[-1]
         out = [(res, c.truth, s) for res, c, s in zip(results, pending, states, strict=True)]
@@ -137,7 +138,7 @@ def _run_blocks(
     for cyc in cycles:
         if np.shape(cyc.adc) != pipeline.adc_shape:
             yield from run_block() if pending else []
-            result, st = pipeline.step(cyc.index, cyc.time_s, cyc.adc, st)  # raises
+            result, st = pipeline.step(cyc.index, cyc.time_s, cyc.adc, st, cyc.time_ns)
             yield result, cyc.truth, st
             continue
         if pending and np.asarray(cyc.adc).dtype != np.asarray(pending[0].adc).dtype:

@@ -100,7 +100,9 @@ class CycleResult:
     image): a MUSIC row with L = 0 is flat at 0 dB (within 1e-6 dB), no wave.
     ``cycles_averaged``: cycles in the time average after this one (1 on the
     first cycle after a (re)start: the warm-up, whose few snapshots give MUSIC
-    spikes in noise-only bins).
+    spikes in noise-only bins). ``time_ns``: the input cycle's exact log time (ns since
+    1970) when the caller gave it, which the outputs' timestamps then are (``time_s``, a
+    float, resolves 0.24 us at today's Unix times); None: ``round(time_s * 1e9)``.
     Arrays from :meth:`Pipeline.step_block` are views into that block's arrays:
     copy ``image_db`` to keep a result without keeping its whole block alive.
     """
@@ -115,6 +117,12 @@ class CycleResult:
     tracks: TrackList = field(default_factory=lambda: TrackList.empty())
     image_waves: NDArray[np.int64] | None = None
     cycles_averaged: int = 1
+    time_ns: int | None = None
+
+    @property
+    def log_time_ns(self) -> int:
+        """The cycle's log time in ns: ``time_ns``, else ``time_s`` rounded to the ns."""
+        return self.time_ns if self.time_ns is not None else round(self.time_s * 1e9)
 
 
 #: Track status codes of :class:`TrackList` (a small integer in every output).

@@ -143,22 +143,24 @@ TRUTH_VARIABLES = {
 }
 
 
-def time_units(first_time_s: float | None) -> tuple[str, float]:
-    """CF time units ``seconds since <ISO 8601 UTC>`` of the first cycle, and that origin (s).
+def time_units(first_ns: int | None) -> tuple[str, int]:
+    """CF time units ``seconds since <ISO 8601 UTC>`` of the first cycle, and that origin
+    (ns since 1970).
 
-    The origin is the first cycle's log time rounded down to the microsecond
-    (ISO 8601 with microseconds), so stored times are exact offsets from it.
+    The origin is the first cycle's log time (``first_ns``) rounded down to the
+    microsecond (ISO 8601 with microseconds); a stored time is its cycle's log time minus
+    the origin, in integer ns, over 1e9: the float nearest the exact offset.
     """
     import datetime as dt
 
-    if first_time_s is None:
-        return "seconds since 1970-01-01T00:00:00Z", 0.0
-    us = int(np.floor(first_time_s * 1e6))
+    if first_ns is None:
+        return "seconds since 1970-01-01T00:00:00Z", 0
+    us = int(first_ns) // 1000
     origin = dt.datetime(1970, 1, 1, tzinfo=dt.UTC) + dt.timedelta(microseconds=us)
     text = origin.strftime("%Y-%m-%dT%H:%M:%S")
     if us % 1_000_000:
         text += f".{origin.microsecond:06d}"
-    return f"seconds since {text}Z", us / 1e6
+    return f"seconds since {text}Z", us * 1000
 
 
 #: Methods whose image is the MUSIC pseudo-spectrum (the grid-free ones draw it too).
@@ -493,8 +495,8 @@ class Hdf5ProductWriter(ProductWriter):
         self._targets_seen = 0  # targets received, written or buffered
         # The cycles' target and track lists (with the targets before them), made into
         # columns once per flush (_table_columns), as the ground truth.
-        self._buf_targets: list[Any] = []
-        self._buf_tracks: list[tuple[int, Any]] = []
+        self._buf_targets: list[tuple[float, Any]] = []  # (time from the origin, targets)
+        self._buf_tracks: list[tuple[float, int, Any]] = []  # (time, targets before, tracks)
         # The root variables over time: rows not yet written (whole chunks, the rest at the end).
         self._root: dict[str, list[Any]] = {name: [] for name in _ROOT_DTYPES}
         self._root_rows = 0  # rows written
@@ -507,7 +509,7 @@ class Hdf5ProductWriter(ProductWriter):
         self._rows["truth"] = 0
         self._has_truth = False  # the truth table is created at the first cycle with truth
         self._buf_truth: list[tuple[int, float, tuple[Any, ...]]] = []  # (index, time, objects)
-        self._origin_s: float | None = None  # the first cycle's time, "seconds since" it
+        self._origin_ns: int | None = None  # the first cycle's time, "seconds since" it
         self._time_units = time_units(None)[0]
         self._chunk_rows: dict[str, int] = {}  # rows per chunk of the tables made so far
         self._method = str(self.pipeline_config.get("method", ""))
@@ -619,20 +621,21 @@ class Hdf5ProductWriter(ProductWriter):
         the ``truth`` group is created at the first cycle that has some.
         """
         assert self._f is not None  # write() checked require_open()
-        if self._origin_s is None:
-            self._time_units, self._origin_s = time_units(result.time_s)
+        ns = result.log_time_ns
+        if self._origin_ns is None:
+            self._time_units, self._origin_ns = time_units(ns)
             self._ds["time"].attrs["units"] = self._time_units  # the tables' are made with it
         if self.image:
             self._buf_chunks.append(self._image_chunk(result))
-        t = result.time_s - self._origin_s
+        t = (ns - self._origin_ns) / 1e9  # exact in ns, then one rounding
         self._root["time"].append(t)
         self._root["cycle"].append(result.index)
         self._root["cycles_averaged"].append(result.cycles_averaged)
         self._pending += 1
         if len(result.targets):
-            self._buf_targets.append(result.targets)
+            self._buf_targets.append((t, result.targets))
         if len(result.tracks):
-            self._buf_tracks.append((self._targets_seen, result.tracks))
+            self._buf_tracks.append((t, self._targets_seen, result.tracks))
         self._targets_seen += len(result.targets)
         if truth is not None:
             self._has_truth = True
@@ -659,20 +662,20 @@ class Hdf5ProductWriter(ProductWriter):
     def _table_columns(self) -> None:
         """The buffered cycles' targets and tracks as one set of columns each: times
         from the origin, ``target_index`` as the row in ``/targets`` (-1: none)."""
-        origin = 0.0 if self._origin_s is None else self._origin_s
         if self._buf_targets:
-            parts = self._buf_targets
+            parts = [p for _, p in self._buf_targets]
             cols = {n: np.concatenate([getattr(p, n) for p in parts]) for n in TARGET_FIELDS}
-            cols["time"] = cols["time"] - origin
+            cols["time"] = np.repeat([t for t, _ in self._buf_targets], [len(p) for p in parts])
             self._buf_rows["targets"].append(cols)
             self._buf_targets = []
         if self._buf_tracks:
-            tracks = [t for _, t in self._buf_tracks]
-            cols = {n: np.concatenate([getattr(t, n) for t in tracks]) for n in TRACK_FIELDS}
-            seen = np.repeat([s for s, _ in self._buf_tracks], [len(t) for t in tracks])
+            tracks = [tr for _, _, tr in self._buf_tracks]
+            sizes = [len(tr) for tr in tracks]
+            cols = {n: np.concatenate([getattr(tr, n) for tr in tracks]) for n in TRACK_FIELDS}
+            seen = np.repeat([s for _, s, _ in self._buf_tracks], sizes)
             ti = cols["target_index"]  # of each cycle's targets
             cols["target_index"] = np.where(ti >= 0, ti + seen, -1)
-            cols["time"] = cols["time"] - origin
+            cols["time"] = np.repeat([t for t, _, _ in self._buf_tracks], sizes)
             self._buf_rows["tracks"].append(cols)
             self._buf_tracks = []
 

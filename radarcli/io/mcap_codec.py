@@ -112,8 +112,20 @@ def code_outside(values: np.ndarray, adc_bits: int) -> Any:
     return hi if hi > hi_code else None
 
 
-def time_to_ns(time_s: float, *, source: str) -> int:
-    """Convert a cycle time in seconds to integer nanoseconds (MCAP log time)."""
+def time_to_ns(time_s: float | np.datetime64, *, source: str) -> int:
+    """Convert a cycle time to integer nanoseconds since 1970 (MCAP log time).
+
+    ``time_s``: seconds (a float has about 0.24 us of resolution at today's Unix times,
+    so the result is rounded to within that), or a ``numpy.datetime64``, taken exactly
+    (a clock that counts in ns or us: simulated cycles, capture timestamps).
+    """
+    if isinstance(time_s, np.datetime64):
+        if np.isnat(time_s):
+            raise RecordingError(f"{source}: time = {time_s!r} is not a time")
+        ns = int(time_s.astype("datetime64[ns]").astype(np.int64))
+        if not 0 <= ns < 2**64:
+            raise RecordingError(f"{source}: time = {time_s!r} must be in 1970..2554")
+        return ns
     if isinstance(time_s, bool) or not isinstance(time_s, int | float | np.floating | np.integer):
         raise RecordingError(f"{source}: time_s = {time_s!r} must be a number")
     if not math.isfinite(time_s) or time_s < 0 or time_s * 1e9 >= 2**64:

@@ -169,7 +169,7 @@ class McapProductWriter(ProductWriter):
             raise ValueError(f"host_speed_mps = {host_speed_mps!r} must be finite or None")
         self.colour_scale = ColourScale() if colour_scale is None else colour_scale
         self.host_speed_mps = host_speed_mps
-        self._t0_s: float | None = None
+        self._t0_ns: int | None = None  # the first cycle's log time
         self._stream: IO[bytes] | None = None
         self._writer: McapWriter | None = None
         self._channels: dict[str, int] = {}
@@ -274,18 +274,17 @@ class McapProductWriter(ProductWriter):
 
     def _write(self, result: CycleResult, truth: Any = None) -> None:
         """Append one cycle; ``truth`` is the input's ground truth (TruthObjects) or None."""
-        t = result.time_s
-        ns = round(t * 1e9)
+        ns = result.log_time_ns  # the input's log time, exact when the reader gave it
         stamp = scene.stamp_ns(ns)
         if not self._wrote_pipeline:
             pipeline = self._pipeline_message()
             require_finite_tree("/radar/pipeline", pipeline)
             self._add("/radar/pipeline", ns, pipeline)
             self._wrote_pipeline = True
-            self._t0_s = t
+            self._t0_ns = ns
         if self.host_speed_mps is not None:
-            assert self._t0_s is not None
-            x_m = self.host_speed_mps * (t - self._t0_s)
+            assert self._t0_ns is not None
+            x_m = self.host_speed_mps * ((ns - self._t0_ns) / 1e9)
             self._add("/tf", ns, host_transform_json(stamp, x_m))
         if self.image:
             self._write_image(result, ns)

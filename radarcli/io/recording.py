@@ -134,8 +134,8 @@ class Cycle:
     ----------
     index : int
         Cycle counter from the recording (gaps possible).
-    time_s : float
-        Log time in seconds (MCAP log time / 1e9).
+    time_ns : int
+        Log time, ns since 1970 (exact: the MCAP log time); ``time_s`` is it in seconds.
     adc : ndarray
         ``(N, K, S)`` complex64 (complex ADC) or float32 (real ADC), volts.
     truth : tuple of TruthObject or None
@@ -144,9 +144,14 @@ class Cycle:
     """
 
     index: int
-    time_s: float
+    time_ns: int
     adc: np.ndarray
     truth: tuple[TruthObject, ...] | None
+
+    @property
+    def time_s(self) -> float:
+        """Log time in seconds (``time_ns / 1e9``: within 0.24 us at today's Unix times)."""
+        return self.time_ns / 1e9
 
 
 # ---- writer ------------------------------------------------------------------------------
@@ -309,7 +314,7 @@ class RecordingWriter:
             )
             self._config_written = True
 
-    def _check_order(self, topic: str, index: int, time_s: float) -> int:
+    def _check_order(self, topic: str, index: int, time_s: float | np.datetime64) -> int:
         source = f"{self.path}: {topic}"
         if isinstance(index, bool) or not isinstance(index, int | np.integer) or index < 0:
             raise RecordingError(f"{source}: cycle index = {index!r} must be an integer >= 0")
@@ -317,22 +322,23 @@ class RecordingWriter:
         last = self._last.get(topic)
         if last is not None and (index <= last[0] or time_ns < last[1]):
             raise RecordingError(
-                f"{source}: cycle {index} at {time_s} s follows cycle {last[0]} "
+                f"{source}: cycle {index} at {time_ns / 1e9} s follows cycle {last[0]} "
                 f"at {last[1] / 1e9} s: "
                 "cycle indices must increase and times must not decrease"
             )
         self._last[topic] = (int(index), time_ns)
         return time_ns
 
-    def write_cycle(self, index: int, time_s: float, adc: np.ndarray) -> None:
+    def write_cycle(self, index: int, time_s: float | np.datetime64, adc: np.ndarray) -> None:
         """Append one ADC cycle.
 
         Parameters
         ----------
         index : int
             Cycle counter (>= 0, increasing; gaps allowed).
-        time_s : float
-            Cycle time in seconds (>= 0, non-decreasing); becomes the log time.
+        time_s : float or numpy.datetime64
+            Cycle time (non-decreasing), Unix seconds or an exact ``datetime64`` (see
+            :func:`radarcli.io.mcap_codec.time_to_ns`); becomes the log time.
         adc : ndarray
             Volts, ``(N, K, S)`` complex (complex ADC) or real float (real ADC);
             quantized to ``adc_bits`` (rounded, clipped at full scale) for integer
@@ -387,8 +393,11 @@ class RecordingWriter:
         codes = np.clip(np.rint(parts / volts_per_code(cfg)), *code_range(cfg.adc_bits))
         return codes.astype("<i2")
 
-    def write_truth(self, index: int, time_s: float, objects: Sequence[TruthObject]) -> None:
-        """Append the ground truth of cycle ``index`` (simulated recordings)."""
+    def write_truth(
+        self, index: int, time_s: float | np.datetime64, objects: Sequence[TruthObject]
+    ) -> None:
+        """Append the ground truth of cycle ``index`` (simulated recordings; ``time_s`` as
+        :meth:`write_cycle`'s)."""
         writer = self._require_open()
         objs = tuple(objects)
         for i, obj in enumerate(objs):
@@ -670,11 +679,11 @@ class Recording:
                 if pending is not None:
                     yield pending
                     pending = None
-                cycle = Cycle(index=index, time_s=time_ns / 1e9, adc=adc, truth=None)
+                cycle = Cycle(index=index, time_ns=time_ns, adc=adc, truth=None)
                 if not truth:
                     yield cycle
                 elif index in truths:
-                    yield Cycle(index, cycle.time_s, adc, truths.pop(index))
+                    yield Cycle(index, time_ns, adc, truths.pop(index))
                 else:
                     pending = cycle
                 for stale in [k for k in truths if k < index]:
@@ -682,7 +691,7 @@ class Recording:
             else:
                 index, objects = decode_truth(message.data, source=truth_source)
                 if pending is not None and pending.index == index:
-                    yield Cycle(index, pending.time_s, pending.adc, objects)
+                    yield Cycle(index, pending.time_ns, pending.adc, objects)
                     pending = None
                 else:
                     truths[index] = objects

@@ -190,8 +190,9 @@ def simulate_to_file(
     on_cycle : callable, optional
         Called with the cycle index after each cycle is written (progress reporting).
     start_time_s : float
-        Unix time (s) of cycle 0: cycle ``i`` is logged at ``start_time_s + i *
-        cycle_period_s`` (default :data:`SIM_EPOCH_S`; see :func:`parse_start_time`).
+        Unix time (s) of cycle 0, to the microsecond: cycle ``i`` is logged at
+        ``start_time_s + i * cycle_period_s``, exact to the ns (default
+        :data:`SIM_EPOCH_S`; see :func:`parse_start_time`).
 
     Raises
     ------
@@ -214,13 +215,15 @@ def simulate_to_file(
             writer.add_attachment(
                 f"{scenario.name}.toml", scenario.toml_text.encode(), "application/toml"
             )
+        start_ns = round(start_time_s * 1e6) * 1000  # to the us, as parse_start_time's
         for cyc in simulate_cycles(scenario, n, s):
             if cyc.clipped_components:
                 clipped += cyc.clipped_components
                 _add_to_runs(runs, cyc.index)
-            stamp_s = start_time_s + cyc.time_s
-            writer.write_cycle(cyc.index, stamp_s, cyc.adc)
-            writer.write_truth(cyc.index, stamp_s, cyc.truth)
+            # exact ns: a float Unix time resolves only 0.24 us, so the periods would jitter
+            stamp = np.datetime64(start_ns + round(cyc.time_s * 1e9), "ns")
+            writer.write_cycle(cyc.index, stamp, cyc.adc)
+            writer.write_truth(cyc.index, stamp, cyc.truth)
             if on_cycle is not None:
                 on_cycle(cyc.index)
     cfg = scenario.radar

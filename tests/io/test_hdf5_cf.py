@@ -38,9 +38,10 @@ def test_every_units_string_parses_in_udunits(sbs_outputs, name):
 
 
 def test_time_units_name_the_first_cycle():
-    assert time_units(0.0) == ("seconds since 1970-01-01T00:00:00Z", 0.0)
-    text, origin = time_units(1_765_900_000.25)  # a real capture, 2025-12-16
-    assert text == "seconds since 2025-12-16T15:46:40.250000Z" and origin == 1_765_900_000.25
+    assert time_units(0) == ("seconds since 1970-01-01T00:00:00Z", 0)
+    text, origin = time_units(1_765_900_000_250_000_789)  # a real capture, 2025-12-16
+    assert text == "seconds since 2025-12-16T15:46:40.250000Z"
+    assert origin == 1_765_900_000_250_000_000  # down to the microsecond, exact
     assert cf_units.Unit(text).is_time_reference()
 
 
@@ -50,9 +51,10 @@ def test_both_netcdf_engines_decode_the_output(sbs_outputs, engine):
     with xr.open_dataset(sbs_outputs["h5"], engine=engine) as ds:
         assert ds["time"].dtype.kind == "M"  # decoded datetimes
         assert ds["time"].attrs["axis"] == "T" and ds["time"].attrs["standard_name"] == "time"
-        seconds = (ds["time"].values - ds["time"].values[0]) / np.timedelta64(1, "s")
-        # to the microsecond: the log times are float64 seconds since 1970 (0.24 us apart)
-        np.testing.assert_allclose(seconds, 0.05 * np.arange(OUTPUT_CYCLES), atol=1e-6)
+        # exact: the simulated log times are start + k * 50 ms in ns, and the stored
+        # offsets are (log time - origin) / 1e9 from the integer ns
+        ns = (ds["time"].values - ds["time"].values[0]).astype("timedelta64[ns]").astype(int)
+        assert ns.tolist() == [50_000_000 * k for k in range(OUTPUT_CYCLES)]
         img = ds["image"].values
         assert img.shape == (OUTPUT_CYCLES, 256, 1201)
         # NaN where MUSIC found no wave; in cycles after the first most bins have none

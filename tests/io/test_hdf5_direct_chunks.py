@@ -38,6 +38,10 @@ class _Result:
     image_waves: None = None
     cycles_averaged: int = 1
 
+    @property
+    def log_time_ns(self) -> int:
+        return round(self.time_s * 1e9)
+
 
 def _image(rng: np.random.Generator, bins: int = BINS, angles: int = ANGLES) -> NDArray[np.float32]:
     """A MUSIC-like image in dB: a few peaks per row over a noisy floor, rows start at 0 dB,
