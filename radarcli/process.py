@@ -212,7 +212,8 @@ def process_recording(
     output_path : ``.h5``/``.hdf5`` or ``.mcap``.
     config : the resolved pipeline.
     image : write the radar image (spectrum of every range bin) per cycle.
-    strict : a truncated recording is an error instead of a warning.
+    strict : a damaged recording (truncated, a corrupt chunk, a malformed message) is an error
+        instead of a warning.
     on_cycle : called as ``on_cycle(done, total)`` after each cycle (progress).
     image_db_range : (low, high) dB of the MCAP output's colour image and grid
         (:class:`radarcli.io.foxglove_image.ColourScale`; None: its default). HDF5 keeps

@@ -166,7 +166,8 @@ def compare_recording(
     images : keep the radar image of ``plot_cycle`` for the pictures (the
         pipelines then compute the image every cycle, which the timing includes).
     plot_cycle : cycle index of the pictures (default: the last cycle).
-    strict : a truncated recording is an error instead of a warning.
+    strict : a damaged recording (truncated, a corrupt chunk, a malformed message) is an error
+        instead of a warning.
     on_cycle : called as ``on_cycle(done, total)`` after each cycle (progress;
         ``total`` is None for a truncated recording).
     """

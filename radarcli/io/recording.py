@@ -98,6 +98,7 @@ __all__ = [
     "CorruptChunkWarning",
     "Cycle",
     "CycleOrderWarning",
+    "MalformedMessageWarning",
     "Recording",
     "RecordingWriter",
     "TruncatedRecordingWarning",
@@ -106,6 +107,10 @@ __all__ = [
 ]
 
 METADATA_NAME = "radarcli"
+#: The metadata record holding a copy of the ``/radar/config`` message (its JSON under
+#: ``"json"``): metadata records are outside the chunks, so a recording whose first chunk
+#: is damaged still has its radar configuration, and the cycles of its other chunks.
+CONFIG_COPY_NAME = "radarcli.radar_config"
 _SCHEMAS = {
     CONFIG_TOPIC: "radarcli.RadarConfig",
     ADC_TOPIC: "radarcli.AdcCycle",
@@ -119,6 +124,11 @@ class TruncatedRecordingWarning(UserWarning):
 
 class CorruptChunkWarning(UserWarning):
     """A damaged chunk of an indexed recording was skipped; its cycles are lost."""
+
+
+class MalformedMessageWarning(UserWarning):
+    """``/radar/adc`` or ground-truth messages that failed validation (size, shape,
+    non-finite samples, fields) were skipped; the other cycles were read."""
 
 
 class CycleOrderWarning(UserWarning):
@@ -252,6 +262,7 @@ class RecordingWriter:
                     topic, MessageEncoding.JSON, self._schema_ids[topic]
                 )
             writer.add_metadata(METADATA_NAME, self.metadata)
+            writer.add_metadata(CONFIG_COPY_NAME, {"json": encode_config(self.config).decode()})
             stack.push(self._finish)  # before the stream closes and the temporary is renamed
             self._stack, self._writer = stack.pop_all(), writer
         return self
@@ -488,11 +499,9 @@ class Recording:
                 f"no {CONFIG_TOPIC} or {ADC_TOPIC} message recovered"
             )
         self._check_channels(list(view.channels.values()), view.schemas)
-        first = mcap_scan.first_message(view, CONFIG_TOPIC)
-        if first is None:
-            which = "message" if self._indexed else "complete message"
-            raise RecordingError(f"{path}: channel {CONFIG_TOPIC} has no {which}")
-        self.config = decode_config(first.data, source=f"{path}: {CONFIG_TOPIC}")
+        self._strict = strict
+        data, source = self._config_message(view)
+        self.config = decode_config(data, source=source)
         self._check_first_cycle(view)
         self.metadata: dict[str, str] = {}
         for record in view.metadata:
@@ -501,6 +510,7 @@ class Recording:
         self.recovered_cycles = self.message_counts.get(ADC_TOPIC, 0)
         self.num_cycles: int | None = None if self.truncated else self.recovered_cycles
         start, end = view.start_time_ns, view.end_time_ns
+        self._start_ns = start
         self.start_time_s = None if start is None else start / 1e9
         self.end_time_s = None if end is None else end / 1e9
         if self.truncated and strict:
@@ -508,6 +518,29 @@ class Recording:
                 f"{path}: recording is truncated (no summary section); "
                 f"{self.recovered_cycles} complete cycles are recoverable without strict mode"
             )
+
+    def _config_message(self, view: mcap_scan.McapOverview) -> tuple[bytes, str]:
+        """The ``/radar/config`` message and its source; from the copy in the metadata
+        record :data:`CONFIG_COPY_NAME` (with a :class:`CorruptChunkWarning`) when the chunk
+        holding the message is damaged."""
+        try:
+            first = mcap_scan.first_message(view, CONFIG_TOPIC)
+        except RecordingError as err:
+            copies = [r.metadata.get("json") for r in view.metadata if r.name == CONFIG_COPY_NAME]
+            if not copies or copies[0] is None:
+                raise
+            warnings.warn(
+                CorruptChunkWarning(
+                    f"{err}; the radar configuration is read from its copy "
+                    f"(metadata record {CONFIG_COPY_NAME!r})"
+                ),
+                stacklevel=4,
+            )
+            return copies[0].encode(), f"{self.path}: metadata {CONFIG_COPY_NAME}"
+        if first is None:
+            which = "message" if self._indexed else "complete message"
+            raise RecordingError(f"{self.path}: channel {CONFIG_TOPIC} has no {which}")
+        return first.data, f"{self.path}: {CONFIG_TOPIC}"
 
     def _check_first_cycle(self, view: mcap_scan.McapOverview) -> None:
         """Decode the first ``/radar/adc`` message: its size must match the config.
@@ -587,13 +620,16 @@ class Recording:
         with the ``/radar/adc`` message of the same cycle index. For a truncated
         file the generator yields the complete cycles and then warns with a
         :class:`TruncatedRecordingWarning` naming how many were recovered. In an
-        indexed file a damaged chunk is skipped with a :class:`CorruptChunkWarning`.
+        indexed file a damaged chunk is skipped with a :class:`CorruptChunkWarning`,
+        and a message that fails validation with a :class:`MalformedMessageWarning`
+        (both raise instead when the recording was opened strict).
 
         Raises
         ------
         RecordingError
-            On a message that fails validation (payload size, shape, non-finite samples...),
-            or a damaged chunk in a file without summary.
+            With ``strict``, on a message that fails validation (payload size, shape,
+            non-finite samples...) or a damaged chunk; always on a damaged chunk in a file
+            without summary.
         """
         if self._closed:
             raise RecordingError(f"{self.path}: recording is closed")
@@ -605,9 +641,19 @@ class Recording:
 
     def _iter_cycles(self, start: int, stop: int | None, truth: bool) -> Iterator[Cycle]:
         skipped: list[str] = []
+        self._malformed: list[str] = []
         with mcap_scan.open_binary(self.path) as stream:
             yield from itertools.islice(self._merged(stream, truth, skipped), start, stop)
             exhausted = stop is None or (self.recovered_cycles <= stop)
+        if self._malformed:
+            bad = self._malformed
+            warnings.warn(
+                MalformedMessageWarning(
+                    f"skipped {len(bad)} malformed messages: {bad[0]}"
+                    + (f" and {len(bad) - 1} more" if len(bad) > 1 else "")
+                ),
+                stacklevel=2,
+            )
         if skipped:
             warnings.warn(
                 CycleOrderWarning(
@@ -649,16 +695,30 @@ class Recording:
             except mcap_scan.CorruptChunkError as err:
                 counts = [mcap_scan.count_chunk_messages(stream, chunk_index, i) for i in adc_ids]
                 lost = None if None in counts else sum(c for c in counts if c is not None)
-                t0 = chunk_index.message_start_time / 1e9
-                t1 = chunk_index.message_end_time / 1e9
+                origin = 0 if self._start_ns is None else self._start_ns
+                t0 = (chunk_index.message_start_time - origin) / 1e9
+                t1 = (chunk_index.message_end_time - origin) / 1e9
                 count = "an unknown number of" if lost is None else str(max(lost - read, 0))
+                span = f"{t0:.3f} s to {t1:.3f} s after the first message"
+                if self._strict:
+                    why = f"{err}: {count} cycles lost ({span}; strict mode)"
+                    raise RecordingError(why) from None
                 rest = "the rest of it" if read else "it"
                 warnings.warn(
-                    CorruptChunkWarning(
-                        f"{err}; skipped {rest}: {count} cycles lost ({t0:.6g} s to {t1:.6g} s)"
-                    ),
+                    CorruptChunkWarning(f"{err}; skipped {rest}: {count} cycles lost ({span})"),
                     stacklevel=4,
                 )
+
+    def _decoded(self, decoder: Any, data: bytes, *args: Any, source: str) -> Any:
+        """``decoder(data, *args, source=source)``, or None for a message that fails its
+        validation: skipped (warned once per pass) unless the recording was opened strict."""
+        try:
+            return decoder(data, *args, source=source)
+        except RecordingError as err:
+            if self._strict:
+                raise
+            self._malformed.append(str(err))
+            return None
 
     def _merged(self, stream: IO[bytes], truth: bool, skipped: list[str]) -> Iterator[Cycle]:
         pending: Cycle | None = None  # adc waiting for its truth
@@ -667,7 +727,10 @@ class Recording:
         adc_source, truth_source = f"{self.path}: {ADC_TOPIC}", f"{self.path}: {TRUTH_TOPIC}"
         for topic, message in self._messages(stream, truth):
             if topic == ADC_TOPIC:
-                index, time_ns, adc = decode_adc(message.data, self.config, source=adc_source)
+                decoded = self._decoded(decode_adc, message.data, self.config, source=adc_source)
+                if decoded is None:
+                    continue
+                index, time_ns, adc = decoded
                 if last is not None and (index <= last[0] or time_ns < last[1]):
                     # the writer's rule (RecordingWriter._check_order), applied on reading
                     skipped.append(
@@ -689,7 +752,10 @@ class Recording:
                 for stale in [k for k in truths if k < index]:
                     del truths[stale]
             else:
-                index, objects = decode_truth(message.data, source=truth_source)
+                truth_msg = self._decoded(decode_truth, message.data, source=truth_source)
+                if truth_msg is None:
+                    continue
+                index, objects = truth_msg
                 if pending is not None and pending.index == index:
                     yield Cycle(index, pending.time_ns, pending.adc, objects)
                     pending = None
@@ -708,7 +774,9 @@ def open_recording(path: str | os.PathLike[str], *, strict: bool = False) -> Rec
         An MCAP file written by :class:`RecordingWriter` (or any writer of the same channels).
     strict : bool
         Raise :class:`~radarcli.errors.TruncatedRecordingError` for a truncated
-        file instead of reading what it holds.
+        file instead of reading what it holds, and, while reading cycles, a
+        :class:`~radarcli.errors.RecordingError` for a damaged chunk or a malformed
+        message instead of skipping it with a warning.
 
     Raises
     ------

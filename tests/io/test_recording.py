@@ -12,6 +12,7 @@ import pytest
 from mcap.reader import NonSeekingReader, make_reader
 
 from radarcli.errors import OutputExistsError, RecordingError
+from radarcli.io.mcap_codec import decode_config
 from radarcli.io.recording import (
     ADC_TOPIC,
     CONFIG_TOPIC,
@@ -134,9 +135,13 @@ def test_file_layout_chunked_zstd_indexed_with_summary(synthetic_recording):
         assert set(schemas) == {"radarcli.RadarConfig", "radarcli.AdcCycle", "radarcli.GroundTruth"}
         assert {s.encoding for s in schemas.values()} == {"jsonschema"}
         assert {c.message_encoding for c in summary.channels.values()} == {"json"}
-        (meta,) = list(reader.iter_metadata())
+        meta, copy = list(reader.iter_metadata())
         assert meta.name == "radarcli"
         assert {"radarcli_version", "scenario", "seed"} <= set(meta.metadata)
+        # the /radar/config message again, outside the chunks (for a damaged chunk 0)
+        assert copy.name == "radarcli.radar_config" and set(copy.metadata) == {"json"}
+        copied = decode_config(copy.metadata["json"].encode(), source="copy")
+        assert copied == synthetic_recording.config
         times = {}
         for _, channel, message in reader.iter_messages():
             assert message.publish_time == message.log_time

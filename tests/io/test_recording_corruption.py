@@ -118,14 +118,48 @@ def test_several_damaged_chunks_each_warn(chunked, tmp_path):
     assert len(got) == 40 - len(cycles[1]) - len(cycles[-1])
 
 
-def test_damaged_config_chunk_is_an_error(chunked, tmp_path):
-    chunks, _ = _chunks(chunked.path)
-    bad = _damage(chunked.path, tmp_path / "cfg.mcap", _records_start(chunks[0]))
+def test_damaged_config_chunk_reads_the_config_copy(make_recording, tmp_path):
+    # /radar/config is the first message of chunk 0, with the first cycles; its copy in a
+    # metadata record (outside the chunks) keeps the other chunks' cycles readable
+    rec16 = make_recording(cycles=40, chunk_size_bytes=16384, seed=5)
+    chunks, cycles = _chunks(rec16.path)
+    assert len(cycles[0]) >= 3 and len(chunks) >= 3
+    bad = _damage(rec16.path, tmp_path / "cfg.mcap", _records_start(chunks[0]))
+    with pytest.warns(CorruptChunkWarning, match="read from its copy") as opened:
+        rec = open_recording(bad)
+    msg = str(opened[0].message)
+    assert msg.startswith(f"{bad}: cannot read /radar/config: chunk 0 at byte ")
+    assert "is corrupt: zstd decompression failed" in msg and "\n" not in msg
+    with rec, pytest.warns(CorruptChunkWarning, match=f"{len(cycles[0])} cycles lost"):
+        got = list(rec.cycles())
+    assert rec.config == rec16.config
+    assert [c.index for c in got] == [i for i in rec16.indices if i not in cycles[0]]
+
+
+def test_damaged_config_chunk_without_a_copy_is_an_error(tmp_path):
+    # files written before the copy: the configuration is lost with chunk 0
+    path = _uncompressed(tmp_path / "plain.mcap", crc=True)
+    chunks, _ = _chunks(path)
+    off = chunks[0].chunk_start_offset + _CRC_AT
+    (crc,) = struct.unpack_from("<I", path.read_bytes(), off)
+    bad = _damage(path, tmp_path / "cfg.mcap", off, data=struct.pack("<I", crc ^ 1))
     with pytest.raises(RecordingError) as info:
         open_recording(bad)
     msg = str(info.value)
     assert msg.startswith(f"{bad}: cannot read /radar/config: chunk 0 at byte ")
-    assert "is corrupt: zstd decompression failed" in msg and "\n" not in msg
+    assert "CRC" in msg and "\n" not in msg
+
+
+def test_strict_refuses_a_damaged_chunk(chunked, tmp_path):
+    chunks, cycles = _chunks(chunked.path)
+    bad = _damage(chunked.path, tmp_path / "bad.mcap", _records_start(chunks[2]))
+    seen = []
+    with open_recording(bad, strict=True) as rec, pytest.raises(RecordingError) as info:
+        seen.extend(c.index for c in rec.cycles())
+    assert f"chunk 2 at byte {chunks[2].chunk_start_offset} is corrupt" in str(info.value)
+    assert f"{len(cycles[2])} cycles lost" in str(info.value) and "strict" in str(info.value)
+    before = [i for i in chunked.indices if i < min(cycles[2])]
+    assert seen == before[: len(seen)]  # the last may wait for its truth in the lost chunk
 
 
 def test_damaged_chunk_without_summary_is_an_error(chunked, tmp_path):
@@ -186,7 +220,10 @@ def test_malformed_record_inside_a_chunk_is_reported(tmp_path):
 
 def test_info_and_process_on_damaged_files_print_one_line(chunked, tmp_path):
     chunks, cycles = _chunks(chunked.path)
-    cfg_bad = _damage(chunked.path, tmp_path / "cfg.mcap", _records_start(chunks[0]) + 4)
+    plain = _uncompressed(tmp_path / "plain.mcap", crc=True)  # no copy of the config
+    off = _chunks(plain)[0][0].chunk_start_offset + _CRC_AT
+    (crc,) = struct.unpack_from("<I", plain.read_bytes(), off)
+    cfg_bad = _damage(plain, tmp_path / "cfg.mcap", off, data=struct.pack("<I", crc ^ 1))
     runner = CliRunner()
     result = runner.invoke(main, ["info", str(cfg_bad)])
     assert result.exit_code == 1, result.output

@@ -12,7 +12,12 @@ from test_recording_config_fields import remux
 
 from radarcli.cli import main
 from radarcli.errors import RecordingError
-from radarcli.io.recording import ADC_TOPIC, CycleOrderWarning, open_recording
+from radarcli.io.recording import (
+    ADC_TOPIC,
+    CycleOrderWarning,
+    MalformedMessageWarning,
+    open_recording,
+)
 
 
 def _read(path):
@@ -67,16 +72,23 @@ def test_cycle_index_beyond_int64_is_one_line(make_recording, tmp_path):
         return messages
 
     bad = remux(rec.path, tmp_path / "big.mcap", adc=huge)
-    with pytest.raises(RecordingError) as info, open_recording(bad) as r:
+    why = f"{bad}: {ADC_TOPIC}: field 'cycle_index' = {2**63} must be in 0..2**63-1"
+    with pytest.raises(RecordingError) as info, open_recording(bad, strict=True) as r:
         list(r.cycles())
-    assert str(info.value) == (
-        f"{bad}: {ADC_TOPIC}: field 'cycle_index' = {2**63} must be in 0..2**63-1"
-    )
+    assert str(info.value) == why
+    # not strict: that message is skipped with one warning, the other cycles are read
+    with open_recording(bad) as r, pytest.warns(MalformedMessageWarning) as caught:
+        assert [c.index for c in r.cycles()] == [0, 2]
+    assert str(caught[0].message) == f"skipped 1 malformed messages: {why}"
     out = tmp_path / "o.h5"
-    result = CliRunner().invoke(main, ["process", str(bad), "-o", str(out)])
+    result = CliRunner().invoke(main, ["process", str(bad), "-o", str(out), "--strict"])
     assert result.exit_code == 1 and "Traceback" not in result.output
-    assert result.stderr.strip().splitlines()[-1].startswith(f"radarcli: error: {bad}: ")
+    assert result.stderr.strip().splitlines()[-1] == f"radarcli: error: {why}"
     assert not out.exists()
+    result = CliRunner().invoke(main, ["process", str(bad), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert f"radarcli: warning: skipped 1 malformed messages: {why}" in result.stderr
+    assert out.exists()
 
 
 def _claims(**fields):
