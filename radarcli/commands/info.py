@@ -25,7 +25,14 @@ import click
     "kind is 'recording' or 'process-output' (with format 'hdf5' and variables for an HDF5 "
     "output).",
 )
-def command(file: Path, as_json: bool) -> None:
+@click.option(
+    "--verify",
+    is_flag=True,
+    help="Also read every cycle of a recording (decompress each chunk, check its CRC, validate "
+    "each message) and print how many are readable (JSON: cycles_readable); exit 1 when some "
+    "are not. Without it the counts are the summary's and the message indexes'.",
+)
+def command(file: Path, as_json: bool, verify: bool) -> None:
     """Summarise the recording FILE (.mcap).
 
     Prints the channels with their message counts, the number of cycles, the
@@ -36,8 +43,9 @@ def command(file: Path, as_json: bool) -> None:
     maximum unambiguous velocity (m/s), velocity resolution over one cycle (m/s)
     and the beamforming azimuth resolution (deg). A truncated recording is
     summarised from its complete messages, with a warning. The summary section
-    is checked against the data first; when they disagree the file is scanned
-    (a warning says what disagreed), so the counts are those actually readable.
+    is checked against the message indexes first; when they disagree the file is
+    scanned (a warning says what disagreed). A chunk whose data is damaged is
+    found only by reading it: --verify reads every cycle.
 
     FILE may also be an output of `radarcli process` (.mcap or .h5): then the
     channels (MCAP) or variables with their dimensions and units (HDF5), cycles,
@@ -50,11 +58,17 @@ def command(file: Path, as_json: bool) -> None:
 
     if not file.exists():
         raise RecordingError(f"{file}: no such file")  # exit 1, as process and compare
-    info = hdf5_output_info(file) if is_hdf5(file) else recording_info(file)
+    info = hdf5_output_info(file) if is_hdf5(file) else recording_info(file, verify=verify)
     if as_json:
         click.echo(json.dumps(info, indent=2))
     else:
         click.echo(format_info(info))
+    readable = info.get("cycles_readable")
+    if readable is not None and readable < info["cycles"]:
+        raise RecordingError(
+            f"{file}: {info['cycles'] - readable} of {info['cycles']} cycles are not readable "
+            "(see the warnings above)"
+        )
 
 
 def _fmt(value: Any) -> str:
@@ -156,7 +170,8 @@ def format_info(info: dict[str, Any]) -> str:
             ""
             if info.get("cycles_verified", True)
             else "  (unverified summary: no message indexes)"
-        ),
+        )
+        + ("" if "cycles_readable" not in info else f"  ({info['cycles_readable']} readable)"),
         f"duration_s  {_fmt(info['duration_s'])}",
         _start_line(info),
         f"shape       (chirps, channels, samples) = ({radar['chirps_per_cycle']}, "

@@ -48,8 +48,12 @@ def derived_values(config: RadarConfig) -> dict[str, float]:
     return out
 
 
-def recording_info(path: str | os.PathLike[str]) -> dict[str, Any]:
+def recording_info(path: str | os.PathLike[str], *, verify: bool = False) -> dict[str, Any]:
     """Summarise a recording or a ``radarcli process`` MCAP output.
+
+    ``verify``: also read every cycle of a recording (each chunk decompressed and its CRC
+    checked, each message validated) and give ``cycles_readable``, the cycles that
+    ``process`` would get; the damage is warned as when processing.
 
     Returns
     -------
@@ -61,8 +65,10 @@ def recording_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         come from a summary without message indexes, which could not be checked
         against the data; a summary that disagrees with the data is not used, the
         file is scanned, with a warning), ``duration_s`` (last minus first message
-        log time), ``start_time_s``, ``metadata``, ``has_truth`` and
-        ``truncated``. For a process output, ``kind = "process-output"`` and
+        log time), ``start_time_s``, ``metadata``, ``has_truth``,
+        ``truncated`` and, with ``verify``, ``cycles_readable``. The counts come from the
+        summary and the message indexes: a chunk whose data is damaged is only found by
+        reading it (``verify``). For a process output, ``kind = "process-output"`` and
         the keys of :func:`process_output_info`.
 
     Raises
@@ -82,6 +88,7 @@ def recording_info(path: str | os.PathLike[str]) -> dict[str, Any]:
                 ),
                 stacklevel=2,
             )
+        readable = {"cycles_readable": sum(1 for _ in rec.cycles(truth=False))} if verify else {}
         return {
             "kind": "recording",
             "path": str(rec.path),
@@ -99,6 +106,7 @@ def recording_info(path: str | os.PathLike[str]) -> dict[str, Any]:
             "metadata": dict(sorted(rec.metadata.items())),
             "has_truth": rec.has_truth,
             "truncated": rec.truncated,
+            **readable,
         }
 
 

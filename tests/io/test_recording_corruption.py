@@ -243,3 +243,24 @@ def test_info_and_process_on_damaged_files_print_one_line(chunked, tmp_path):
     assert f"{len(cycles[1])} cycles lost" in result.stderr
     assert f"{40 - len(cycles[1])} cycles" in result.stdout + result.stderr
     assert out.exists()
+
+
+def test_info_verify_counts_the_readable_cycles(chunked, tmp_path):
+    chunks, cycles = _chunks(chunked.path)
+    bad = _damage(chunked.path, tmp_path / "bad.mcap", _records_start(chunks[2]))
+    runner = CliRunner()
+    plain = runner.invoke(main, ["info", "--json", str(bad)])  # indexes only: looks whole
+    assert plain.exit_code == 0 and json.loads(plain.stdout)["cycles"] == 40
+    assert "cycles_readable" not in json.loads(plain.stdout)
+    ok = runner.invoke(main, ["info", "--verify", str(chunked.path)])
+    assert ok.exit_code == 0, ok.output
+    assert "cycles      40  (40 readable)" in ok.stdout
+    res = runner.invoke(main, ["info", "--verify", "--json", str(bad)])
+    assert res.exit_code == 1, res.output
+    assert json.loads(res.stdout)["cycles_readable"] == 40 - len(cycles[2])
+    lines = res.stderr.strip().splitlines()
+    assert lines[0].startswith(f"radarcli: warning: {bad}: chunk 2 at byte")
+    assert lines[-1] == (
+        f"radarcli: error: {bad}: {len(cycles[2])} of 40 cycles are not readable "
+        "(see the warnings above)"
+    )
