@@ -296,11 +296,12 @@ class _Plot:
     fmt: str
     force: bool
 
-    def check(self) -> None:
-        """Fail before the work when matplotlib is missing."""
-        from radarcli.compare.plots import require_matplotlib
+    def check(self, paths: list[Path]) -> None:
+        """Fail before the work when a figure exists (without --force), the folder is a file or
+        matplotlib is missing; nothing is written."""
+        from radarcli.compare.plots import check_plot
 
-        require_matplotlib()
+        check_plot(paths, force=self.force)
 
 
 def _study(
@@ -310,7 +311,9 @@ def _study(
     import json
 
     if plot is not None:
-        plot.check()
+        from radarcli.compare.plots import study_path
+
+        plot.check([study_path(study, plot.folder, plot.fmt)])
     if study == "detection":
         text, obj, result = run_detection_study(opts, pipelines)
     else:
@@ -352,8 +355,10 @@ def _compare(
         gate = Gate(*gate_m_deg)
     except ConfigError as err:
         raise UsageError(f"--gate-range-m/--gate-azimuth-deg: {err}") from None
-    if plot is not None:
-        plot.check()  # before the recording is processed
+    if plot is not None:  # before the recording is processed
+        from radarcli.compare.plots import comparison_paths, tracking
+
+        plot.check(comparison_paths(recording, plot.folder, plot.fmt, tracks=tracking(configs)))
     with progress(recording.name) as on_cycle:
         result = compare_recording(
             recording,

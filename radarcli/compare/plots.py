@@ -7,6 +7,7 @@ with units and a legend.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -16,20 +17,58 @@ from radarcli.compare.detection_study import PD_REFERENCE, DetectionStudy
 from radarcli.compare.run import Comparison, PlotSnapshot
 from radarcli.compare.studies import SnapshotStudy, SnrStudy, StudyConfig
 from radarcli.errors import UsageError
+from radarcli.figures import check_figures as _check_figures
 from radarcli.figures import check_format
 from radarcli.figures import figure as _figure
 from radarcli.figures import require_matplotlib as require_matplotlib
-from radarcli.figures import save as _save
+from radarcli.figures import save_all as _save_all
+from radarcli.pipeline_config import PipelineConfig
 
 _FLOOR_DB = -40.0
 
 
-def _out_dir(out_dir: str | Path) -> Path:
+def _plot_dir(out_dir: str | Path) -> Path:
+    """The --plot folder, refused when it is a file (nothing is created)."""
     d = Path(out_dir)
     if d.exists() and not d.is_dir():
         raise UsageError(f"--plot {d}: exists and is not a directory")
-    d.mkdir(parents=True, exist_ok=True)
     return d
+
+
+def check_plot(paths: list[Path], *, force: bool) -> None:
+    """Refuse, before the work, figures this run cannot write: their folder is a file, one
+    exists (unless ``force``), matplotlib is missing. Every path is checked; nothing is written."""
+    for d in dict.fromkeys(p.parent for p in paths):
+        _plot_dir(d)
+    _check_figures(paths, force=force)
+
+
+def _write(figures: list[tuple[Any, Path]], force: bool) -> list[Path]:
+    """Create the folders, then write the figures all or none (every path checked first)."""
+    for d in dict.fromkeys(p.parent for _, p in figures):
+        _plot_dir(d).mkdir(parents=True, exist_ok=True)
+    return _save_all(figures, force)
+
+
+def comparison_paths(
+    recording: str | Path, out_dir: str | Path, fmt: str, *, tracks: bool
+) -> list[Path]:
+    """The figures :func:`plot_comparison` writes for ``recording``: ``<stem>_spectra``,
+    ``_image``, ``_tracks`` and, when ``tracks`` (a pipeline tracks), ``_fig8``."""
+    kinds = ("spectra", "image", "tracks", *(("fig8",) if tracks else ()))
+    stem, ext = Path(recording).stem, check_format(fmt)
+    return [Path(out_dir) / f"{stem}_{k}.{ext}" for k in kinds]
+
+
+def study_path(study: str, out_dir: str | Path, fmt: str) -> Path:
+    """The figure of ``--study snapshots|snr|detection``: ``study_<study>.FMT``."""
+    return Path(out_dir) / f"study_{study}.{check_format(fmt)}"
+
+
+def tracking(configs: Iterable[PipelineConfig]) -> bool:
+    """Whether a pipeline tracks (``tracker`` other than ``"none"``): a comparison of them has
+    a ``_fig8`` figure."""
+    return any(cfg.tracking.tracker != "none" for cfg in configs)
 
 
 def spectrum_bin(s: PlotSnapshot, range_resolution_m: float) -> int:
@@ -56,7 +95,7 @@ def _where(c: Comparison) -> str:
     return f"{Path(c.recording).name}, cycle {s.index} (t = {s.time_s:.2f} s)"
 
 
-def plot_spectra(c: Comparison, path: Path, *, force: bool = False) -> Path:
+def _spectra_figure(c: Comparison) -> Any:
     """Every pipeline's spectrum at one range bin and cycle, true directions marked (Fig. 5, 7)."""
     s = c.snapshot
     if s is None or not s.image_db:
@@ -86,10 +125,10 @@ def plot_spectra(c: Comparison, path: Path, *, force: bool = False) -> Path:
     ax.set_title(f"Spectra at range {s.range_m[b]:.1f} m: {_where(c)}", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)  # beside the curves
-    return _save(fig, path, force)
+    return fig
 
 
-def plot_images(c: Comparison, path: Path, *, force: bool = False) -> Path:
+def _images_figure(c: Comparison) -> Any:
     """The radar image, range against azimuth, of every pipeline (Fig. 6)."""
     s = c.snapshot
     if s is None or not s.image_db:
@@ -131,7 +170,7 @@ def plot_images(c: Comparison, path: Path, *, force: bool = False) -> Path:
     axes[0].set_ylabel("range (m)")
     fig.colorbar(mesh, ax=list(axes), label="spectrum relative to image peak (dB)")
     fig.suptitle(f"Radar image: {_where(c)}", fontsize=10)
-    return _save(fig, path, force)
+    return fig
 
 
 def _frame_truth(ax: Any, c: Comparison) -> None:
@@ -143,7 +182,7 @@ def _frame_truth(ax: Any, c: Comparison) -> None:
         ax.set_ylim(max(0.0, float(xs.min()) - 15.0), float(xs.max()) + 15.0)
 
 
-def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
+def _tracks_figure(c: Comparison) -> Any:
     """Target positions over the recording, distance against lateral position (Fig. 8)."""
     fig = _figure(3.4 * len(c.runs) + 1.4, 4.8)
     axes = fig.subplots(1, len(c.runs), squeeze=False, sharey=True, sharex=True)[0]
@@ -186,10 +225,10 @@ def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
         f"Targets over {Path(c.recording).name}: {c.cycles} cycles, t = {t0:.2f}..{t1:.2f} s",
         fontsize=10,
     )
-    return _save(fig, path, force)
+    return fig
 
 
-def plot_track_ids(c: Comparison, path: Path, *, force: bool = False) -> Path:
+def _track_ids_figure(c: Comparison) -> Any:
     """The paper's Fig. 8 as tracks: distance against lateral position, one panel per
     pipeline, each confirmed track in its own colour with its id at its first point, the
     truth beside them (grey dashed); time as markers every second on every line
@@ -227,7 +266,7 @@ def plot_track_ids(c: Comparison, path: Path, *, force: bool = False) -> Path:
         "(dots every second; truth grey, labelled in s)",
         fontsize=10,
     )
-    return _save(fig, path, force)
+    return fig
 
 
 def _truth_seconds(ax: Any, c: Comparison, t0: float) -> None:
@@ -249,21 +288,39 @@ def plot_comparison(
     c: Comparison, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
 ) -> list[Path]:
     """Write ``<stem>_spectra.FMT``, ``<stem>_image.FMT``, ``<stem>_tracks.FMT`` (targets over
-    time) and, when a pipeline tracks, ``<stem>_fig8.FMT`` (the tracks); return them."""
-    check_format(fmt)
-    d = _out_dir(out_dir)
-    stem = Path(c.recording).stem
-    require_matplotlib()  # fail before any file is written
-    return [
-        plot_spectra(c, d / f"{stem}_spectra.{fmt}", force=force),
-        plot_images(c, d / f"{stem}_image.{fmt}", force=force),
-        plot_tracks(c, d / f"{stem}_tracks.{fmt}", force=force),
-        *([plot_track_ids(c, d / f"{stem}_fig8.{fmt}", force=force)] if _has_tracks(c) else []),
-    ]
+    time) and, when a pipeline tracks, ``<stem>_fig8.FMT`` (the tracks); return them.
+
+    All or none: every path is checked before any figure is drawn, and the
+    figures appear only when all are written.
+    """
+    paths = comparison_paths(c.recording, out_dir, fmt, tracks=_has_tracks(c))
+    check_plot(paths, force=force)
+    draw = (_spectra_figure, _images_figure, _tracks_figure, _track_ids_figure)[: len(paths)]
+    return _write([(d(c), p) for d, p in zip(draw, paths, strict=True)], force)
+
+
+def plot_spectra(c: Comparison, path: Path, *, force: bool = False) -> Path:
+    """Write the spectra figure (:func:`_spectra_figure`) to ``path``."""
+    return _write([(_spectra_figure(c), path)], force)[0]
+
+
+def plot_images(c: Comparison, path: Path, *, force: bool = False) -> Path:
+    """Write the radar image figure (:func:`_images_figure`) to ``path``."""
+    return _write([(_images_figure(c), path)], force)[0]
+
+
+def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
+    """Write the targets-over-time figure (:func:`_tracks_figure`) to ``path``."""
+    return _write([(_tracks_figure(c), path)], force)[0]
+
+
+def plot_track_ids(c: Comparison, path: Path, *, force: bool = False) -> Path:
+    """Write the tracks figure (:func:`_track_ids_figure`) to ``path``."""
+    return _write([(_track_ids_figure(c), path)], force)[0]
 
 
 def _has_tracks(c: Comparison) -> bool:
-    return any(r.tracks is not None and r.config.tracking.tracker != "none" for r in c.runs)
+    return tracking(r.config for r in c.runs if r.tracks is not None)
 
 
 def _angles(cfg: StudyConfig) -> str:
@@ -294,7 +351,8 @@ def plot_snapshot_study(
     s: SnapshotStudy, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
 ) -> Path:
     """Resolution probability against N (conventional) with the proposed method at N = 3."""
-    d = _out_dir(out_dir)
+    path = study_path("snapshots", out_dir, fmt)
+    check_plot([path], force=force)  # before the figure is drawn
     cfg = s.config
     fig = _figure(6.5, 4.2)
     ax = fig.add_subplot()
@@ -319,14 +377,15 @@ def plot_snapshot_study(
         f"{cfg.snr_db:g} dB, {cfg.trials} trials",
         ylim=(-0.02, 1.05),
     )
-    return _save(fig, d / f"study_snapshots.{check_format(fmt)}", force)
+    return _write([(fig, path)], force)[0]
 
 
 def plot_snr_study(
     s: SnrStudy, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
 ) -> Path:
     """Azimuth RMSE against SNR of each method, with its Cramér-Rao bound dashed."""
-    d = _out_dir(out_dir)
+    path = study_path("snr", out_dir, fmt)
+    check_plot([path], force=force)  # before the figure is drawn
     cfg = s.config
     fig = _figure(6.5, 4.2)
     ax = fig.add_subplot()
@@ -344,14 +403,15 @@ def plot_snr_study(
         grid="both",
         legend=("lower left", 8),
     )
-    return _save(fig, d / f"study_snr.{check_format(fmt)}", force)
+    return _write([(fig, path)], force)[0]
 
 
 def plot_detection_study(
     s: DetectionStudy, out_dir: str | Path, *, force: bool = False, fmt: str = "png"
 ) -> Path:
     """Pd against per-element SNR: the pipeline (points, +-1 standard error), the ideal (dashed)."""
-    d = _out_dir(out_dir)
+    path = study_path("detection", out_dir, fmt)
+    check_plot([path], force=force)  # before the figure is drawn
     fig = _figure(6.5, 4.2)
     ax = fig.add_subplot()
     for k, c in enumerate(s.curves):
@@ -379,4 +439,4 @@ def plot_detection_study(
         ylim=(-0.02, 1.02),
         legend=("lower right", 7),
     )
-    return _save(fig, d / f"study_detection.{check_format(fmt)}", force)
+    return _write([(fig, path)], force)[0]

@@ -198,3 +198,83 @@ def test_plot_without_matplotlib(
     r = _run("compare", str(side_by_side), "--plot", str(tmp_path / "f"))
     assert r.exit_code == 1
     assert "pip install 'radarcli[plot]'" in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def _state(folder: Path) -> dict[str, tuple[int, bytes]]:
+    """Every file in ``folder``: its mtime (ns) and bytes."""
+    return {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in sorted(folder.iterdir())}
+
+
+def test_plot_existing_figure_is_refused_before_the_work(
+    side_by_side: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "figs"
+    assert _run("compare", str(side_by_side), "--plot", str(out)).exit_code == 0
+    (out / "side-by-side_spectra.png").unlink()
+    before = _state(out)
+    r = _run("compare", str(side_by_side), "--plot", str(out))
+    assert r.exit_code == 2 and r.stdout == ""  # no table: refused before the comparison ran
+    assert r.output.strip() == (
+        f"radarcli: error: {out / 'side-by-side_image.png'}: output exists "
+        "(use --force to overwrite)"
+    )
+    assert _state(out) == before  # the absent figure is still absent, the others untouched
+    r = _run("compare", str(side_by_side), "--plot", str(out), "--force")
+    assert r.exit_code == 0 and len(_state(out)) == 4
+
+
+def test_study_plot_existing_figure_is_refused_before_the_work(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from radarcli.compare import studies
+
+    def not_run(*args: Any, **kwargs: Any) -> Any:
+        pytest.fail("the study ran although its figure exists")
+
+    monkeypatch.setattr(studies, "snr_study", not_run)
+    (tmp_path / "study_snr.png").write_bytes(b"old")
+    before = _state(tmp_path)
+    r = _run("compare", "--study", "snr", "--trials", "5", "--cycles", "2", "--plot", str(tmp_path))
+    assert r.exit_code == 2 and r.stdout == "" and "study_snr.png: output exists" in r.output
+    assert _state(tmp_path) == before
+
+
+def test_plot_figure_appearing_during_the_work_writes_none(
+    side_by_side: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from radarcli.compare import run
+
+    out = tmp_path / "figs"
+    compare_recording = run.compare_recording
+
+    def racing(*args: Any, **kwargs: Any) -> Any:
+        result = compare_recording(*args, **kwargs)
+        out.mkdir()
+        (out / "side-by-side_fig8.png").write_bytes(b"another run's")  # the last one written
+        return result
+
+    monkeypatch.setattr(run, "compare_recording", racing)
+    r = _run("compare", str(side_by_side), "--plot", str(out))
+    assert r.exit_code == 2 and r.stdout == "" and "side-by-side_fig8.png" in r.output
+    assert [p.name for p in out.iterdir()] == ["side-by-side_fig8.png"]
+    assert (out / "side-by-side_fig8.png").read_bytes() == b"another run's"
+
+
+def test_plot_failing_figure_writes_none(
+    side_by_side: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from matplotlib.figure import Figure
+
+    savefig, calls = Figure.savefig, []
+
+    def third_fails(self: Any, *args: Any, **kwargs: Any) -> Any:
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("drawing failed")
+        return savefig(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", third_fails)
+    out = tmp_path / "figs"
+    with pytest.raises(RuntimeError, match="drawing failed"):
+        _run("compare", str(side_by_side), "--plot", str(out))
+    assert not out.exists() or not list(out.iterdir())  # no figure, no temporary
