@@ -299,26 +299,6 @@ def plot_comparison(
     return _write([(d(c), p) for d, p in zip(draw, paths, strict=True)], force)
 
 
-def plot_spectra(c: Comparison, path: Path, *, force: bool = False) -> Path:
-    """Write the spectra figure (:func:`_spectra_figure`) to ``path``."""
-    return _write([(_spectra_figure(c), path)], force)[0]
-
-
-def plot_images(c: Comparison, path: Path, *, force: bool = False) -> Path:
-    """Write the radar image figure (:func:`_images_figure`) to ``path``."""
-    return _write([(_images_figure(c), path)], force)[0]
-
-
-def plot_tracks(c: Comparison, path: Path, *, force: bool = False) -> Path:
-    """Write the targets-over-time figure (:func:`_tracks_figure`) to ``path``."""
-    return _write([(_tracks_figure(c), path)], force)[0]
-
-
-def plot_track_ids(c: Comparison, path: Path, *, force: bool = False) -> Path:
-    """Write the tracks figure (:func:`_track_ids_figure`) to ``path``."""
-    return _write([(_track_ids_figure(c), path)], force)[0]
-
-
 def _has_tracks(c: Comparison) -> bool:
     return tracking(r.config for r in c.runs if r.tracks is not None)
 
