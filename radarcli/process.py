@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from radarcli.errors import RadarcliError, UsageError, with_context
+from radarcli.errors import RadarcliError, RecordingError, UsageError, with_context
 from radarcli.options import OutputKind
 from radarcli.pipeline import Pipeline, PipelineState
 from radarcli.pipeline_config import PipelineConfig
@@ -193,6 +193,12 @@ def _warn_zero_filled(path: str | Path, metadata: dict[str, str]) -> None:
         )
 
 
+def _no_cycles(path: str | Path) -> RecordingError:
+    from radarcli.io.mcap_codec import ADC_TOPIC
+
+    return RecordingError(f"{path}: holds no radar cycles ({ADC_TOPIC} has no readable message)")
+
+
 def process_recording(
     input_path: str | Path,
     output_path: str | Path,
@@ -218,6 +224,11 @@ def process_recording(
     image_db_range : (low, high) dB of the MCAP output's colour image and grid
         (:class:`radarcli.io.foxglove_image.ColourScale`; None: its default). HDF5 keeps
         the float image and ignores it.
+
+    Raises
+    ------
+    RecordingError
+        Among others: the recording holds no radar cycles (nothing is written).
     """
     from radarcli import interrupts
     from radarcli.io.atomic import check_not_input
@@ -227,6 +238,8 @@ def process_recording(
     check_not_input(output_path, [input_path])
     t0 = time.perf_counter()
     with open_recording(input_path, strict=strict) as rec:
+        if rec.recovered_cycles == 0:  # an output of no cycles is one info and plot refuse
+            raise _no_cycles(input_path)
         _warn_zero_filled(input_path, rec.metadata)
         try:
             pipeline = Pipeline(rec.config, config, image=image)
@@ -256,6 +269,8 @@ def process_recording(
                     n_targets += len(result.targets)
                     if on_cycle is not None:
                         on_cycle(n_cycles, rec.num_cycles)
+            if n_cycles == 0:  # every chunk skipped as unreadable: the output is discarded
+                raise _no_cycles(input_path)
         truncated = rec.num_cycles is None
     return ProcessSummary(
         input=str(input_path),

@@ -195,6 +195,11 @@ class ArraySource:
             self._h5 = None
 
     @property
+    def stored_shape(self) -> tuple[int, ...]:
+        """The array's shape as stored, in the order of ``options.axes``."""
+        return tuple(int(n) for n in self._data.shape)
+
+    @property
     def shape(self) -> tuple[int, int, int, int]:
         """``(frames, chirps, channels, samples)``."""
         dims = dict(zip(self.options.axis_list, self._data.shape, strict=True))
@@ -214,7 +219,14 @@ class ArraySource:
         return bool(np.issubdtype(base, np.integer))
 
     def frames(self) -> Iterator[np.ndarray]:
-        """Yield frames ``(chirps, channels, samples)``: complex128 or float64, stored units."""
+        """Yield frames ``(chirps, channels, samples)``: complex128 or float64, stored units.
+
+        Raises
+        ------
+        CaptureError
+            A frame cannot be read, or holds a NaN or infinity (named by its frame and
+            its first such index in the file's own axis order).
+        """
         axes = self.options.axis_list
         order = [axes.index(a) for a in ("frame", "chirp", "channel", "sample") if a in axes]
         frame_axis = axes.index("frame") if "frame" in axes else None
@@ -226,9 +238,31 @@ class ArraySource:
                 raw = np.asarray(self._data[tuple(index)])
             except OSError as err:  # HDF5 read error (missing filter, damaged file)
                 raise CaptureError(f"{self.path}: cannot read frame {f}: {err}") from None
+            self._check_finite(raw, f, frame_axis)
             rest = [a for a in order if a != frame_axis]
             remap = [sorted(rest).index(a) for a in rest]
             yield self._values(np.transpose(raw, remap))
+
+    def _check_finite(self, raw: np.ndarray, frame: int, frame_axis: int | None) -> None:
+        """CaptureError naming ``frame`` and the first NaN or infinity in it, if any."""
+        parts = [raw[n] for n in raw.dtype.names] if raw.dtype.names else [raw]
+        bad: np.ndarray | None = None
+        for part in parts:
+            if np.issubdtype(part.dtype, np.integer):
+                continue  # integers are always finite
+            nonfinite = ~np.isfinite(part)
+            bad = nonfinite if bad is None else bad | nonfinite
+        if bad is None or not bad.any():
+            return
+        where = [int(i) for i in np.unravel_index(int(np.argmax(bad)), bad.shape)]
+        value = raw[tuple(where)]
+        if frame_axis is not None:
+            where.insert(frame_axis, frame)
+        index = ", ".join(map(str, where))
+        raise CaptureError(
+            f"{self.path}: frame {frame}: sample [{index}] ({','.join(self.options.axis_list)}) "
+            f"is {value}; samples must be finite (no NaN or infinity)"
+        )
 
     def _values(self, raw: np.ndarray) -> np.ndarray:
         if raw.dtype.names:

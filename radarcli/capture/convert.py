@@ -269,7 +269,8 @@ def record_capture(
         outside 1..65535.
     CaptureError
         The sources or configuration cannot be converted (exit code 1):
-        malformed configuration, data that does not fit it, no DCA1000 packets,
+        malformed configuration, data that does not fit it (less than one frame,
+        an array of 0 frames), no DCA1000 packets, a NaN or infinity in an array,
         ADC clipping with ``strict``. Nothing is written in either case.
 
     Warns
@@ -537,7 +538,8 @@ def _record_array(
 
 
 def _check_array_fits(src: ArraySource, config: RadarConfig, source: Path, cfg_path: Path) -> None:
-    """CaptureError unless the array's frames, sample kind and units fit the radar TOML."""
+    """CaptureError unless the array's frames (at least one), sample kind and units fit the
+    radar TOML."""
     _, chirps, channels, samples = src.shape
     want = (config.chirps_per_cycle, config.num_channels, config.samples_per_chirp)
     if (chirps, channels, samples) != want:
@@ -545,6 +547,11 @@ def _check_array_fits(src: ArraySource, config: RadarConfig, source: Path, cfg_p
             f"{source}: frames of (chirp, channel, sample) = {(chirps, channels, samples)} "
             f"do not match {cfg_path} (chirps_per_cycle, num_channels, samples_per_chirp) "
             f"= {want}"
+        )
+    if src.shape[0] == 0:
+        raise CaptureError(
+            f"{source}: array of shape {src.stored_shape} ({','.join(src.options.axis_list)}) "
+            "has 0 frames (axis 'frame' of length 0), less than one frame"
         )
     if src.is_complex != (config.adc_kind == "complex"):
         raise CaptureError(

@@ -445,6 +445,128 @@ def test_toml_that_is_not_utf8_is_one_line_error(tmp_path: Path) -> None:
     assert f"{toml}: not a TOML file: byte 0 is not UTF-8" in _one_line_error(stderr)
 
 
+_ARRAY_TOML = "samples_per_chirp = 16\nchirps_per_cycle = 3\nnum_channels = 4\n"
+
+
+def _array_case(tmp_path: Path, name: str, data: object, dataset: str = "adc") -> Path:
+    """Save ``data`` as ``name`` (.npy, or an HDF5 dataset ``dataset``)."""
+    import h5py
+    import numpy as np
+
+    path = tmp_path / name
+    if path.suffix == ".npy":
+        np.save(path, data)
+    else:
+        with h5py.File(path, "w") as fh:
+            fh[dataset] = data
+    return path
+
+
+@pytest.mark.parametrize(
+    ("name", "axes", "shape"),
+    [
+        ("zero.npy", "frame,chirp,channel,sample", (0, 3, 4, 16)),
+        ("zero_inner.npy", "chirp,sample,frame,channel", (3, 16, 0, 4)),
+        ("zero.h5", "frame,chirp,channel,sample", (0, 3, 4, 16)),
+    ],
+)
+def test_array_with_no_frames_is_refused_like_a_short_raw_capture(
+    tmp_path: Path, name: str, axes: str, shape: tuple[int, ...]
+) -> None:
+    """An array of 0 frames is "less than one frame", as for a .bin: a data error (exit 1,
+    CaptureError), naming the array, its shape and the frame axis; nothing written (it was
+    a 0-cycle recording that ``process`` turned into an output ``info`` and ``plot`` refuse)."""
+    import numpy as np
+
+    src = _array_case(tmp_path, name, np.zeros(shape, np.complex64))
+    toml = tmp_path / "radar.toml"
+    toml.write_text(_ARRAY_TOML)
+    out = tmp_path / "o.mcap"
+    args = ["record", str(src), "--config", str(toml), "-o", str(out), "--axes", axes]
+    code, stdout, stderr = _run(*args)
+    assert code == 1, stderr
+    assert _one_line_error(stderr) == (
+        f"radarcli: error: {src}: array of shape {shape} ({axes}) has 0 frames "
+        "(axis 'frame' of length 0), less than one frame"
+    )
+    assert stdout == ""
+    assert list(tmp_path.glob("*.mcap*")) == []
+    from radarcli.capture.arrays import ArrayOptions
+
+    with pytest.raises(CaptureError, match="less than one frame"):
+        record_capture([src], out, config_path=toml, array_options=ArrayOptions(axes=axes))
+    assert list(tmp_path.glob("*.mcap*")) == []
+
+
+def _nonfinite_case(tmp_path: Path, case: str) -> tuple[Path, list[str], str]:
+    """An array with a NaN or infinity: its path, extra options, the expected message tail."""
+    import numpy as np
+
+    data = np.zeros((3, 3, 4, 16), np.complex64)  # frame, chirp, channel, sample
+    if case == "nan-frame-0":
+        data[0, 1, 2, 3] = np.nan
+        return (
+            _array_case(tmp_path, "nan.npy", data),
+            [],
+            "frame 0: sample [0, 1, 2, 3] (frame,chirp,channel,sample) is (nan+0j)",
+        )
+    if case == "inf-frame-2-other-axes":
+        data[2, 0, 3, 5] = complex(0, np.inf)
+        return (
+            _array_case(tmp_path, "inf.npy", data.transpose(1, 3, 0, 2)),
+            ["--axes", "chirp,sample,frame,channel"],
+            "frame 2: sample [0, 5, 2, 3] (chirp,sample,frame,channel) is infj",
+        )
+    if case == "real-float":
+        real = np.zeros((3, 3, 4, 16), np.float32)
+        real[1, 2, 0, 15] = -np.inf
+        return (
+            _array_case(tmp_path, "real.npy", real),
+            [],
+            "frame 1: sample [1, 2, 0, 15] (frame,chirp,channel,sample) is -inf",
+        )
+    if case == "codes":
+        data[1, 0, 0, 0] = np.nan  # used to say "not 16-bit integer codes (use --units volts?)"
+        return (
+            _array_case(tmp_path, "codes.npy", data),
+            ["--units", "codes"],
+            "frame 1: sample [1, 0, 0, 0] (frame,chirp,channel,sample) is (nan+0j)",
+        )
+    assert case == "hdf5-compound"
+    compound = np.zeros((3, 3, 4, 16), [("r", "<f4"), ("i", "<f4")])
+    compound["i"][0, 2, 1, 7] = np.nan
+    return (
+        _array_case(tmp_path, "compound.h5", compound),
+        [],
+        "frame 0: sample [0, 2, 1, 7] (frame,chirp,channel,sample) is nanj",  # h5py: complex
+    )
+
+
+@pytest.mark.parametrize(
+    "case", ["nan-frame-0", "inf-frame-2-other-axes", "real-float", "codes", "hdf5-compound"]
+)
+def test_array_with_nan_or_infinity_names_the_input_and_the_sample(
+    tmp_path: Path, case: str
+) -> None:
+    """A NaN or infinity is the source's fault: the message names the array file, the frame
+    and the first bad index in the file's own axis order, not the output (it used to say
+    "o.mcap: /radar/adc cycle 0: samples contain NaN or infinity"); nothing written, even
+    when earlier frames were fine."""
+    src, extra, expect = _nonfinite_case(tmp_path, case)
+    toml = tmp_path / "radar.toml"
+    real = case == "real-float"
+    toml.write_text(_ARRAY_TOML + ('adc_kind = "real"\n' if real else ""))
+    out = tmp_path / "o.mcap"
+    code, stdout, stderr = _run("record", str(src), "--config", str(toml), "-o", str(out), *extra)
+    assert code == 1, stderr
+    assert _one_line_error(stderr) == (
+        f"radarcli: error: {src}: {expect}; samples must be finite (no NaN or infinity)"
+    )
+    assert str(out) not in stderr
+    assert stdout == ""
+    assert list(tmp_path.glob("*.mcap*")) == []
+
+
 # The 365-byte TI .cfg of issue 12: chirp range 1e7 (29 s and 3.2 GB before a clean
 # error) or 1e8 (still running after 60 s). The indices are checked before expanding.
 _HUGE_CHIRP_CFG = """\

@@ -314,3 +314,48 @@ def test_output_appearing_during_the_run_is_not_replaced(
     assert code == 0, err
     assert out.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n"  # --force replaces what appeared
     assert [p.name for p in tmp_path.iterdir()] == ["out.h5"]
+
+
+def _empty_recording(path: Path) -> Path:
+    """A recording with its configuration and no cycle (as another tool might write)."""
+    from radarcli.io.recording import RecordingWriter
+    from radarcli.radar import RadarConfig
+
+    with RecordingWriter(path, RadarConfig()):
+        pass
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".mcap", ".h5"])
+def test_recording_with_no_cycles_is_refused(tmp_path: Path, suffix: str) -> None:
+    """0 cycles used to give exit 0 and an output that ``info`` (MCAP) or ``plot`` refuse:
+    one line naming the input, exit 1 (a data error, as other unusable recordings), nothing
+    written."""
+    rec = _empty_recording(tmp_path / "empty.mcap")
+    out = tmp_path / f"out{suffix}"
+    code, stdout, err = run("process", str(rec), "-o", str(out))
+    assert code == 1, err
+    assert err.strip().splitlines() == [
+        f"radarcli: error: {rec}: holds no radar cycles (/radar/adc has no readable message)"
+    ]
+    assert stdout == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.mcap"]
+
+
+def test_recording_whose_cycles_all_prove_unreadable_leaves_no_output(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Cycles counted at open but none yielded (every chunk skipped as damaged): the same
+    error, raised inside the writer, so the partial output is discarded."""
+    from radarcli.errors import RecordingError
+    from radarcli.io.recording import Recording
+    from radarcli.pipeline_config import PipelineConfig
+    from radarcli.process import process_recording
+
+    rec = tmp_path / "rec.mcap"
+    simulate_to_file(load_scenario("two-sources"), rec, cycles=2, seed=1)
+    monkeypatch.setattr(Recording, "cycles", lambda self, **kw: iter(()))
+    for suffix in (".mcap", ".h5"):
+        with pytest.raises(RecordingError, match="holds no radar cycles"):
+            process_recording(rec, tmp_path / f"out{suffix}", PipelineConfig())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rec.mcap"]
