@@ -154,7 +154,12 @@ def _wrote(paths: list[Path]) -> None:
     show_default=True,
     help="Matching gate in azimuth (deg).",
 )
-@click.option("--strict", is_flag=True, help="A truncated recording is an error, not a warning.")
+@click.option(
+    "--strict",
+    is_flag=True,
+    help="A damaged recording (truncated, a corrupt chunk, a malformed message) is an error, "
+    "not a warning.",
+)
 @click.option(
     "--study",
     type=click.Choice(["snapshots", "snr", "detection"]),

@@ -186,7 +186,12 @@ def _db_range(
     help="Output kind when -o is a directory (several inputs).",
 )
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
-@click.option("--strict", is_flag=True, help="A truncated recording is an error, not a warning.")
+@click.option(
+    "--strict",
+    is_flag=True,
+    help="A damaged recording (truncated, a corrupt chunk, a malformed message) is an error, "
+    "not a warning.",
+)
 @click.option(
     "--show-config", is_flag=True, help="Print the resolved pipeline configuration (JSON)."
 )
