@@ -390,6 +390,23 @@ def _pool_task(item: BatchItem, options: BatchOptions) -> BatchResult:
     return result
 
 
+def check_dask_scheduler(scheduler: str | None) -> None:
+    """Refuse a ``--dask-scheduler`` that is no address (or ``local``), or Dask missing
+    (UsageError, before any work); whether the scheduler answers is known only later."""
+    if scheduler is None:
+        return
+    if scheduler != "local" and not scheduler.startswith(
+        ("tcp://", "tls://", "inproc://", "ucx://")
+    ):
+        raise UsageError(f"--dask-scheduler {scheduler!r}: give tcp://HOST:PORT or 'local'")
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise UsageError(
+            "--dask-scheduler needs Dask distributed: pip install 'radarcli[dask]'"
+        ) from None
+
+
 def _run_dask(
     items: Sequence[BatchItem],
     todo: Sequence[int],
@@ -399,12 +416,9 @@ def _run_dask(
     results: dict[int, BatchResult],
     on_result: Callable[[BatchResult], None] | None,
 ) -> None:
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise UsageError(
-            "--dask-scheduler needs Dask distributed: pip install 'radarcli[dask]'"
-        ) from None
+    check_dask_scheduler(scheduler)
+    from distributed import Client, LocalCluster, as_completed
+
     cluster: Any = None
     try:
         if scheduler == "local":
@@ -421,8 +435,6 @@ def _run_dask(
             )
             client = Client(cluster)
         else:
-            if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-                raise UsageError(f"--dask-scheduler {scheduler!r}: give tcp://HOST:PORT or 'local'")
             try:
                 client = Client(scheduler, timeout=30)
             except (OSError, TimeoutError) as err:

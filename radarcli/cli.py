@@ -8,15 +8,18 @@ the traceback instead.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import sys
 import warnings
+from collections.abc import Iterator
 from typing import Any
 
 import click
 
 from radarcli import __version__, interrupts
-from radarcli.errors import RadarcliError, describe_os_error
+from radarcli.errors import STDOUT, RadarcliError, describe_os_error
 from radarcli.interrupts import Interrupted
 
 # One BLAS/OpenMP thread per process, set before numpy is first imported (the
@@ -33,7 +36,8 @@ class _Group(click.Group):
     """Click group that reports errors as one line on stderr with an exit code.
 
     - the package's errors (:class:`RadarcliError`): their message, their code;
-    - file-system errors (permission, disk full, ...): the path and reason, exit 1;
+    - file-system errors (permission, disk full, ...): the path and reason, exit 1
+      ("cannot write to standard output" for stdout, see :func:`_named_stdout`);
     - MemoryError (a size no check caught): "out of memory" and the reason, exit 1;
     - click's own usage errors: one line, exit 2 (not click's four-line form);
     - SIGINT/SIGTERM/SIGHUP: "interrupted", exit 128 + signal (130 for Ctrl-C).
@@ -78,7 +82,8 @@ class _Group(click.Group):
                 # UserWarnings meant for the person at the terminal: one line each.
                 warnings.showwarning = _showwarning
                 warnings.filterwarnings("always", category=UserWarning)
-                return super().invoke(ctx)
+                with _named_stdout():
+                    return super().invoke(ctx)
         except RadarcliError as err:
             if debug():
                 raise
@@ -103,6 +108,62 @@ class _Group(click.Group):
         except KeyboardInterrupt:
             click.echo("radarcli: interrupted", err=True)
             ctx.exit(130)
+
+
+class _Stdout(io.TextIOWrapper):
+    """Standard output whose write errors name it (``filename`` :data:`STDOUT`).
+
+    An error writing a stream has no file name; this one's says it was stdout
+    (``radarcli info x.mcap > /dev/full``). Never closes the stream it writes to.
+    """
+
+    def write(self, s: str) -> int:
+        try:
+            return super().write(s)
+        except OSError as err:
+            err.filename = err.filename or STDOUT
+            raise
+
+    def flush(self) -> None:
+        try:
+            super().flush()
+        except OSError as err:
+            err.filename = err.filename or STDOUT
+            raise
+
+    def close(self) -> None:  # also what the finalizer calls: sys.__stdout__ stays open
+        with contextlib.suppress(OSError, ValueError):
+            super().flush()
+
+
+@contextlib.contextmanager
+def _named_stdout() -> Iterator[None]:
+    """While a command runs, ``sys.stdout`` is a :class:`_Stdout` on the same buffer.
+
+    Only the process's own stdout is replaced (not a test's captured one); its
+    last flush is inside, so a failure there is reported like any other.
+    """
+    out = sys.stdout
+    if out is not sys.__stdout__ or type(out) is not io.TextIOWrapper:
+        yield
+        return
+    out.flush()
+    wrapper = _Stdout(
+        out.buffer,
+        encoding=out.encoding,
+        errors=out.errors,
+        newline=None if os.name == "nt" else "\n",
+        line_buffering=out.line_buffering,
+        write_through=out.write_through,
+    )
+    sys.stdout = wrapper
+    try:
+        yield
+        wrapper.flush()
+    finally:
+        sys.stdout = out
+        with contextlib.suppress(OSError, ValueError):
+            wrapper.detach()
 
 
 def _showwarning(

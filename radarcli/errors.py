@@ -67,6 +67,9 @@ class CaptureError(RadarcliError):
 
 E = TypeVar("E", bound=BaseException)
 
+#: ``filename`` the CLI gives an error writing standard output (see ``radarcli.cli``)
+STDOUT = "<stdout>"
+
 
 def with_context(err: E, context: str) -> E:
     """``err`` itself with ``context: `` before its message (``raise with_context(err, path)``).
@@ -83,11 +86,14 @@ def describe_os_error(err: OSError, path: object = None) -> str:
 
     A temporary output file (``.NAME.PID@HOST.XXXX.part``, see :mod:`radarcli.io.atomic`)
     is named by its directory, which is what the user gave; an error without a file
-    name is named by ``path`` (the file being worked on) when given.
+    name is named by ``path`` (the file being worked on) when given; one writing
+    standard output (``filename`` :data:`STDOUT`) says so.
     """
     import os
 
     name = err.filename or path
+    if name == STDOUT:
+        return f"cannot write to standard output: {os_error_reason(err)}"
     if isinstance(name, str):
         base = os.path.basename(name)
         if base.startswith(".") and base.endswith(".part"):

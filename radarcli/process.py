@@ -66,14 +66,15 @@ def common_root(paths: list[str]) -> Path:
     return Path(os.path.commonpath([os.path.dirname(os.path.abspath(p)) for p in paths]))
 
 
-def output_directory(output: Path) -> Path:
-    """``-o DIR`` for several inputs: an existing directory, or one created (``mkdir DIR``).
+def check_output_directory(output: Path) -> None:
+    """``-o DIR`` for several inputs: an existing directory, or one that ``mkdir DIR`` can
+    create (UsageError otherwise); creates nothing.
 
-    Only the last component is created, as ``mkdir`` does: a missing parent is
+    Only the last component may be missing, as for ``mkdir``: a missing parent is
     more likely a typo than a wish for a new tree.
     """
     if output.is_dir():
-        return output
+        return
     if output.exists():
         raise UsageError(f"-o {output}: exists and is not a directory (several inputs)")
     if output.suffix.lower() in _SUFFIXES:
@@ -83,11 +84,6 @@ def output_directory(output: Path) -> Path:
     parent = output.parent if str(output.parent) else Path(".")
     if not parent.is_dir():
         raise UsageError(f"-o {output}: its parent folder {parent} does not exist")
-    try:
-        output.mkdir(exist_ok=True)
-    except OSError as err:
-        raise UsageError(f"-o {output}: cannot create the directory: {err.strerror}") from None
-    return output
 
 
 def run_pipeline(

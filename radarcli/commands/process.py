@@ -270,7 +270,13 @@ def command(
     """
     import json
 
-    from radarcli.batch import BatchOptions, default_jobs, read_list, run_batch
+    from radarcli.batch import (
+        BatchOptions,
+        check_dask_scheduler,
+        default_jobs,
+        read_list,
+        run_batch,
+    )
     from radarcli.errors import UsageError
 
     cfg = resolve_config(pipeline_spec, alpha, sources)
@@ -282,28 +288,39 @@ def command(
         if show_config:
             return
         raise UsageError("process: no INPUT recording given")
-    items = _plan_outputs(paths, output_arg, fmt, keep_tree)
+    items, folders = _plan_outputs(paths, output_arg, fmt, keep_tree)
     if report is not None and report != "-":
         read = [p for p in (pipeline_spec, from_list) if p is not None and Path(p).is_file()]
         check_report(report, items, read)
     db_range = _db_range(image_db_range, [it.output for it in items], not no_image)
+    check_dask_scheduler(dask_scheduler)
     options = BatchOptions(
         cfg, image=not no_image, force=force, strict=strict, image_db_range=db_range
     )
     single = len(items) == 1
-    with contextlib.ExitStack() as stack:
-        feedback = _Feedback(stack, items, _open_report(stack, report))
-        results = run_batch(
-            items,
-            options,
-            jobs=jobs,
-            skip_existing=skip_existing,
-            dask_scheduler=dask_scheduler,
-            on_result=feedback.on_result,
-            on_cycle=feedback.on_cycle if single else None,
-            reraise=bool(ctx.obj and ctx.obj.get("debug")),
-        )
-    _finish(ctx, results, len(items), time.perf_counter() - feedback.t0)
+    # Every usage check is above: only now are folders created. Those this run created
+    # and left empty (the report could not be opened, the scheduler did not answer,
+    # every input failed) are removed again; rmdir never removes a folder with content.
+    created: list[Path] = []
+    try:
+        _make_folders(folders, output_arg, created)
+        with contextlib.ExitStack() as stack:
+            feedback = _Feedback(stack, items, _open_report(stack, report))
+            results = run_batch(
+                items,
+                options,
+                jobs=jobs,
+                skip_existing=skip_existing,
+                dask_scheduler=dask_scheduler,
+                on_result=feedback.on_result,
+                on_cycle=feedback.on_cycle if single else None,
+                reraise=bool(ctx.obj and ctx.obj.get("debug")),
+            )
+        _finish(ctx, results, len(items), time.perf_counter() - feedback.t0)
+    finally:
+        for folder in reversed(created):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def _finish(ctx: click.Context, results: list[Any], inputs: int, seconds: float) -> None:
@@ -318,12 +335,15 @@ def _finish(ctx: click.Context, results: list[Any], inputs: int, seconds: float)
         ctx.exit(failed[0].exit_code if single else 1)
 
 
-def _plan_outputs(paths: list[str], output_arg: str | None, fmt: str, keep_tree: bool) -> list[Any]:
-    """The batch items: one output file for one input, else one per input in a directory
-    (created, with the folders below it for --keep-tree); refuses an output that is an input."""
+def _plan_outputs(
+    paths: list[str], output_arg: str | None, fmt: str, keep_tree: bool
+) -> tuple[list[Any], list[Path]]:
+    """The batch items: one output file for one input, else one per input in a directory;
+    and the folders to create (-o DIR, and those below it for --keep-tree). Creates nothing;
+    refuses an output that is an input."""
     from radarcli.batch import BatchItem
     from radarcli.errors import UsageError
-    from radarcli.process import output_directory, output_kind
+    from radarcli.process import check_output_directory, output_kind
 
     if output_arg is None:
         raise UsageError("process: -o/--output is required")
@@ -337,34 +357,108 @@ def _plan_outputs(paths: list[str], output_arg: str | None, fmt: str, keep_tree:
     else:
         items = _directory_items(paths, output, fmt, keep_tree)
     check_not_inputs(items)
-    if to_dir:
-        output_directory(output)
-        for it in items:  # --keep-tree: the folders below -o
-            Path(it.output).parent.mkdir(parents=True, exist_ok=True)
-    return items
+    if not to_dir:
+        return items, []
+    check_output_directory(output)
+    below = {Path(it.output).parent for it in items} - {output}  # --keep-tree
+    return items, [output, *sorted(below)]
 
 
-def _open_report(stack: contextlib.ExitStack, report: str | None) -> Any:
-    """The --report stream (stdout for '-', a file appended to, closed with ``stack``) or None."""
+def _make_folders(folders: list[Path], output_arg: str | None, created: list[Path]) -> None:
+    """Create ``folders`` (the first is -o, whose parent exists; then folders below it);
+    append those this call created to ``created``, parents first."""
     from radarcli.errors import UsageError
 
+    for folder in folders:
+        for path in [*reversed(folder.parents), folder]:
+            if path.is_dir():
+                continue
+            try:
+                path.mkdir()
+            except FileExistsError:  # another run, just now
+                continue
+            except OSError as err:
+                raise UsageError(
+                    f"-o {output_arg}: cannot create the directory {path}: {err.strerror}"
+                ) from None
+            created.append(path)
+
+
+def _open_report(stack: contextlib.ExitStack, report: str | None) -> _Report | None:
+    """The --report stream (stdout for '-', a file appended to, closed with ``stack``) or None."""
     if report is None:
         return None
-    if report == "-":
-        return sys.stdout
-    try:
-        # Appended: a resumed batch job keeps the lines of its earlier runs.
-        return stack.enter_context(open(report, "a", encoding="utf-8"))
-    except OSError as err:
-        raise UsageError(f"{report}: cannot write the --report file: {err.strerror}") from None
+    return stack.enter_context(_Report(report))
+
+
+class _Report:
+    """The --report lines: appended to a file (a resumed batch job keeps the lines of its
+    earlier runs), or written to stdout for '-'.
+
+    A line that cannot be written is taken back: the file is cut to its size before the
+    line, and removed when this run created it and it is empty again. The error names
+    the file; the terminal lines of the result were printed before.
+    """
+
+    def __init__(self, path: str) -> None:
+        from radarcli.errors import UsageError
+
+        self.path = path
+        self.file: Any = None
+        if path == "-":
+            self.file, self.created = sys.stdout, False
+            return
+        self.created = not os.path.lexists(path)
+        try:
+            self.file = open(path, "a", encoding="utf-8")
+        except OSError as err:
+            raise UsageError(f"{path}: cannot write the --report file: {err.strerror}") from None
+
+    def __enter__(self) -> _Report:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.file is not None and self.path != "-":
+            self.file.close()  # every line was flushed: nothing left to fail
+
+    def write(self, line: str) -> None:
+        """Write the line ``line`` (newline included) completely, or not at all."""
+        from radarcli.errors import OutputError, os_error_reason
+
+        if self.path == "-":  # an error names standard output (radarcli.cli)
+            self.file.write(line)
+            self.file.flush()
+            return
+        before = os.fstat(self.file.fileno()).st_size
+        try:
+            self.file.write(line)
+            self.file.flush()
+        except OSError as err:
+            self._take_back(before)
+            raise OutputError(
+                f"--report {self.path}: cannot write: {os_error_reason(err)}"
+            ) from None
+
+    def _take_back(self, size: int) -> None:
+        """Close the file, cut it to ``size`` (no partial line); remove it if new and empty."""
+        with contextlib.suppress(OSError):  # its last flush may fail again (and append again)
+            self.file.close()
+        self.file = None
+        with contextlib.suppress(OSError):
+            if os.path.isfile(self.path):  # not /dev/full: nothing to cut there
+                os.truncate(self.path, size)
+                if self.created and size == 0:
+                    os.unlink(self.path)
 
 
 class _Feedback:
     """What a batch shows while it runs: a cycle bar (one input) or a file bar (several),
     one line per result on stderr, the --report lines. The bars close with ``stack``."""
 
-    def __init__(self, stack: contextlib.ExitStack, items: list[Any], report_file: Any) -> None:
-        self.items, self.report_file = items, report_file
+    def __init__(
+        self, stack: contextlib.ExitStack, items: list[Any], report: _Report | None
+    ) -> None:
+        self.items, self.report = items, report
         self.tty = sys.stderr.isatty()
         self.t0 = time.perf_counter()
         self.cycles = 0
@@ -399,9 +493,6 @@ class _Feedback:
         from radarcli.commands._feedback import warning_line
 
         self.cycles += res.cycles
-        if self.report_file is not None:
-            self.report_file.write(res.to_json() + "\n")
-            self.report_file.flush()
         for text in res.warnings:
             warning_line(text)
         if res.status == "failed":
@@ -420,3 +511,5 @@ class _Feedback:
             )
         if self.file_bar is not None:
             self.file_bar.update(1)
+        if self.report is not None:  # last: a failure to write it ends the batch
+            self.report.write(res.to_json() + "\n")

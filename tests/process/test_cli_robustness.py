@@ -359,3 +359,93 @@ def test_recording_whose_cycles_all_prove_unreadable_leaves_no_output(
         with pytest.raises(RecordingError, match="holds no radar cycles"):
             process_recording(rec, tmp_path / f"out{suffix}", PipelineConfig())
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rec.mcap"]
+
+
+# --- a --report file or stdout that cannot be written ---------------------------------------
+
+needs_dev_full = pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+
+
+def _radarcli(*args: str, stdout: object = None, preexec_fn: object = None) -> tuple[int, str]:
+    """``radarcli ARGS`` in a child process (its real stdout, file-size limit): code, stderr."""
+    proc = subprocess.run(
+        [sys.executable, "-c", "from radarcli.cli import main; main()", *args],
+        stdout=stdout,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=preexec_fn,  # type: ignore[arg-type]
+        timeout=120,
+    )
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc.returncode, proc.stderr
+
+
+@needs_dev_full
+def test_report_that_cannot_be_written_is_named_after_the_output_line(
+    scenes: dict[str, Path], tmp_path: Path
+) -> None:
+    """The output is written and said so; then one error line naming the report, exit 1."""
+    rec, out = scenes["two-sources"], tmp_path / "o.h5"
+    code, err = _radarcli(
+        "process", str(rec), "-o", str(out), "--no-image", "--report", "/dev/full"
+    )
+    assert code == 1
+    done, error = err.splitlines()
+    assert done.startswith(f"{rec} -> {out}: 60 cycles, ")
+    assert error == "radarcli: error: --report /dev/full: cannot write: No space left on device"
+    assert out.is_file()
+
+
+@needs_dev_full
+@pytest.mark.parametrize("command", ["info", "process"])
+def test_stdout_that_cannot_be_written_is_named(
+    scenes: dict[str, Path], tmp_path: Path, command: str
+) -> None:
+    rec, out = scenes["two-sources"], tmp_path / "o.h5"
+    args = ["info", str(rec)]
+    if command == "process":  # the report on stdout
+        args = ["process", str(rec), "-o", str(out), "--no-image", "--report", "-"]
+    with open("/dev/full", "w") as full:
+        code, err = _radarcli(*args, stdout=full)
+    assert code == 1
+    assert err.splitlines()[-1] == (
+        "radarcli: error: cannot write to standard output: No space left on device"
+    )
+    assert len(err.splitlines()) == (2 if command == "process" else 1)
+    assert out.is_file() == (command == "process")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics")
+@pytest.mark.parametrize("earlier", [0, 1000])
+def test_report_line_that_does_not_fit_is_taken_back(
+    scenes: dict[str, Path], tmp_path: Path, earlier: int
+) -> None:
+    """A full disk part-way through a report line: no partial line, no new empty file.
+
+    The file-size limit stops the line 40 bytes in (EFBIG, like ENOSPC on a full disk).
+    ``earlier``: bytes of an earlier run's lines, which stay.
+    """
+    import resource
+
+    rec, out = scenes["two-sources"], tmp_path / "o.h5"
+    out.write_bytes(b"an earlier output")  # skipped: the run writes only the report line
+    report = tmp_path / "r.jsonl"
+    if earlier:
+        report.write_text("x" * (earlier - 1) + "\n")
+    limit = earlier + 40
+
+    def small_files() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    code, err = _radarcli(
+        "process", str(rec), "-o", str(out), "--skip-existing", "--report", str(report),
+        preexec_fn=small_files,
+    )  # fmt: skip
+    assert code == 1
+    assert (
+        err.splitlines()[-1] == f"radarcli: error: --report {report}: cannot write: File too large"
+    )
+    if earlier:
+        assert report.read_text() == "x" * (earlier - 1) + "\n"
+    else:
+        assert not report.exists()

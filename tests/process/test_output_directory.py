@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from radarcli.cli import main
@@ -92,3 +93,51 @@ def test_an_empty_output_is_a_usage_error_not_the_current_folder(
         == "radarcli: error: process: -o/--output '' is empty (an unset shell variable?)\n"
     )
     assert not list(tmp_path.glob("*.h5"))
+
+
+@pytest.mark.parametrize(
+    "case", ["report-is-input", "dask-garbage", "db-range", "report-cannot-open", "keep-tree"]
+)
+def test_usage_error_leaves_no_directory(make_recording, tmp_path, case):
+    """Exit 2 before anything is written: also no new (empty) output directory."""
+    rec = make_recording("drive.mcap").path
+    out = tmp_path / "out"
+    args = [str(rec), "-o", f"{out}/"]
+    args += {
+        "report-is-input": ["--report", str(rec)],
+        "dask-garbage": ["--dask-scheduler", "garbage"],
+        "db-range": ["--image-db-range", "5", "1"],
+        "report-cannot-open": ["--report", f"{out}/no/r.jsonl"],
+        "keep-tree": ["--keep-tree", "--report", f"{out}/no/r.jsonl"],
+    }[case]
+    if case == "keep-tree":  # two folders below -o would be created, then the report fails
+        (tmp_path / "a").mkdir()
+        (tmp_path / "b").mkdir()
+        shutil.copy(rec, tmp_path / "a" / "x.mcap")
+        shutil.copy(rec, tmp_path / "b" / "x.mcap")
+        args = [str(tmp_path / "a" / "x.mcap"), str(tmp_path / "b" / "x.mcap"), *args[1:]]
+    res = _process(*args)
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("radarcli: error: "), res.stderr
+    assert not out.exists()
+
+
+def test_directory_that_existed_is_kept(make_recording, tmp_path):
+    rec = make_recording("drive.mcap").path
+    out = tmp_path / "out"
+    out.mkdir()
+    res = _process(str(rec), "-o", f"{out}/", "--report", str(rec))
+    assert res.exit_code == 2
+    assert out.is_dir()
+
+
+def test_run_that_writes_nothing_leaves_no_directory(tmp_path):
+    """Every input failed (exit 1): the directory this run created goes again."""
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not a recording")
+    out = tmp_path / "out"
+    res = _process(str(bad), "-o", f"{out}/")
+    assert res.exit_code == 1
+    assert len(res.stderr.splitlines()) == 1 and str(bad) in res.stderr
+    assert not out.exists()
