@@ -151,7 +151,7 @@ class Pipeline:
     """
 
     def __init__(self, radar: RadarConfig, config: PipelineConfig, *, image: bool = True) -> None:
-        config.check_for_array(radar.num_channels)
+        config.check_for_radar(radar)
         config = config.for_radar(
             radar.azimuth_limit_deg, array_model_error_db=radar.array_model_error_db
         )

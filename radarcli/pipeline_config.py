@@ -36,11 +36,14 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 from radarcli.checks import Rule, check_rules, int_in, invalid, is_real
 from radarcli.errors import ConfigError
 from radarcli.options import CfarKind, GridFreeMethod, Method, OrderRule, Warmup
+
+if TYPE_CHECKING:
+    from radarcli.radar import RadarConfig
 
 #: Methods whose targets take grid-free directions; their image is the MUSIC spectrum.
 GRID_FREE_METHODS = get_args(GridFreeMethod)
@@ -335,9 +338,17 @@ class PipelineConfig:
     warmup: Warmup = "first-cycle"
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    #: Where this configuration came from, for error messages: the pipeline TOML file
+    #: (:func:`load_pipeline`), empty for a preset or one built in code (:meth:`where`).
+    #: Provenance, not configuration: not compared, not a TOML key, not in :meth:`to_dict`.
+    origin: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         self.validate()
+
+    def where(self) -> str:
+        """How an error names this configuration: its TOML file, else ``pipeline 'NAME'``."""
+        return self.origin or f"pipeline {self.name!r}"
 
     def validate(self, source: str = "pipeline") -> None:
         s = f"{source} {self.name!r}"
@@ -432,51 +443,143 @@ class PipelineConfig:
     def for_radar(
         self,
         field_of_view_deg: float,
-        source: str = "pipeline",
         *,
         array_model_error_db: float | None = None,
+        recording: str | None = None,
     ) -> PipelineConfig:
         """This configuration resolved for a radar: its field of view (deg) and array model error.
 
-        A bound the configuration leaves out becomes ``+-field_of_view_deg``;
-        the result is validated (a set bound on the other side of the field of
-        view's edge gives an empty grid, an error). ``model_error_db`` left out
-        (None) becomes the radar's ``array_model_error_db`` (dB, None: no floor).
+        A bound the configuration leaves out becomes ``+-field_of_view_deg``; a
+        grid entirely outside the field of view (an empty grid there) is an error
+        (:meth:`check_field_of_view`), one partly outside is kept as it is.
+        ``model_error_db`` left out (None) becomes the radar's
+        ``array_model_error_db`` (dB, None: no floor). ``recording`` names the
+        file the radar is from in an error.
         """
+        self.check_field_of_view(field_of_view_deg, recording)
         lo, hi = self.azimuth_limits_deg(field_of_view_deg)
-        if lo >= hi:
-            raise ConfigError(
-                f"{source} {self.name!r}: azimuth_min_deg/azimuth_max_deg = ({lo!r}, {hi!r}) "
-                f"is invalid: an empty grid in the radar's field of view of "
-                f"+-{field_of_view_deg:g} deg"
-            )
         floor = self.model_error_db if self.model_error_db is not None else array_model_error_db
         return dataclasses.replace(
             self, azimuth_min_deg=lo, azimuth_max_deg=hi, model_error_db=floor
         )
+
+    def check_for_radar(self, radar: RadarConfig, recording: str | None = None) -> None:
+        """Raise ConfigError when this pipeline cannot run on ``radar`` or cannot detect anything.
+
+        Checked against the radar: the array (:meth:`check_for_array`), the
+        azimuth grid against its field of view (:meth:`check_field_of_view`),
+        ``detection.min_range_m`` against its last range bin and the CFAR
+        window (guard and training cells) against its range bins. The message
+        names :meth:`where` first (the TOML file), then the key, its value and
+        the radar's limit; ``recording`` (the file the radar is from) says whose
+        radar.
+        """
+        self.check_for_array(radar.num_channels, recording)
+        self.check_field_of_view(radar.azimuth_limit_deg, recording)
+        self._check_range_bins(radar, recording)
+
+    def check_field_of_view(self, field_of_view_deg: float, recording: str | None = None) -> None:
+        """Raise ConfigError when the azimuth grid lies entirely outside ``+-field_of_view_deg``.
+
+        Such a grid has no angle the antenna sees (an empty grid once a bound
+        left out is the field of view's edge): no beam, no target. A grid
+        partly outside the field of view is accepted.
+        """
+        fov = float(field_of_view_deg)
+        lo, hi = self.azimuth_limits_deg(fov)
+        if lo >= fov:
+            key, value, edge = (
+                "azimuth_min_deg",
+                self.azimuth_min_deg,
+                f"starts at or beyond +{fov:g}",
+            )
+        elif hi <= -fov:
+            key, value, edge = "azimuth_max_deg", self.azimuth_max_deg, f"ends at or below -{fov:g}"
+        else:
+            return
+        limit = (
+            f"the azimuth grid {edge} deg, outside the field of view of {_radar_of(recording)} "
+            f"(+-{fov:g} deg): an empty grid, nothing can be detected"
+        )
+        raise invalid(ConfigError, self.where(), key, value, limit)
+
+    def _check_range_bins(self, radar: RadarConfig, recording: str | None) -> None:
+        """``detection.min_range_m`` and the CFAR window against the radar's range bins."""
+        from radarcli.dsp.detection import training_stride
+        from radarcli.dsp.windows import get_window
+
+        det, of = self.detection, _radar_of(recording)
+        where = f"{self.where()}: detection"
+        bins, res = radar.num_range_bins, radar.range_resolution_m
+        # The first bin tested is ceil(min_range_m / res) (Pipeline.first_bin): past the last
+        # bin nothing is tested.
+        if det.min_range_m / res > bins - 1:
+            limit = (
+                f"no range bin is left to detect in: the last of the {bins} bins of {of} is at "
+                f"{(bins - 1) * res:.2f} m (maximum range {radar.max_range_m:.2f} m)"
+            )
+            raise invalid(ConfigError, where, "min_range_m", det.min_range_m, limit)
+        samples = radar.samples_per_chirp
+        stride = training_stride(get_window(self.window, samples), samples)
+        g, t = det.guard_cells, det.training_cells
+        reach = g + 1 + stride * (t - 1)  # as radarcli.dsp.detection.training_table
+        if reach < bins:
+            return
+        cfar = (
+            f"the CFAR window (guard_cells = {g}, then training_cells = {t} every {stride} bins "
+            f"for the {self.window!r} window) reaches +-{reach} bins, beyond the {bins} range "
+            f"bins of {of}"
+        )
+        # The key to blame: the one set away from its default, else training_cells (unless
+        # the guard cells alone leave no room).
+        defaults = DetectionConfig()
+        guard = g + 1 >= bins or (t == defaults.training_cells and g != defaults.guard_cells)
+        if not guard:
+            most = (bins - 2 - g) // stride + 1
+            raise invalid(ConfigError, where, "training_cells", t, f"{cfar}: at most {most} here")
+        most = bins - 2 - stride * (t - 1)
+        hint = f"{most} with training_cells = {t}" if most >= 0 else f"{bins - 2}"
+        raise invalid(ConfigError, where, "guard_cells", g, f"{cfar}: at most {hint}")
 
     @property
     def num_azimuths(self) -> int:
         lo, hi = self.azimuth_limits_deg()
         return round((hi - lo) / self.azimuth_step_deg) + 1
 
-    def check_for_array(self, num_channels: int, source: str = "pipeline") -> None:
-        """Raise ConfigError when the pipeline cannot run on a K-element array."""
+    def check_for_array(self, num_channels: int, recording: str | None = None) -> None:
+        """Raise ConfigError when the pipeline cannot run on a K-element array.
+
+        ``recording`` names the file the array's radar is from in the message.
+        """
+        of = _radar_of(recording)
         k_eff = self.spatial_smoothing or num_channels
         rules = [
             Rule(
                 "spatial_smoothing",
                 lambda v: v == 0 or 2 <= v <= num_channels,
-                f"subarray size must be in 2..K = {num_channels}",
+                f"subarray size must be in 2..K = {num_channels}, the channels of {of} (0 = off)",
             )
         ]
         if isinstance(self.sources, int):
-            limit = f"the number of waves must be < the (sub)array size K = {k_eff}"
+            size = (
+                f"the subarray size spatial_smoothing = {k_eff}"
+                if self.spatial_smoothing
+                else f"the K = {k_eff} channels of {of}"
+            )
+            limit = f"the number of waves must be < {size}"
             rules.append(Rule("sources", lambda v: v < k_eff, limit))
-        check_rules(self, f"{source} {self.name!r}", rules)
+        check_rules(self, self.where(), rules)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The configuration's fields (what outputs record), without :attr:`origin`."""
+        out = dataclasses.asdict(self)
+        del out["origin"]
+        return out
+
+
+def _radar_of(recording: str | None) -> str:
+    """How a message names the radar a pipeline is checked against."""
+    return f"{recording}'s radar" if recording else "the radar"
 
 
 def preset(name: str) -> PipelineConfig:
@@ -505,7 +608,7 @@ def preset(name: str) -> PipelineConfig:
 
 #: The tables of a pipeline file: the nested configurations.
 _TABLES: dict[str, type[Any]] = {"detection": DetectionConfig, "tracking": TrackingConfig}
-_TOP_FIELDS = {f.name for f in dataclasses.fields(PipelineConfig)} - set(_TABLES)
+_TOP_FIELDS = {f.name for f in dataclasses.fields(PipelineConfig)} - set(_TABLES) - {"origin"}
 _TABLE_FIELDS = {name: {f.name for f in dataclasses.fields(cls)} for name, cls in _TABLES.items()}
 
 
@@ -592,4 +695,5 @@ def load_pipeline(spec: str) -> PipelineConfig:
     if not isinstance(base_name, str) or base_name not in PRESETS:
         raise ConfigError(f"{path}: preset = {base_name!r} is not one of {', '.join(PRESETS)}")
     data.setdefault("name", path.stem)
-    return apply_overrides(preset(base_name), data, str(path))
+    cfg = apply_overrides(preset(base_name), data, str(path))
+    return dataclasses.replace(cfg, origin=str(path))

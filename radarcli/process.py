@@ -237,6 +237,8 @@ def process_recording(
         if rec.recovered_cycles == 0:  # an output of no cycles is one info and plot refuse
             raise _no_cycles(input_path)
         _warn_zero_filled(input_path, rec.metadata)
+        # A pipeline this radar cannot run is the pipeline's (TOML file's) error first.
+        config.check_for_radar(rec.config, recording=str(input_path))
         try:
             pipeline = Pipeline(rec.config, config, image=image)
         except RadarcliError as err:

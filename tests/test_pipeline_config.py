@@ -54,8 +54,47 @@ def test_order_rule_floor_defaults_to_the_radars_array_model_error() -> None:
 
 def test_grid_outside_field_of_view_is_an_error() -> None:
     p = apply_overrides(preset("proposed"), {"azimuth_min_deg": 70}, "t")
-    with pytest.raises(ConfigError, match="empty grid in the radar's field of view"):
+    with pytest.raises(ConfigError, match=r"outside the field of view of the radar \(\+-60 deg\)"):
         p.for_radar(60.0)
+    both = apply_overrides(preset("proposed"), {"azimuth_min_deg": 70, "azimuth_max_deg": 89}, "t")
+    with pytest.raises(ConfigError, match=r"'proposed': azimuth_min_deg = 70\.0 is invalid"):
+        both.for_radar(60.0)
+    below = apply_overrides(
+        preset("proposed"), {"azimuth_min_deg": -89, "azimuth_max_deg": -60}, "t"
+    )
+    with pytest.raises(ConfigError, match=r"azimuth_max_deg = -60.0 is invalid: .* below -60 deg"):
+        below.for_radar(60.0)
+    partly = apply_overrides(
+        preset("proposed"), {"azimuth_min_deg": 50, "azimuth_max_deg": 89}, "t"
+    )
+    assert partly.for_radar(60.0).azimuth_limits_deg() == (50.0, 89.0)  # kept as it is
+
+
+def test_check_for_radar_names_the_toml_file_key_value_and_recording(tmp_path: Path) -> None:
+    from radarcli.radar import RadarConfig
+
+    radar = RadarConfig(field_of_view_deg=60.0)  # 256 range bins of 0.75 m, K = 8
+    f = tmp_path / "mine.toml"
+    f.write_text("[detection]\nmin_range_m = 500\n")
+    cfg = load_pipeline(str(f))
+    assert cfg.origin == str(f) and "origin" not in cfg.to_dict()
+    assert cfg == apply_overrides(
+        preset("proposed"), {"name": "mine", "detection": {"min_range_m": 500}}, "t"
+    )
+    with pytest.raises(ConfigError) as info:
+        cfg.check_for_radar(radar, recording="drive.mcap")
+    assert str(info.value).startswith(f"{f}: detection: min_range_m = 500.0 is invalid: ")
+    assert "drive.mcap's radar" in str(info.value) and info.value.key == "min_range_m"
+    with pytest.raises(ConfigError, match=r"^pipeline 'proposed': sources = 8 .* of the radar$"):
+        apply_overrides(preset("proposed"), {"sources": 8}, "cli").check_for_radar(radar)
+    preset("proposed").check_for_radar(radar)
+
+
+def test_origin_is_not_a_toml_key(tmp_path: Path) -> None:
+    f = tmp_path / "o.toml"
+    f.write_text('origin = "elsewhere.toml"\n')
+    with pytest.raises(ConfigError, match="unknown key 'origin'"):
+        load_pipeline(str(f))
 
 
 def test_toml_file(tmp_path: Path) -> None:

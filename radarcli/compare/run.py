@@ -282,6 +282,8 @@ def _runs(
 ) -> list[_Run]:
     from radarcli.pipeline import Pipeline
 
+    for c in configs:  # a pipeline this radar cannot run is the pipeline's (TOML file's) error
+        c.check_for_radar(radar, recording=str(path))
     try:
         pipes = [Pipeline(radar, c, image=images) for c in configs]
     except RadarcliError as err:

@@ -80,7 +80,10 @@ def test_a_pipeline_the_recording_cannot_run_names_the_file(
 ) -> None:
     bad = tmp_path / "wide.toml"
     bad.write_text("spatial_smoothing = 12\n")  # subarray larger than the K = 8 array
-    with pytest.raises(ConfigError, match=r"side-by-side\.mcap: .*spatial_smoothing"):
+    with pytest.raises(
+        ConfigError,
+        match=r"^.*wide\.toml: spatial_smoothing = 12 is invalid: .*side-by-side\.mcap's radar",
+    ):
         compare_recording(side_by_side, load_pipelines([str(bad)]))
 
 
