@@ -250,8 +250,13 @@ def _check_config_field(name: str, value: Any, kind: str, *, source: str) -> Non
         raise RecordingError(f"{source}: field {name!r} = {value!r:.80} must be {want}")
 
 
-def check_config_limits(config: RadarConfig, *, source: str) -> None:
-    """Refuse dimensions beyond :data:`MAX_SAMPLES_PER_CYCLE` and the other limits."""
+def config_limit_problem(config: RadarConfig, *, label: str = "field") -> tuple[str, str] | None:
+    """The first limit of a recording that ``config``'s dimensions break, or None.
+
+    Returns ``(field, reason)``: the field to blame (for a product, the one that is last
+    in it) and a message without a ``where:`` prefix; ``label`` is the word before a
+    single field's name (``field 'num_channels' = 2000 exceeds the limit 1024``).
+    """
     n, k, s = config.chirps_per_cycle, config.num_channels, config.samples_per_chirp
     for name, value, limit in (
         ("samples_per_chirp", s, MAX_SAMPLES_PER_CHIRP),
@@ -259,17 +264,25 @@ def check_config_limits(config: RadarConfig, *, source: str) -> None:
         ("num_channels", k, MAX_CHANNELS),
     ):
         if value > limit:
-            raise RecordingError(f"{source}: field {name!r} = {value} exceeds the limit {limit}")
+            return name, f"{label} {name!r} = {value} exceeds the limit {limit}"
     if n * k * s > MAX_SAMPLES_PER_CYCLE:
-        raise RecordingError(
-            f"{source}: chirps_per_cycle * num_channels * samples_per_chirp = {n} * {k} * {s} "
+        return "samples_per_chirp", (
+            f"chirps_per_cycle * num_channels * samples_per_chirp = {n} * {k} * {s} "
             f"= {n * k * s} samples per cycle exceeds the limit {MAX_SAMPLES_PER_CYCLE}"
         )
     if k * k * s > MAX_COVARIANCE_ENTRIES:
-        raise RecordingError(
-            f"{source}: num_channels**2 * samples_per_chirp = {k}**2 * {s} = {k * k * s} "
+        return "samples_per_chirp", (
+            f"num_channels**2 * samples_per_chirp = {k}**2 * {s} = {k * k * s} "
             f"covariance entries per cycle exceeds the limit {MAX_COVARIANCE_ENTRIES}"
         )
+    return None
+
+
+def check_config_limits(config: RadarConfig, *, source: str) -> None:
+    """Refuse dimensions beyond :data:`MAX_SAMPLES_PER_CYCLE` and the other limits."""
+    problem = config_limit_problem(config)
+    if problem is not None:
+        raise RecordingError(f"{source}: {problem[1]}")
 
 
 def decode_config(data: bytes, *, source: str) -> RadarConfig:

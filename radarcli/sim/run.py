@@ -29,10 +29,9 @@ from radarcli import __version__
 from radarcli.errors import UsageError
 from radarcli.io.recording import RecordingWriter
 from radarcli.products import TruthObject
-from radarcli.sim.scenario import Scenario
+from radarcli.sim.scenario import MAX_CYCLES, Scenario
 from radarcli.sim.synth import ClippingWarning, sample_components, synthesize_cycle_counted
 
-MAX_CYCLES = 1_000_000
 #: Unix time (s) of a simulated recording's first cycle: 2007-01-01T00:00:00Z.
 SIM_EPOCH_S = 1_167_609_600.0
 #: Latest start time accepted (s): 2100-01-01T00:00:00Z.

@@ -17,10 +17,13 @@ from pathlib import Path
 from typing import Any
 
 from radarcli.checks import describe, int_in, is_int, is_real
-from radarcli.errors import ConfigError, RadarcliError, ScenarioError
+from radarcli.errors import ConfigError, RadarcliError, ScenarioError, os_error_reason
+from radarcli.io.mcap_codec import config_limit_problem
 from radarcli.radar import FIELD_KINDS, RadarConfig
 from radarcli.sim.scene import (
     AMPLITUDE_CODES,
+    BOUNDS,
+    MAX_POSITION_M,
     ConstantVelocity,
     GuardRail,
     LaneChange,
@@ -28,10 +31,14 @@ from radarcli.sim.scene import (
     Scene,
     Target,
     Trajectory,
+    bound_limit,
+    in_bounds,
 )
 from radarcli.sim.synth import DEFAULT_NOISE_DBFS
 
 _BUILTIN_DIR = "scenarios"
+#: Most cycles a run may have (a scenario's ``cycles``, ``simulate --cycles``).
+MAX_CYCLES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -115,9 +122,10 @@ class _Ctx:
         """``file:line: [table]: key 'k' = v is invalid: limit``, at the key's line."""
         return self.error(describe(key, value, limit, label=f"key {key!r}"), key)
 
-    def located(self, err: RadarcliError) -> ScenarioError:
-        """A field error of a lower layer (radar, scene) with this table's file and line."""
-        return self.error(str(err), err.key)
+    def located(self, err: RadarcliError, *, owner: bool = True) -> ScenarioError:
+        """A field error of a lower layer (radar, scene) with this table's file and line;
+        ``owner=False`` drops the lower layer's ``where:`` prefix (its :attr:`reason`)."""
+        return self.error(str(err) if owner else (err.reason or str(err)), err.key)
 
     def keys(
         self, data: dict[str, Any], allowed: set[str], required: frozenset[str] = frozenset()
@@ -143,12 +151,23 @@ class _Ctx:
         return v
 
     def num(self, data: dict[str, Any], key: str, default: float | None = None) -> float:
-        return float(self._get(data, key, default, is_real, "must be a number"))
+        """``data[key]``, a number; within its bound if the scene bounds ``key`` (BOUNDS)."""
+        if key not in BOUNDS:
+            return float(self._get(data, key, default, is_real, "must be a number"))
 
-    def int_(self, data: dict[str, Any], key: str, default: int, minimum: int) -> int:
+        def ok(v: Any) -> bool:
+            return is_real(v) and in_bounds(key, v)
+
+        return float(self._get(data, key, default, ok, bound_limit(key)))
+
+    def int_(
+        self, data: dict[str, Any], key: str, default: int, minimum: int, maximum: int | None = None
+    ) -> int:
         v = data.get(key, default)
-        if not int_in(minimum)(v):
+        if maximum is None and not int_in(minimum)(v):
             raise self.invalid(key, v, f"must be an integer >= {minimum}")
+        if maximum is not None and not int_in(minimum, maximum)(v):
+            raise self.invalid(key, v, f"must be an integer in {minimum}..{maximum}")
         return int(v)
 
     def str_(self, data: dict[str, Any], key: str, default: str | None = None) -> str:
@@ -177,9 +196,14 @@ def _radar(ctx: _Ctx, data: dict[str, Any]) -> RadarConfig:
         if not _KIND_CHECKS[kind](value):
             raise ctx.invalid(key, value, f"must be {kind}")
     try:
-        return RadarConfig(**data)
+        radar = RadarConfig(**data)
     except ConfigError as err:
         raise ctx.error(err.reason or str(err), err.key) from None
+    problem = config_limit_problem(radar, label="key")
+    if problem is not None:  # refused by a recording: say so now, about this file
+        dims = (problem[0], "samples_per_chirp", "num_channels", "chirps_per_cycle")
+        raise ctx.error(problem[1], next((k for k in dims if k in data), None))
+    return radar
 
 
 def _amplitude(ctx: _Ctx, data: dict[str, Any], default: str) -> Any:
@@ -206,10 +230,12 @@ def _point(ctx: _Ctx, data: dict[str, Any]) -> Target:
     if (cart and polar) or not (cart or polar):
         raise ctx.error("give the position as either x_m and y_m, or range_m and azimuth_deg")
     if polar:
-        r, az = ctx.num(data, "range_m"), math.radians(ctx.num(data, "azimuth_deg"))
-        if r <= 0:
-            raise ctx.invalid("range_m", r, "must be > 0")
-        x, y = r * math.cos(az), r * math.sin(az)
+        r, az_deg = ctx.num(data, "range_m"), ctx.num(data, "azimuth_deg")
+        if not 0 < r <= MAX_POSITION_M:
+            raise ctx.invalid("range_m", r, f"must be in (0, {MAX_POSITION_M:g}] m")
+        if not abs(az_deg) <= 180:
+            raise ctx.invalid("azimuth_deg", az_deg, "must be in -180..180 deg")
+        x, y = r * math.cos(math.radians(az_deg)), r * math.sin(math.radians(az_deg))
     else:
         x, y = ctx.num(data, "x_m"), ctx.num(data, "y_m")
     traj = ConstantVelocity(x, y, ctx.num(data, "vx_mps", 0.0), ctx.num(data, "vy_mps", 0.0))
@@ -367,17 +393,18 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
     host_ctx = _Ctx(source, lines, "host")
     host = host_ctx.table_of(doc, "host", dict)
     host_ctx.keys(host, {"speed_mps"})
+    host_speed_mps = host_ctx.num(host, "speed_mps", 0.0)
     radar, fov_deg = _radar_and_fov(radar_ctx, radar_tbl, doc)
     targets, rails = _objects(doc, source, lines, top)
     try:
         scene = Scene(
-            host_speed_mps=host_ctx.num(host, "speed_mps", 0.0),
+            host_speed_mps=host_speed_mps,
             targets=tuple(targets),
             rails=tuple(rails),
             fov_deg=fov_deg,
         )
-    except ScenarioError as err:
-        raise top.error(str(err)) from None
+    except ScenarioError as err:  # the host's speed: the objects were checked above
+        raise (host_ctx if err.key == "speed_mps" else top).located(err, owner=False) from None
     if not targets and not rails:
         raise top.error(
             "the scene is empty: add at least one [[point]], [[vehicle]] or [[guard_rail]]"
@@ -390,7 +417,7 @@ def parse_scenario(text: str, *, source: str, default_name: str) -> Scenario:
         description=top.str_(doc, "description", "(no description)"),
         radar=radar,
         scene=scene,
-        cycles=top.int_(doc, "cycles", 40, 1),
+        cycles=top.int_(doc, "cycles", 40, 1, MAX_CYCLES),
         seed=top.int_(doc, "seed", 0, 0),
         noise_dbfs=noise_dbfs,
         source=source,
@@ -429,10 +456,19 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(
             f"unknown scenario {text_name!r}: not a built-in ({', '.join(names)}) nor a .toml file"
         )
+    return parse_scenario(_read_text(path), source=str(path), default_name=path.stem)
+
+
+def _read_text(path: Path) -> str:
+    """The text of a scenario file; a missing, unreadable or binary file is one line."""
+    if path.is_dir():
+        raise ScenarioError(f"{path}: is a directory, not a scenario file")
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ScenarioError(f"{path}: scenario file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise ScenarioError(f"{path}: cannot read scenario file: {err}") from None
-    return parse_scenario(text, source=str(path), default_name=path.stem)
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a scenario TOML file (not UTF-8 text)") from None
+    except OSError as err:
+        reason = os_error_reason(err)
+        raise ScenarioError(f"{path}: cannot read scenario file: {reason}") from None

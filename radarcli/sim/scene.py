@@ -18,12 +18,16 @@ Visibility
 ----------
 A target is *visible* at a time when its reference point is ahead of the radar (``x > 0`` in
 the radar frame), inside the field of view (``|azimuth| <= fov_deg``) and nearer than the
-maximum range (``range < max_range_m``, the end of the last range bin). Only visible targets
-are in the ground truth and only they echo; of a visible target, the points that are
-themselves ahead, inside the field of view and nearer than the maximum range echo. So an
-object that leaves the range or the field of view, or that the host drives past, goes silent
-and drops out of the truth; nothing in the truth has a range <= 0 or an azimuth beyond
-``fov_deg``.
+maximum range (``MIN_RANGE_M <= range < max_range_m``, the end of the last range bin; nearer
+than 1 cm is silent). Only visible targets are in the ground truth and only they echo; of a
+visible target, the points that are themselves ahead, inside the field of view and in range
+echo. So an object that leaves the range or the field of view, or that the host drives past,
+goes silent and drops out of the truth; nothing in the truth has a range <= 0 or an azimuth
+beyond ``fov_deg``.
+
+Bounds: positions, offsets, extents and gaps within :data:`MAX_POSITION_M`, speeds within
+:data:`MAX_SPEED_MPS`, radar cross-sections within :data:`MAX_RCS_DBSM`; anything beyond is a
+:class:`~radarcli.errors.ScenarioError` when the scene is built.
 
 A vehicle with ``min_gap_m`` that closes in on the host (slower than the host, ahead of it)
 does not come nearer than that: it speeds up at :data:`GAP_ACCEL_MPS2` so that it reaches the
@@ -59,11 +63,53 @@ AMPLITUDE_CODES: dict[str, int] = {name: i for i, name in enumerate(get_args(Amp
 GAP_ACCEL_MPS2 = 1.0
 """Acceleration (m/s^2) with which a vehicle with ``min_gap_m`` matches the host's speed."""
 
+# Bounds of a scene's values: generous for any road scene, far from where the radar equation
+# (rcs / range**4) or the Doppler phases overflow float64.
+MAX_POSITION_M = 100_000.0
+"""Largest abs() of a position, offset, extent or gap (m): 100 km, beyond any radar's range."""
+MAX_SPEED_MPS = 1000.0
+"""Largest abs() of a speed, host or object, and of a lane change's peak lateral speed (m/s)."""
+MAX_RCS_DBSM = 100.0
+"""Largest abs() of a radar cross-section (dBsm): 1e10 m^2 (a large ship is about 1e6 m^2)."""
+MIN_RANGE_M = 0.01
+"""Scatterers nearer than this (m) are silent: inside any antenna's near field, and it keeps
+the echo amplitude (``1 / range**2``) finite."""
+
 
 def _check_finite(owner: str, **values: float) -> None:
     for name, value in values.items():
         if not (isinstance(value, int | float) and math.isfinite(value)):
             raise invalid(ScenarioError, owner, name, value, "must be a finite number")
+
+
+#: The bound and unit of each bounded field (scene dataclasses and scenario keys alike).
+BOUNDS: dict[str, tuple[float, str]] = {
+    **{
+        key: (MAX_POSITION_M, "m")
+        for key in ("x_m", "y_m", "dx_m", "dy_m", "to_y_m", "x_start_m", "x_end_m", "min_gap_m")
+    },
+    **{key: (MAX_SPEED_MPS, "m/s") for key in ("vx_mps", "vy_mps", "speed_mps")},
+    "rcs_dbsm": (MAX_RCS_DBSM, "dBsm"),
+}
+
+
+def in_bounds(key: str, value: float) -> bool:
+    """``abs(value) <= bound`` of ``key`` in :data:`BOUNDS` (False for NaN)."""
+    return abs(value) <= BOUNDS[key][0]
+
+
+def bound_limit(key: str) -> str:
+    """How ``key`` is bounded: ``must be a number in -1000..1000 m/s``."""
+    bound, unit = BOUNDS[key]
+    return f"must be a number in {-bound:g}..{bound:g} {unit}"
+
+
+def _check_bounded(owner: str, **values: float) -> None:
+    """Each value is finite and within its bound of :data:`BOUNDS`."""
+    _check_finite(owner, **values)
+    for name, value in values.items():
+        if not in_bounds(name, value):
+            raise invalid(ScenarioError, owner, name, value, bound_limit(name))
 
 
 def _check_amplitude(owner: str, amplitude: str) -> None:
@@ -82,8 +128,8 @@ class ConstantVelocity:
     vy_mps: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_finite("trajectory", x_m=self.x_m, y_m=self.y_m)
-        _check_finite("trajectory", vx_mps=self.vx_mps, vy_mps=self.vy_mps)
+        values = {"x_m": self.x_m, "y_m": self.y_m, "vx_mps": self.vx_mps, "vy_mps": self.vy_mps}
+        _check_bounded("trajectory", **values)
 
     def state(self, time_s: float) -> tuple[float, float, float, float]:
         """Return ``(x_m, y_m, vx_mps, vy_mps)`` in the world frame at ``time_s``."""
@@ -111,12 +157,21 @@ class LaneChange:
     duration_s: float
 
     def __post_init__(self) -> None:
-        _check_finite("lane change", x_m=self.x_m, y_m=self.y_m, vx_mps=self.vx_mps)
-        _check_finite("lane change", to_y_m=self.to_y_m, start_s=self.start_s)
+        _check_bounded(
+            "lane change", x_m=self.x_m, y_m=self.y_m, vx_mps=self.vx_mps, to_y_m=self.to_y_m
+        )
+        _check_finite("lane change", start_s=self.start_s, duration_s=self.duration_s)
         if not self.duration_s > 0:
             raise invalid(
                 ScenarioError, "lane change", "duration_s", self.duration_s, "must be > 0"
             )
+        peak_mps = math.pi * abs(self.to_y_m - self.y_m) / (2.0 * self.duration_s)
+        if not peak_mps <= MAX_SPEED_MPS:
+            limit = (
+                f"gives a peak lateral speed pi * |to_y_m - y_m| / (2 duration_s) = "
+                f"{peak_mps:.3g} m/s above {MAX_SPEED_MPS:g} m/s"
+            )
+            raise invalid(ScenarioError, "lane change", "duration_s", self.duration_s, limit)
 
     def state(self, time_s: float) -> tuple[float, float, float, float]:
         """Return ``(x_m, y_m, vx_mps, vy_mps)`` in the world frame at ``time_s``."""
@@ -141,7 +196,7 @@ class ScatterPoint:
     rcs_dbsm: float = 10.0
 
     def __post_init__(self) -> None:
-        _check_finite("vehicle point", dx_m=self.dx_m, dy_m=self.dy_m, rcs_dbsm=self.rcs_dbsm)
+        _check_bounded("vehicle point", dx_m=self.dx_m, dy_m=self.dy_m, rcs_dbsm=self.rcs_dbsm)
 
 
 @dataclass(frozen=True)
@@ -177,9 +232,16 @@ class Target:
         if not self.points:
             raise invalid(ScenarioError, owner, "points", [], "needs at least one point")
         if self.min_gap_m is not None:
-            _check_finite(owner, min_gap_m=self.min_gap_m)
-            if not self.min_gap_m > 0:
-                raise invalid(ScenarioError, owner, "min_gap_m", self.min_gap_m, "must be > 0")
+            self._check_min_gap(owner, self.min_gap_m)
+
+    def _check_min_gap(self, owner: str, gap: float) -> None:
+        _check_bounded(owner, min_gap_m=gap)
+        if not gap > 0:
+            raise invalid(ScenarioError, owner, "min_gap_m", gap, "must be > 0")
+        x0 = self.trajectory.state(0.0)[0]  # the host is at the origin at t = 0
+        if not x0 > gap:
+            limit = f"must be less than its distance ahead of the host at t = 0 (x_m = {x0!r})"
+            raise invalid(ScenarioError, owner, "min_gap_m", gap, limit)
 
 
 @dataclass(frozen=True)
@@ -200,8 +262,8 @@ class GuardRail:
 
     def __post_init__(self) -> None:
         owner = f"guard rail {self.structure_id!r}"
-        _check_finite(owner, y_m=self.y_m, x_start_m=self.x_start_m, x_end_m=self.x_end_m)
-        _check_finite(owner, rcs_dbsm=self.rcs_dbsm)
+        _check_bounded(owner, y_m=self.y_m, x_start_m=self.x_start_m, x_end_m=self.x_end_m)
+        _check_bounded(owner, rcs_dbsm=self.rcs_dbsm)
         if not self.x_end_m > self.x_start_m:
             limit = f"must be > x_start_m ({self.x_start_m})"
             raise invalid(ScenarioError, owner, "x_end_m", self.x_end_m, limit)
@@ -270,20 +332,13 @@ class Scene:
     )
 
     def __post_init__(self) -> None:
-        _check_finite("host", speed_mps=self.host_speed_mps)
+        _check_bounded("host", speed_mps=self.host_speed_mps)
         if not 0 < self.fov_deg <= 90:
             raise invalid(ScenarioError, "scene", "fov_deg", self.fov_deg, "must be in (0, 90]")
         ids = [t.object_id for t in self.targets]
         dup = sorted({i for i in ids if ids.count(i) > 1})
         if dup:
             raise ScenarioError(f"scene: object id {dup[0]!r} is used more than once")
-        for t in self.targets:
-            x0 = t.trajectory.state(0.0)[0]
-            if t.min_gap_m is not None and not x0 > t.min_gap_m:
-                limit = f"must be less than its distance ahead of the host at t = 0 (x_m = {x0!r})"
-                raise invalid(
-                    ScenarioError, f"object {t.object_id!r}", "min_gap_m", t.min_gap_m, limit
-                )
         object.__setattr__(self, "_rail_x", tuple(r.x_points_m() for r in self.rails))
 
     def target_state(self, target: Target, time_s: float) -> tuple[float, float, float, float]:
@@ -334,7 +389,7 @@ class Scene:
         return (
             obj.x_m > 0
             and abs(azimuth_rad) <= math.radians(self.fov_deg)
-            and obj.range_m < max_range_m
+            and MIN_RANGE_M <= obj.range_m < max_range_m
         )
 
     def states(self, time_s: float) -> tuple[TruthObject, ...]:
@@ -393,7 +448,8 @@ class Scene:
             )
         dx, dy, dvx, dvy = (np.concatenate(cols[k]) for k in ("dx", "dy", "dvx", "dvy"))
         r, az, vr = _polar(dx, dy, dvx, dvy)
-        keep = (dx > 0) & (np.abs(az) <= math.radians(self.fov_deg)) & (r < max_range_m)
+        keep = (dx > 0) & (np.abs(az) <= math.radians(self.fov_deg))
+        keep &= (r >= MIN_RANGE_M) & (r < max_range_m)
         keep &= np.concatenate(live)
         return ScattererSet(
             range_m=r[keep],
