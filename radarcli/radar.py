@@ -60,6 +60,12 @@ _OPTIONAL_FIELDS = ("noise_figure_db",)
 #: the integer fields (a whole float in a file is taken as the integer)
 INT_FIELDS = ("samples_per_chirp", "chirps_per_cycle", "num_channels", "adc_bits")
 _INT_GE = "must be an integer >= {}"
+#: Upper bounds of fields that are otherwise only positive: generous physical limits, so
+#: that a value such as 1e300 is refused here, not met as an overflow in the simulation
+#: (cycle times as int64 ns, noise power, the radar equation).
+MAX_CYCLE_PERIOD_S = 3600.0
+MAX_FULL_SCALE_V = 1000.0
+MAX_REF_RANGE_M = 100_000.0
 #: What a file (a scenario's [radar] table) must give for each field.
 FIELD_KINDS: dict[str, str] = {
     **{name: "a number" for name in (*_FLOAT_FIELDS, "field_of_view_deg", "array_model_error_db")},
@@ -154,6 +160,11 @@ class RadarConfig:
             Rule("chirps_per_cycle", lambda v: isinstance(v, int) and v >= 1, _INT_GE.format(1)),
             Rule(
                 "cycle_period_s",
+                lambda v: v <= MAX_CYCLE_PERIOD_S,
+                f"must be <= {MAX_CYCLE_PERIOD_S:g} s (a radar cycle is milliseconds)",
+            ),
+            Rule(
+                "cycle_period_s",
                 lambda v: v >= self.chirps_per_cycle * self.chirp_period_s,
                 lambda: (
                     "must be >= chirps_per_cycle * chirp_period_s "
@@ -170,8 +181,16 @@ class RadarConfig:
                 lambda v: isinstance(v, int) and 0 <= v <= 32,
                 "must be an integer in 0..32 (0 = float samples, no quantization)",
             ),
-            Rule("adc_full_scale_v", lambda v: v > 0, "must be > 0"),
-            Rule("ref_range_m", lambda v: v > 0, "must be > 0"),
+            Rule(
+                "adc_full_scale_v",
+                lambda v: 0 < v <= MAX_FULL_SCALE_V,
+                f"must be in (0, {MAX_FULL_SCALE_V:g}] V",
+            ),
+            Rule(
+                "ref_range_m",
+                lambda v: 0 < v <= MAX_REF_RANGE_M,
+                f"must be in (0, {MAX_REF_RANGE_M:g}] m",
+            ),
             Rule(
                 "snr_ref_db",
                 lambda v: math.isfinite(v) and -200 <= v <= 300,

@@ -79,6 +79,10 @@ def error_line(tmp_path: Path, scenario: Path) -> str:
             "samples per cycle",
             "12582912",
         ),
+        # positive-only radar fields have physical upper bounds: no overflow, no traceback
+        ("num_channels = 8", "cycle_period_s = 1e300", 4, "cycle_period_s", "1e+300"),
+        ("num_channels = 8", "adc_full_scale_v = 1e300", 4, "adc_full_scale_v", "1e+300"),
+        ("num_channels = 8", "ref_range_m = 1e300", 4, "ref_range_m", "1e+300"),
         # the scenario's own cycles, not --cycles
         ("cycles = 3", "cycles = 2000000", 2, "key 'cycles'", "2000000"),
         # absurd magnitudes
