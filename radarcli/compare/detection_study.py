@@ -201,10 +201,10 @@ class DetectionStudyConfig:
             raise UsageError(f"--swerling = {self.swerling!r} is invalid: must be 0 or 1")
         if self.pfa is not None and not 0 < self.pfa < 0.1:
             raise UsageError(f"--pfa = {self.pfa!r} is invalid: must be in (0, 0.1)")
-        for name in ("cycles", "noise_cells"):
-            v = getattr(self, name)
+        for name, flag in (("cycles", "--trials"), ("noise_cells", "--noise-cells")):
+            v = getattr(self, name)  # cycles: compare's --trials
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
-                raise UsageError(f"--{name.replace('_', '-')} = {v!r} is invalid: must be >= 1")
+                raise UsageError(f"{flag} = {v!r} is invalid: must be >= 1")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise UsageError(f"--seed = {self.seed!r} is invalid: must be an integer >= 0")
         for pts in (self.snr_db, self.snr_offsets_db):

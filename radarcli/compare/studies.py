@@ -37,9 +37,14 @@ from radarcli.checks import invalid
 from radarcli.errors import UsageError
 from radarcli.options import StudyMethod
 
+#: Most Monte Carlo trials per point and array elements of a study (memory grows with both).
+MAX_TRIALS = 1_000_000
+MAX_CHANNELS = 1024
 
-def _bad(name: str, value: Any, limit: str) -> UsageError:
-    return invalid(UsageError, "", name, value, limit, label=f"--{name.replace('_', '-')}")
+
+def _bad(name: str, value: Any, limit: str, label: str | None = None) -> UsageError:
+    flag = f"--{name.replace('_', '-')}" if label is None else label
+    return invalid(UsageError, "", name, value, limit, label=flag)
 
 
 @dataclass(frozen=True)
@@ -86,12 +91,14 @@ class StudyConfig:
     def __post_init__(self) -> None:
         if self.method not in get_args(StudyMethod):
             raise _bad("method", self.method, f"one of {', '.join(get_args(StudyMethod))}")
-        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
-            raise _bad("trials", self.trials, "must be an integer >= 1")
+        t = self.trials
+        if isinstance(t, bool) or not isinstance(t, int) or not 1 <= t <= MAX_TRIALS:
+            raise _bad("trials", t, f"must be an integer in 1..{MAX_TRIALS}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise _bad("seed", self.seed, "must be an integer >= 0")
-        if not isinstance(self.num_channels, int) or self.num_channels < 2:
-            raise _bad("K", self.num_channels, "must be an integer >= 2")
+        k = self.num_channels
+        if isinstance(k, bool) or not isinstance(k, int) or not 2 <= k <= MAX_CHANNELS:
+            raise _bad("K", k, f"must be an integer in 2..{MAX_CHANNELS}", label="-K/--channels")
         if not (self.spacing_wavelengths > 0):
             raise _bad("spacing", self.spacing_wavelengths, "must be > 0 (wavelengths)")
         az = self.azimuth_deg

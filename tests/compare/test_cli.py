@@ -172,6 +172,23 @@ def test_bad_input_is_one_line(
     assert "Traceback" not in r.output
 
 
+@pytest.mark.parametrize(
+    ("args", "text"),
+    [
+        # the option as the user typed it, and a bound before any memory is asked for
+        (["--study", "snapshots", "-K", "0"], "-K/--channels = 0 is invalid"),
+        (["--study", "snr", "--trials", "99999999999999"], "--trials = 99999999999999"),
+        (["--study", "snr", "-K", "100000"], "-K/--channels = 100000 is invalid"),
+        (["--study", "detection", "--trials", "0"], "--trials = 0 is invalid"),
+    ],
+)
+def test_bad_study_option_is_one_line_naming_it(args: list, text: str) -> None:
+    r = _run("compare", *args)
+    assert r.exit_code == 2, r.output
+    assert text in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "memory" not in r.stderr and r.stdout == ""
+
+
 def test_bad_pipeline_file_and_unprocessable_recording(side_by_side: Path, tmp_path: Path) -> None:
     broken = tmp_path / "broken.toml"
     broken.write_text("alpha = [\n")
