@@ -92,6 +92,11 @@ class _Group(click.Group):
         except OSError as err:
             if debug():
                 raise
+            if isinstance(err, BrokenPipeError) and err.filename == STDOUT:
+                # `radarcli info x.mcap | head -1`: the reader has what it wanted; stop
+                # quietly (and keep the interpreter's final flush from failing again)
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+                ctx.exit(0)
             click.echo(f"radarcli: error: {describe_os_error(err)}", err=True)
             ctx.exit(1)
         except MemoryError as err:

@@ -172,9 +172,4 @@ def command(
 
     select = CycleSelection.parse(cycle, time_range)
     output_format(output)  # a missing or foreign file: one line before any header
-    try:
-        print_rows(output, select, fmt, tracks)
-    except BrokenPipeError:  # `radarcli targets out.h5 | head`: stop quietly
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    print_rows(output, select, fmt, tracks)  # `| head` stops it quietly (radarcli.cli)

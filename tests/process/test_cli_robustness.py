@@ -415,6 +415,28 @@ def test_stdout_that_cannot_be_written_is_named(
     assert out.is_file() == (command == "process")
 
 
+@pytest.mark.parametrize("command", ["info", "targets"])
+def test_reader_that_closes_the_pipe_stops_it_quietly(
+    scenes: dict[str, Path], tmp_path: Path, command: str
+) -> None:
+    """`radarcli ... | head -1`: exit 0, nothing on stderr (not "Broken pipe", exit 1)."""
+    rec, out = scenes["two-sources"], tmp_path / "o.h5"
+    args = ["info", "--verify", str(rec)]
+    if command == "targets":
+        assert _radarcli("process", str(rec), "-o", str(out), "--no-image")[0] == 0
+        args = ["targets", str(out), "--format", "json"]
+    with subprocess.Popen(
+        [sys.executable, "-c", "from radarcli.cli import main; main()", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    ) as proc:
+        assert proc.stdout is not None and proc.stderr is not None
+        proc.stdout.close()  # before the first line: every write meets a closed pipe
+        err = proc.stderr.read().decode()
+        assert proc.wait(timeout=120) == 0, err
+    assert err == ""
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics")
 @pytest.mark.parametrize("earlier", [0, 1000])
 def test_report_line_that_does_not_fit_is_taken_back(
