@@ -648,6 +648,9 @@ class ScanResult:
         Messages recovered from a chunk cut short by the end of the file.
     data_end : bool
         True when the pass ended at the DataEnd record (``until_data_end``).
+    overlong_at : int or None
+        Byte offset of a record whose length runs past the end of the file (the pass
+        stopped there: a cut file, or a damaged length field in a whole one).
     """
 
     channels: dict[int, Channel] = field(default_factory=dict)
@@ -661,6 +664,7 @@ class ScanResult:
     cut_short: bool = False
     partial_chunk_messages: int = 0
     data_end: bool = False
+    overlong_at: int | None = None
 
 
 class _Linear:
@@ -804,6 +808,8 @@ def _record_at(
     if length > lin.size - lin.pos:
         lin.skip(lin.size - lin.pos)
         _cut(result)
+        if result is not None:
+            result.overlong_at = start
         return True
     if not (opcode == Opcode.MESSAGE or opcode in _PARSED_OPCODES):
         if lin.skip(length):
@@ -1102,6 +1108,10 @@ class McapOverview:
     first_read : dict[str, Message]
         Indexed files: the first messages :func:`first_message` found in the chunk
         it read, for topics no earlier chunk holds (so the next call reads none).
+    damaged_at : int or None
+        Scanned files that end with their footer and closing magic (whole files): the
+        byte of a record whose length field runs past the end, where the scan stopped;
+        the file is then damaged there, not cut short.
     """
 
     path: Path
@@ -1118,6 +1128,7 @@ class McapOverview:
     partial_chunk_messages: int = 0
     counts_verified: bool = True
     first_read: dict[str, Message] = field(default_factory=dict, repr=False)
+    damaged_at: int | None = None
 
     @property
     def topics(self) -> set[str]:
@@ -1177,6 +1188,7 @@ def overview(path: Path) -> McapOverview:
                 counts_verified=verified,
             )
         result = scan(path, stream, until_data_end=until_data_end)
+        whole = result.overlong_at is not None and _has_footer(stream, size)
     counts = {c.topic: 0 for c in result.channels.values()}
     counts.update(result.message_counts)
     return McapOverview(
@@ -1192,6 +1204,7 @@ def overview(path: Path) -> McapOverview:
         truncated=not result.complete,
         first_messages=result.first_messages,
         partial_chunk_messages=result.partial_chunk_messages,
+        damaged_at=result.overlong_at if whole else None,
     )
 
 

@@ -494,8 +494,14 @@ class Recording:
         self.truncated = view.truncated
         self.message_counts = dict(view.message_counts)
         if not view.channels and self.truncated:
+            where = (
+                f"truncated at byte {view.size_bytes}"
+                if view.damaged_at is None
+                else f"damaged: the record read at byte {view.damaged_at} claims more bytes "
+                f"than the file's {view.size_bytes}"
+            )
             raise RecordingError(
-                f"{path}: truncated at byte {view.size_bytes}, before any channel record: "
+                f"{path}: {where}, before any channel record: "
                 f"no {CONFIG_TOPIC} or {ADC_TOPIC} message recovered"
             )
         self._check_channels(list(view.channels.values()), view.schemas)

@@ -264,3 +264,22 @@ def test_info_verify_counts_the_readable_cycles(chunked, tmp_path):
         f"radarcli: error: {bad}: {len(cycles[2])} of 40 cycles are not readable "
         "(see the warnings above)"
     )
+
+
+def test_damaged_length_in_a_whole_file_is_not_called_truncated(chunked, tmp_path):
+    # the record after the header (the metadata) gets a wrong length field: the summary is
+    # not used and the linear scan meets a length past the end of a file that has its footer
+    raw = chunked.path.read_bytes()
+    (header_len,) = struct.unpack_from("<Q", raw, 9)
+    second = 8 + 9 + header_len
+    bad = _damage(chunked.path, tmp_path / "len.mcap", second + 1, count=1)
+    runner = CliRunner()
+    res = runner.invoke(main, ["process", str(bad), "-o", str(tmp_path / "o.h5")])
+    assert res.exit_code == 1, res.output
+    line = res.stderr.strip().splitlines()[-1]
+    assert line.startswith(f"radarcli: error: {bad}: damaged: the record read at byte "), line
+    assert f"claims more bytes than the file's {len(raw)}" in line and "truncated" not in line
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(raw[: second + 4])  # really cut short: still "truncated"
+    res = runner.invoke(main, ["info", str(cut)])
+    assert res.exit_code == 1 and f"{cut}: truncated at byte {second + 4}" in res.stderr
