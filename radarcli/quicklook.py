@@ -64,8 +64,7 @@ def plot_output(
 ) -> Path:
     """Draw the quick look of the process output ``path`` into ``figure_path`` (.png/.svg/.pdf)."""
     out = Path(figure_path)
-    figures.figure_format(out)
-    figures.require_matplotlib()  # fail before reading anything
+    figures.check_figures([out], force=force)  # format, existing figure, matplotlib: first
     fig = draw(load(path, cycle), Path(path).name)
     return figures.save(fig, out, force)
 

@@ -76,6 +76,20 @@ def test_errors_are_one_line_exit_2(sbs_outputs, tmp_path, args, message):
     assert not (tmp_path / "f.png").exists()
 
 
+def test_an_existing_figure_is_refused_before_the_output_is_read(
+    sbs_outputs, tmp_path, monkeypatch
+):
+    import radarcli.quicklook as quicklook
+
+    def never(*_args):
+        raise AssertionError("the output was read before the figure was checked")
+
+    monkeypatch.setattr(quicklook, "load", never)
+    (tmp_path / "exists.png").write_bytes(b"keep")
+    res = _run(str(sbs_outputs["h5"]), "-o", str(tmp_path / "exists.png"))
+    assert res.exit_code == 2 and "exists" in res.stderr and res.stderr.count("\n") == 1
+
+
 def test_the_birds_eye_view_is_not_shrunk_by_a_stray_target():
     rng = np.random.default_rng(0)
     x = np.r_[50.0 + rng.normal(0, 1, 200), 130.0]  # a car at 50 m, and one post far off

@@ -154,3 +154,12 @@ def test_builtins_are_within_the_bounds() -> None:
         for t in s.scene.targets:
             assert all(abs(v) <= MAX_POSITION_M / 100 for v in t.trajectory.state(0.0))
             assert all(abs(p.rcs_dbsm) <= MAX_RCS_DBSM / 2 for p in t.points)
+
+
+def test_the_cycles_option_and_the_scenario_share_one_limit() -> None:
+    """commands/simulate.py imports only click (a light CLI), so it spells the number out."""
+    from radarcli.commands.simulate import command
+    from radarcli.sim.scenario import MAX_CYCLES
+
+    (opt,) = [p for p in command.params if p.name == "cycles"]
+    assert opt.type.max == MAX_CYCLES  # type: ignore[attr-defined]
