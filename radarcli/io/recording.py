@@ -647,12 +647,11 @@ class Recording:
 
     def _iter_cycles(self, start: int, stop: int | None, truth: bool) -> Iterator[Cycle]:
         skipped: list[str] = []
-        self._malformed: list[str] = []
+        bad: list[str] = []  # malformed messages skipped (this pass's own: passes may interleave)
         with mcap_scan.open_binary(self.path) as stream:
-            yield from itertools.islice(self._merged(stream, truth, skipped), start, stop)
+            yield from itertools.islice(self._merged(stream, truth, skipped, bad), start, stop)
             exhausted = stop is None or (self.recovered_cycles <= stop)
-        if self._malformed:
-            bad = self._malformed
+        if bad:
             warnings.warn(
                 MalformedMessageWarning(
                     f"skipped {len(bad)} malformed messages: {bad[0]}"
@@ -715,7 +714,7 @@ class Recording:
                     stacklevel=4,
                 )
 
-    def _decoded(self, decoder: Any, data: bytes, *args: Any, source: str) -> Any:
+    def _decoded(self, bad: list[str], decoder: Any, data: bytes, *args: Any, source: str) -> Any:
         """``decoder(data, *args, source=source)``, or None for a message that fails its
         validation: skipped (warned once per pass) unless the recording was opened strict."""
         try:
@@ -723,17 +722,21 @@ class Recording:
         except RecordingError as err:
             if self._strict:
                 raise
-            self._malformed.append(str(err))
+            bad.append(str(err))
             return None
 
-    def _merged(self, stream: IO[bytes], truth: bool, skipped: list[str]) -> Iterator[Cycle]:
+    def _merged(
+        self, stream: IO[bytes], truth: bool, skipped: list[str], bad: list[str]
+    ) -> Iterator[Cycle]:
         pending: Cycle | None = None  # adc waiting for its truth
         truths: dict[int, tuple[TruthObject, ...]] = {}
         last: tuple[int, int] | None = None  # (index, time_ns) of the last accepted cycle
         adc_source, truth_source = f"{self.path}: {ADC_TOPIC}", f"{self.path}: {TRUTH_TOPIC}"
         for topic, message in self._messages(stream, truth):
             if topic == ADC_TOPIC:
-                decoded = self._decoded(decode_adc, message.data, self.config, source=adc_source)
+                decoded = self._decoded(
+                    bad, decode_adc, message.data, self.config, source=adc_source
+                )
                 if decoded is None:
                     continue
                 index, time_ns, adc = decoded
@@ -758,7 +761,7 @@ class Recording:
                 for stale in [k for k in truths if k < index]:
                     del truths[stale]
             else:
-                truth_msg = self._decoded(decode_truth, message.data, source=truth_source)
+                truth_msg = self._decoded(bad, decode_truth, message.data, source=truth_source)
                 if truth_msg is None:
                     continue
                 index, objects = truth_msg

@@ -91,6 +91,22 @@ def test_cycle_index_beyond_int64_is_one_line(make_recording, tmp_path):
     assert out.exists()
 
 
+def test_interleaved_passes_each_count_their_own_malformed_messages(make_recording, tmp_path):
+    rec = make_recording(cycles=4)
+
+    def huge(messages):
+        messages[2]["cycle_index"] = 2**63
+        return messages
+
+    bad = remux(rec.path, tmp_path / "big.mcap", adc=huge)
+    with open_recording(bad) as r, pytest.warns(MalformedMessageWarning) as caught:
+        a, b = r.cycles(), r.cycles()
+        got = [next(a).index, next(b).index]  # b starts after a: both are under way
+        got += [c.index for c in a] + [c.index for c in b]
+    assert got == [0, 0, 1, 3, 1, 3]
+    assert [str(w.message).split(":")[0] for w in caught] == ["skipped 1 malformed messages"] * 2
+
+
 def _claims(**fields):
     return lambda cfg: cfg | fields
 
