@@ -92,10 +92,17 @@ class _Group(click.Group):
         except OSError as err:
             if debug():
                 raise
-            if isinstance(err, BrokenPipeError) and err.filename == STDOUT:
+            if (
+                isinstance(err, BrokenPipeError)
+                and err.filename == STDOUT
+                and ctx.invoked_subcommand in _STDOUT_IS_THE_PRODUCT
+            ):
                 # `radarcli info x.mcap | head -1`: the reader has what it wanted; stop
-                # quietly (and keep the interpreter's final flush from failing again)
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+                # quietly (and keep the interpreter's final flush from failing again).
+                # Elsewhere (process --report -) work was left undone: an error.
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, sys.stdout.fileno())
+                os.close(devnull)
                 ctx.exit(0)
             click.echo(f"radarcli: error: {describe_os_error(err)}", err=True)
             ctx.exit(1)
@@ -113,6 +120,11 @@ class _Group(click.Group):
         except KeyboardInterrupt:
             click.echo("radarcli: interrupted", err=True)
             ctx.exit(130)
+
+
+#: Commands whose only product is what they print: a reader that closes the pipe early
+#: (`| head`) ends them quietly, exit 0.
+_STDOUT_IS_THE_PRODUCT = frozenset({"info", "targets"})
 
 
 class _Stdout(io.TextIOWrapper):

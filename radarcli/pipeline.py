@@ -343,8 +343,9 @@ class Pipeline:
         indices, times_s : (B,) cycle indices and times (s), in recording order.
         adc : (B, N, K, S) the cycles' ADC samples.
         state : the state before the first of them.
-        times_ns : (B,) the cycles' exact log times (ns), carried to the results'
-            ``time_ns`` (the outputs' timestamps); None: none known.
+        times_ns : (B,) the same times as exact log times (ns), carried to the results'
+            ``time_ns`` (the outputs' timestamps; ``times_s``, the float, is what the
+            stages use: gaps, the tracker's steps); None: none known.
 
         Returns
         -------
@@ -355,9 +356,7 @@ class Pipeline:
         shares the per-call cost), so any split of a recording into blocks gives
         the same numbers; the time average is the only link between cycles.
         """
-        idx, tim, adc = self._block_inputs(indices, times_s, adc)
-        if times_ns is not None and len(times_ns) != len(idx):
-            raise ValueError(f"{len(idx)} indices and {len(times_ns)} times_ns differ")
+        idx, tim, adc = self._block_inputs(indices, times_s, adc, times_ns)
         if not idx:
             return [], []
         cube, r_new = self._covariance(adc)
@@ -442,9 +441,14 @@ class Pipeline:
         return states
 
     def _block_inputs(
-        self, indices: Any, times_s: Any, adc: NDArray[np.generic]
+        self,
+        indices: Any,
+        times_s: Any,
+        adc: NDArray[np.generic],
+        times_ns: Sequence[int] | None = None,
     ) -> tuple[list[int], list[float], NDArray[np.generic]]:
-        """A block's indices and times as lists and its ADC array, checked against each other."""
+        """A block's indices and times as lists and its ADC array, checked against each other
+        (``times_ns``, when given: one per cycle, each ``times_s`` within 1 us of it)."""
         idx = [int(i) for i in np.asarray(indices).reshape(-1)]
         tim = [float(t) for t in np.asarray(times_s, dtype=np.float64).reshape(-1)]
         adc = np.asarray(adc)
@@ -453,6 +457,12 @@ class Pipeline:
             raise ValueError(
                 f"{len(idx)} indices, {len(tim)} times and {adc.shape[0]} ADC cycles differ"
             )
+        if times_ns is not None:
+            if len(times_ns) != len(idx):
+                raise ValueError(f"{len(idx)} indices and {len(times_ns)} times_ns differ")
+            for t, ns in zip(tim, times_ns, strict=True):
+                if not abs(t - ns / 1e9) <= 1e-6:  # the same time, in seconds and in ns
+                    raise ValueError(f"time_s = {t!r} is not times_ns = {ns} (ns) / 1e9")
         return idx, tim, adc
 
     def _restarts(

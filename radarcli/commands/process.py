@@ -6,6 +6,7 @@ import contextlib
 import os
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, get_args
 
@@ -298,29 +299,20 @@ def command(
         cfg, image=not no_image, force=force, strict=strict, image_db_range=db_range
     )
     single = len(items) == 1
-    # Every usage check is above: only now are folders created. Those this run created
-    # and left empty (the report could not be opened, the scheduler did not answer,
-    # every input failed) are removed again; rmdir never removes a folder with content.
-    created: list[Path] = []
-    try:
-        _make_folders(folders, output_arg, created)
-        with contextlib.ExitStack() as stack:
-            feedback = _Feedback(stack, items, _open_report(stack, report))
-            results = run_batch(
-                items,
-                options,
-                jobs=jobs,
-                skip_existing=skip_existing,
-                dask_scheduler=dask_scheduler,
-                on_result=feedback.on_result,
-                on_cycle=feedback.on_cycle if single else None,
-                reraise=bool(ctx.obj and ctx.obj.get("debug")),
-            )
+    # every usage check is above: only now are folders created
+    with _made_folders(folders, output_arg), contextlib.ExitStack() as stack:
+        feedback = _Feedback(stack, items, _open_report(stack, report))
+        results = run_batch(
+            items,
+            options,
+            jobs=jobs,
+            skip_existing=skip_existing,
+            dask_scheduler=dask_scheduler,
+            on_result=feedback.on_result,
+            on_cycle=feedback.on_cycle if single else None,
+            reraise=bool(ctx.obj and ctx.obj.get("debug")),
+        )
         _finish(ctx, results, len(items), time.perf_counter() - feedback.t0)
-    finally:
-        for folder in reversed(created):
-            with contextlib.suppress(OSError):
-                folder.rmdir()
 
 
 def _finish(ctx: click.Context, results: list[Any], inputs: int, seconds: float) -> None:
@@ -364,24 +356,34 @@ def _plan_outputs(
     return items, [output, *sorted(below)]
 
 
-def _make_folders(folders: list[Path], output_arg: str | None, created: list[Path]) -> None:
-    """Create ``folders`` (the first is -o, whose parent exists; then folders below it);
-    append those this call created to ``created``, parents first."""
+@contextlib.contextmanager
+def _made_folders(folders: list[Path], output_arg: str | None) -> Iterator[None]:
+    """Create ``folders`` (the first is -o, whose parent exists; then folders below it) for
+    the block; on leaving it, remove those it created that are still empty (the report
+    could not be opened, the scheduler did not answer, every input failed). ``rmdir``
+    never removes a folder with content, nor one that existed before."""
     from radarcli.errors import UsageError
 
-    for folder in folders:
-        for path in [*reversed(folder.parents), folder]:
-            if path.is_dir():
-                continue
-            try:
-                path.mkdir()
-            except FileExistsError:  # another run, just now
-                continue
-            except OSError as err:
-                raise UsageError(
-                    f"-o {output_arg}: cannot create the directory {path}: {err.strerror}"
-                ) from None
-            created.append(path)
+    created: list[Path] = []
+    try:
+        for folder in folders:
+            for path in [*reversed(folder.parents), folder]:
+                if path.is_dir():
+                    continue
+                try:
+                    path.mkdir()
+                except FileExistsError:  # another run, just now
+                    continue
+                except OSError as err:
+                    raise UsageError(
+                        f"-o {output_arg}: cannot create the directory {path}: {err.strerror}"
+                    ) from None
+                created.append(path)
+        yield
+    finally:
+        for path in reversed(created):
+            with contextlib.suppress(OSError):
+                path.rmdir()
 
 
 def _open_report(stack: contextlib.ExitStack, report: str | None) -> _Report | None:

@@ -112,25 +112,40 @@ def code_outside(values: np.ndarray, adc_bits: int) -> Any:
     return hi if hi > hi_code else None
 
 
-def time_to_ns(time_s: float | np.datetime64, *, source: str) -> int:
+#: ns per tick of the ``numpy.datetime64`` units a time may come in (exact, Python ints).
+_NS_PER_UNIT = {"D": 86_400 * 10**9, "h": 3_600 * 10**9, "m": 60 * 10**9, "s": 10**9}
+_NS_PER_UNIT.update({"ms": 10**6, "us": 10**3, "ns": 1})
+
+
+def time_to_ns(time: float | np.datetime64, *, source: str) -> int:
     """Convert a cycle time to integer nanoseconds since 1970 (MCAP log time).
 
-    ``time_s``: seconds (a float has about 0.24 us of resolution at today's Unix times,
-    so the result is rounded to within that), or a ``numpy.datetime64``, taken exactly
-    (a clock that counts in ns or us: simulated cycles, capture timestamps).
+    ``time``: Unix seconds, a number (a float resolves about 0.24 us at today's Unix
+    times, so the result is within that), or a ``numpy.datetime64``, taken exactly (in
+    integer arithmetic: a simulated clock in ns, a capture stamp in us).
     """
-    if isinstance(time_s, np.datetime64):
-        if np.isnat(time_s):
-            raise RecordingError(f"{source}: time = {time_s!r} is not a time")
-        ns = int(time_s.astype("datetime64[ns]").astype(np.int64))
-        if not 0 <= ns < 2**64:
-            raise RecordingError(f"{source}: time = {time_s!r} must be in 1970..2554")
-        return ns
-    if isinstance(time_s, bool) or not isinstance(time_s, int | float | np.floating | np.integer):
-        raise RecordingError(f"{source}: time_s = {time_s!r} must be a number")
-    if not math.isfinite(time_s) or time_s < 0 or time_s * 1e9 >= 2**64:
-        raise RecordingError(f"{source}: time_s = {time_s!r} must be finite and in 0..1.8e10 s")
-    return round(float(time_s) * 1e9)
+    if isinstance(time, np.datetime64):
+        return _datetime64_ns(time, source)
+    if isinstance(time, bool) or not isinstance(time, int | float | np.floating | np.integer):
+        raise RecordingError(f"{source}: time_s = {time!r} must be a number")
+    if not math.isfinite(time) or time < 0 or time * 1e9 >= 2**64:
+        raise RecordingError(f"{source}: time_s = {time!r} must be finite and in 0..1.8e10 s")
+    return round(float(time) * 1e9)
+
+
+def _datetime64_ns(time: np.datetime64, source: str) -> int:
+    """The ns since 1970 of a ``datetime64``, exactly (no int64 ns overflow after 2262)."""
+    if np.isnat(time):
+        raise RecordingError(f"{source}: time = {time!r} is not a time")
+    unit, count = np.datetime_data(time.dtype)
+    if unit in ("Y", "M"):  # calendar units: as days
+        time, unit, count = time.astype("datetime64[D]"), "D", 1
+    if unit not in _NS_PER_UNIT:
+        raise RecordingError(f"{source}: time = {time!r}: unit {unit!r} is finer than ns")
+    ns = int(time.astype(np.int64)) * count * _NS_PER_UNIT[unit]
+    if not 0 <= ns < 2**64:
+        raise RecordingError(f"{source}: time = {time!r} must be in 1970..2554 (MCAP log time)")
+    return ns
 
 
 def _parse_json(data: bytes, *, source: str) -> dict[str, Any]:

@@ -44,9 +44,10 @@ TRUTH_COLUMNS: dict[str, str] = {
     "y": "m",
     "radial_velocity": "m/s",
 }
-#: Slack of ``--time-range`` bounds (s): times are seconds since the first cycle; outputs
-#: written before radarcli carried log times in integer ns computed them from float64 Unix
-#: times (0.24 us apart in 2007).
+#: Slack of ``--time-range`` bounds (s): times are seconds since the HDF5 origin, the first
+#: cycle's log time rounded down to the microsecond (a capture's first cycle reads up to
+#: 1 us), and outputs written before radarcli carried log times in integer ns computed them
+#: from float64 Unix times (0.24 us apart in 2007).
 TIME_TOLERANCE_S = 1e-6
 #: Track status codes (``status``), as in the ``flag_meanings`` attribute.
 
@@ -102,7 +103,8 @@ class CycleSelection:
             return np.asarray(cycle == self.cycle)
         if self.time_range_s is not None:
             a, b = self.time_range_s
-            # to the microsecond: older outputs' times carry float64 round-off (0.24 us)
+            # to the microsecond: the origin is rounded down to it (and older outputs' times
+            # carry float64 round-off, 0.24 us)
             return np.asarray((time_s >= a - TIME_TOLERANCE_S) & (time_s <= b + TIME_TOLERANCE_S))
         return np.ones(np.shape(cycle), dtype=bool)
 

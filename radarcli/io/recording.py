@@ -325,11 +325,11 @@ class RecordingWriter:
             )
             self._config_written = True
 
-    def _check_order(self, topic: str, index: int, time_s: float | np.datetime64) -> int:
+    def _check_order(self, topic: str, index: int, time: float | np.datetime64) -> int:
         source = f"{self.path}: {topic}"
         if isinstance(index, bool) or not isinstance(index, int | np.integer) or index < 0:
             raise RecordingError(f"{source}: cycle index = {index!r} must be an integer >= 0")
-        time_ns = time_to_ns(time_s, source=f"{source} (cycle {index})")
+        time_ns = time_to_ns(time, source=f"{source} (cycle {index})")
         last = self._last.get(topic)
         if last is not None and (index <= last[0] or time_ns < last[1]):
             raise RecordingError(
@@ -340,15 +340,15 @@ class RecordingWriter:
         self._last[topic] = (int(index), time_ns)
         return time_ns
 
-    def write_cycle(self, index: int, time_s: float | np.datetime64, adc: np.ndarray) -> None:
+    def write_cycle(self, index: int, time: float | np.datetime64, adc: np.ndarray) -> None:
         """Append one ADC cycle.
 
         Parameters
         ----------
         index : int
             Cycle counter (>= 0, increasing; gaps allowed).
-        time_s : float or numpy.datetime64
-            Cycle time (non-decreasing), Unix seconds or an exact ``datetime64`` (see
+        time : float or numpy.datetime64
+            Cycle time (non-decreasing): Unix seconds, or an exact ``datetime64`` (see
             :func:`radarcli.io.mcap_codec.time_to_ns`); becomes the log time.
         adc : ndarray
             Volts, ``(N, K, S)`` complex (complex ADC) or real float (real ADC);
@@ -357,7 +357,7 @@ class RecordingWriter:
             ``(N, K, S, 2)`` (I, Q last) for a complex ADC, written as-is.
         """
         writer = self._require_open()
-        time_ns = self._check_order(ADC_TOPIC, index, time_s)
+        time_ns = self._check_order(ADC_TOPIC, index, time)
         samples = self._stored_samples(index, np.asarray(adc))
         self._write_config(time_ns)
         data = encode_adc(int(index), time_ns, samples, self.sample_format)
@@ -405,9 +405,9 @@ class RecordingWriter:
         return codes.astype("<i2")
 
     def write_truth(
-        self, index: int, time_s: float | np.datetime64, objects: Sequence[TruthObject]
+        self, index: int, time: float | np.datetime64, objects: Sequence[TruthObject]
     ) -> None:
-        """Append the ground truth of cycle ``index`` (simulated recordings; ``time_s`` as
+        """Append the ground truth of cycle ``index`` (simulated recordings; ``time`` as
         :meth:`write_cycle`'s)."""
         writer = self._require_open()
         objs = tuple(objects)
@@ -417,7 +417,7 @@ class RecordingWriter:
                     f"{self.path}: {TRUTH_TOPIC} cycle {index}: objects[{i}] is a "
                     f"{type(obj).__name__}, expected TruthObject"
                 )
-        time_ns = self._check_order(TRUTH_TOPIC, index, time_s)
+        time_ns = self._check_order(TRUTH_TOPIC, index, time)
         if TRUTH_TOPIC not in self._channels:
             self._channels[TRUTH_TOPIC] = writer.register_channel(
                 TRUTH_TOPIC, MessageEncoding.JSON, self._schema_ids[TRUTH_TOPIC]

@@ -437,6 +437,24 @@ def test_reader_that_closes_the_pipe_stops_it_quietly(
     assert err == ""
 
 
+def test_closed_pipe_under_a_batch_report_is_an_error(
+    scenes: dict[str, Path], tmp_path: Path
+) -> None:
+    """`process A B -o d/ --report - | true`: inputs left unprocessed must not exit 0."""
+    recs = [str(scenes["two-sources"]), str(scenes["side-by-side"])]
+    args = ["process", *recs, "-o", f"{tmp_path}/d/", "--no-image", "--report", "-"]
+    with subprocess.Popen(
+        [sys.executable, "-c", "from radarcli.cli import main; main()", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    ) as proc:
+        assert proc.stdout is not None and proc.stderr is not None
+        proc.stdout.close()
+        err = proc.stderr.read().decode()
+        assert proc.wait(timeout=300) == 1, err
+    assert err.splitlines()[-1] == "radarcli: error: cannot write to standard output: Broken pipe"
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics")
 @pytest.mark.parametrize("earlier", [0, 1000])
 def test_report_line_that_does_not_fit_is_taken_back(

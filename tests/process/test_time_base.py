@@ -44,6 +44,12 @@ def test_time_to_ns_takes_datetime64_exactly() -> None:
         time_to_ns(np.datetime64("NaT", "ns"), source="x")
     with pytest.raises(RecordingError, match="1970"):
         time_to_ns(np.datetime64(-1, "ns"), source="x")
+    # past int64 ns (2262) but within MCAP's uint64 log time: exact, not wrapped
+    want = int(np.datetime64("2500-01-01", "s").astype(np.int64)) * 10**9
+    assert time_to_ns(np.datetime64("2500-01-01", "s"), source="x") == want
+    assert time_to_ns(np.datetime64("2500", "Y"), source="x") == want
+    with pytest.raises(RecordingError, match=r"1970\.\.2554"):
+        time_to_ns(np.datetime64("2600-01-01", "s"), source="x")
 
 
 def test_simulated_cycles_are_exactly_one_period_apart(tmp_path: Path) -> None:
@@ -82,3 +88,38 @@ def test_outputs_carry_the_input_log_times_exactly(tmp_path: Path, suffix: str) 
     # each offset is the float nearest (log time - origin) / 1e9: back to the same ns
     assert [origin_ns + round(t * 1e9) for t in offsets.tolist()] == CAPTURE_NS
     np.testing.assert_array_equal(offsets, [(ns - origin_ns) / 1e9 for ns in CAPTURE_NS])
+
+
+def test_target_and_track_rows_carry_their_cycle_time_exactly(tmp_path: Path) -> None:
+    # an odd start (to the us, as --start-time): the origin is the first cycle itself
+    start_s = 1_765_900_000.123457
+    out = simulate_to_file(
+        load_scenario("side-by-side"), tmp_path / "s.mcap", cycles=12, start_time_s=start_s
+    )
+    h5 = tmp_path / "o.h5"
+    process_recording(out.path, h5, preset("proposed"), image=False)
+    with h5py.File(h5) as f:
+        root = dict(zip(f["cycle"][:].tolist(), f["time"][:].tolist(), strict=True))
+        assert f["time"].attrs["units"] == "seconds since 2025-12-16T15:46:40.123457Z"
+        for group in ("targets", "tracks"):
+            cycles, times = f[group]["cycle"][:].tolist(), f[group]["time"][:].tolist()
+            assert len(cycles) > 12, group  # the cars, every cycle
+            assert times == [root[c] for c in cycles], group  # bit for bit
+    assert [round(t * 1e9) for t in root.values()] == [50_000_000 * k for k in range(12)]
+
+
+def test_pipeline_refuses_times_in_s_and_ns_that_disagree(tmp_path: Path) -> None:
+    from radarcli.pipeline import Pipeline
+
+    out = simulate_to_file(load_scenario("two-sources"), tmp_path / "s.mcap", cycles=2)
+    with open_recording(out.path) as rec:
+        cycles = list(rec.cycles())
+        pl = Pipeline(rec.config, preset("proposed"), image=False)
+    adc = np.stack([c.adc for c in cycles])
+    idx, ns = [c.index for c in cycles], [c.time_ns for c in cycles]
+    results, _ = pl.step_block(idx, [c.time_s for c in cycles], adc, pl.initial_state(), ns)
+    assert [r.time_ns for r in results] == ns
+    with pytest.raises(ValueError, match="is not times_ns"):
+        pl.step_block(idx, [c.time_s + 1e-3 for c in cycles], adc, pl.initial_state(), ns)
+    with pytest.raises(ValueError, match="2 indices and 1 times_ns differ"):
+        pl.step_block(idx, [c.time_s for c in cycles], adc, pl.initial_state(), ns[:1])
