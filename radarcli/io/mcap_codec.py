@@ -122,7 +122,8 @@ def time_to_ns(time: float | np.datetime64, *, source: str) -> int:
 
     ``time``: Unix seconds, a number (a float resolves about 0.24 us at today's Unix
     times, so the result is within that), or a ``numpy.datetime64``, taken exactly (in
-    integer arithmetic: a simulated clock in ns, a capture stamp in us).
+    integer arithmetic; ``simulate`` passes its clock so; the pcap and live imports still
+    pass float seconds).
     """
     if isinstance(time, np.datetime64):
         return _datetime64_ns(time, source)
