@@ -415,6 +415,20 @@ def test_stdout_that_cannot_be_written_is_named(
     assert out.is_file() == (command == "process")
 
 
+def _with_stdout_closed(*args: str) -> tuple[int, str]:
+    """``radarcli ARGS`` in a child whose stdout pipe is closed before its first line (every
+    write meets a closed pipe, as under ``| head -0``): exit code, stderr."""
+    with subprocess.Popen(
+        [sys.executable, "-c", "from radarcli.cli import main; main()", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    ) as proc:
+        assert proc.stdout is not None and proc.stderr is not None
+        proc.stdout.close()
+        err = proc.stderr.read().decode()
+        return proc.wait(timeout=300), err
+
+
 @pytest.mark.parametrize("command", ["info", "targets"])
 def test_reader_that_closes_the_pipe_stops_it_quietly(
     scenes: dict[str, Path], tmp_path: Path, command: str
@@ -425,16 +439,8 @@ def test_reader_that_closes_the_pipe_stops_it_quietly(
     if command == "targets":
         assert _radarcli("process", str(rec), "-o", str(out), "--no-image")[0] == 0
         args = ["targets", str(out), "--format", "json"]
-    with subprocess.Popen(
-        [sys.executable, "-c", "from radarcli.cli import main; main()", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    ) as proc:
-        assert proc.stdout is not None and proc.stderr is not None
-        proc.stdout.close()  # before the first line: every write meets a closed pipe
-        err = proc.stderr.read().decode()
-        assert proc.wait(timeout=120) == 0, err
-    assert err == ""
+    code, err = _with_stdout_closed(*args)
+    assert code == 0 and err == "", err
 
 
 def test_closed_pipe_under_a_batch_report_is_an_error(
@@ -443,15 +449,8 @@ def test_closed_pipe_under_a_batch_report_is_an_error(
     """`process A B -o d/ --report - | true`: inputs left unprocessed must not exit 0."""
     recs = [str(scenes["two-sources"]), str(scenes["side-by-side"])]
     args = ["process", *recs, "-o", f"{tmp_path}/d/", "--no-image", "--report", "-"]
-    with subprocess.Popen(
-        [sys.executable, "-c", "from radarcli.cli import main; main()", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    ) as proc:
-        assert proc.stdout is not None and proc.stderr is not None
-        proc.stdout.close()
-        err = proc.stderr.read().decode()
-        assert proc.wait(timeout=300) == 1, err
+    code, err = _with_stdout_closed(*args)
+    assert code == 1, err
     assert err.splitlines()[-1] == "radarcli: error: cannot write to standard output: Broken pipe"
 
 
