@@ -64,14 +64,18 @@ def test_undamaged_recording_has_no_order_warning(make_recording):
     assert [c.index for c in got] == rec.indices and not caught
 
 
-def test_cycle_index_beyond_int64_is_one_line(make_recording, tmp_path):
-    rec = make_recording(cycles=3)
+def _index_beyond_int64(rec, path, position):
+    """``rec`` remuxed to ``path`` with the cycle index of message ``position`` = 2**63."""
 
     def huge(messages):
-        messages[1]["cycle_index"] = 2**63
+        messages[position]["cycle_index"] = 2**63
         return messages
 
-    bad = remux(rec.path, tmp_path / "big.mcap", adc=huge)
+    return remux(rec.path, path, adc=huge)
+
+
+def test_cycle_index_beyond_int64_is_one_line(make_recording, tmp_path):
+    bad = _index_beyond_int64(make_recording(cycles=3), tmp_path / "big.mcap", 1)
     why = f"{bad}: {ADC_TOPIC}: field 'cycle_index' = {2**63} must be in 0..2**63-1"
     with pytest.raises(RecordingError) as info, open_recording(bad, strict=True) as r:
         list(r.cycles())
@@ -92,13 +96,7 @@ def test_cycle_index_beyond_int64_is_one_line(make_recording, tmp_path):
 
 
 def test_interleaved_passes_each_count_their_own_malformed_messages(make_recording, tmp_path):
-    rec = make_recording(cycles=4)
-
-    def huge(messages):
-        messages[2]["cycle_index"] = 2**63
-        return messages
-
-    bad = remux(rec.path, tmp_path / "big.mcap", adc=huge)
+    bad = _index_beyond_int64(make_recording(cycles=4), tmp_path / "big.mcap", 2)
     with open_recording(bad) as r, pytest.warns(MalformedMessageWarning) as caught:
         a, b = r.cycles(), r.cycles()
         got = [next(a).index, next(b).index]  # b starts after a: both are under way
