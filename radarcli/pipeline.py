@@ -25,7 +25,7 @@ from radarcli.detector import BinDetections, Detector, DetectorState
 from radarcli.dsp.cluster import cluster_labels, representatives
 from radarcli.dsp.detection import weight_power_sum
 from radarcli.dsp.steering import steering_pinv, wave_steering
-from radarcli.errors import ConfigError, DspError, RecordingError
+from radarcli.errors import ConfigError, DspError, RadarcliError, RecordingError, with_context
 from radarcli.options import Warmup
 from radarcli.pipeline_config import GRID_FREE_METHODS, PipelineConfig
 from radarcli.products import CycleResult, TargetList, TrackList
@@ -120,6 +120,37 @@ def warmup_snapshots(
     return float(n_per_cycle / weight_power_sum(alpha, cycles, 2))
 
 
+def _cycle_results(
+    idx: list[int],
+    tim: list[float],
+    times_ns: Sequence[int] | None,
+    image_db: NDArray[np.float32] | None,
+    waves: NDArray[np.int64] | None,
+    per_cycle: tuple[list[Any], ...],
+) -> list[CycleResult]:
+    """One :class:`CycleResult` per cycle of a block: its index and times, its row of the
+    block's image and waves (None without image), and ``per_cycle``: the lists of targets,
+    detected bins, waves per detected bin, resets, tracks and cycles averaged."""
+    return [
+        CycleResult(
+            index=idx[j],
+            time_s=tim[j],
+            image_db=None if image_db is None else image_db[j],
+            targets=targets,
+            detected_bins=bins,
+            num_sources=sources,
+            reset=reset,
+            tracks=tracks,
+            image_waves=None if waves is None else waves[j],
+            cycles_averaged=averaged,
+            time_ns=None if times_ns is None else int(times_ns[j]),
+        )
+        for j, (targets, bins, sources, reset, tracks, averaged) in enumerate(
+            zip(*per_cycle, strict=True)
+        )
+    ]
+
+
 def _with_track_ids(targets: TargetList, tracks: TrackList) -> TargetList:
     """``targets`` with the id of the track each was assigned to (-1: none)."""
     ids = np.full(len(targets), -1, dtype=np.int64)
@@ -150,8 +181,24 @@ class Pipeline:
         kept for every bin, so targets are the same either way.
     """
 
+    @classmethod
+    def for_recording(
+        cls, radar: RadarConfig, config: PipelineConfig, recording: str, *, image: bool = True
+    ) -> Pipeline:
+        """The pipeline for the radar of the file ``recording``, named in its errors.
+
+        A configuration this radar rules out is the configuration's error: the message
+        names its TOML file first, then the recording (:meth:`PipelineConfig.check_for_radar`).
+        Any other error in building it is prefixed with the recording.
+        """
+        config.check_for_radar(radar, recording)
+        try:
+            return cls(radar, config, image=image)
+        except RadarcliError as err:
+            raise with_context(err, recording) from None
+
     def __init__(self, radar: RadarConfig, config: PipelineConfig, *, image: bool = True) -> None:
-        config.check_for_radar(radar)
+        config.check_for_radar(radar)  # again after for_recording: microseconds, once a job
         config = config.for_radar(
             radar.azimuth_limit_deg, array_model_error_db=radar.array_model_error_db
         )
@@ -361,15 +408,10 @@ class Pipeline:
             return [], []
         cube, r_new = self._covariance(adc)
         B = len(idx)
-        alpha = self.config.alpha
-
         # Time averaging (eq. 23): resets first (a gap or a jump in the cycle
         # index restarts the average), then the recursion over the block.
         fresh, det_fresh, averaged, resets = self._restarts(state, idx, tim)
-        r: NDArray[Any] = r_new
-        if alpha > 0:
-            counts = averaged if self.config.warmup == "normalized" else None
-            r = dsp.time_average_block(state.covariance, r_new, alpha, fresh, cycles=counts)
+        r = self._time_average(state, r_new, fresh, averaged)
         # The cycle's own covariance gives the beam maps unless it is spatially smoothed.
         own = None if self.config.spatial_smoothing else r_new
         dets, det_states, beam_maps = self.detector.step_block(
@@ -388,27 +430,30 @@ class Pipeline:
         )
         targets = [_with_track_ids(t, tr) for t, tr in zip(targets, tracks, strict=True)]
         states = self._states_after(
-            state, r if alpha > 0 else None, idx, tim, averaged, resets,
+            state, r if self.config.alpha > 0 else None, idx, tim, averaged, resets,
             (det_states, vel_states, trk_states),
         )  # fmt: skip
         waves = None if analysed is None else np.asarray(analysed[1]).reshape(B, self.num_bins)
-        results = [
-            CycleResult(
-                index=idx[j],
-                time_s=tim[j],
-                image_db=None if image_db is None else image_db[j],
-                targets=targets[j],
-                detected_bins=dets[j].bins,
-                num_sources=num_sources[j],
-                reset=resets[j],
-                tracks=tracks[j],
-                image_waves=None if waves is None else waves[j],
-                cycles_averaged=averaged[j],
-                time_ns=None if times_ns is None else int(times_ns[j]),
-            )
-            for j in range(B)
-        ]
-        return results, states
+        per_cycle = (targets, [d.bins for d in dets], num_sources, resets, tracks, averaged)
+        return _cycle_results(idx, tim, times_ns, image_db, waves, per_cycle), states
+
+    def _time_average(
+        self,
+        state: PipelineState,
+        r_new: NDArray[Any],
+        fresh: list[bool],
+        averaged: list[int],
+    ) -> NDArray[Any]:
+        """The block's covariances averaged over time (eq. 23, restarted where ``fresh``);
+        the cycles' own ``r_new`` without time averaging (alpha 0)."""
+        alpha = self.config.alpha
+        if not alpha > 0:
+            return r_new
+        counts = averaged if self.config.warmup == "normalized" else None
+        out: NDArray[Any] = dsp.time_average_block(
+            state.covariance, r_new, alpha, fresh, cycles=counts
+        )
+        return out
 
     @staticmethod
     def _states_after(

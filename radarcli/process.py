@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from radarcli.errors import RadarcliError, RecordingError, UsageError, with_context
+from radarcli.errors import RecordingError, UsageError
 from radarcli.options import OutputKind
 from radarcli.pipeline import Pipeline, PipelineState
 from radarcli.pipeline_config import PipelineConfig
@@ -195,6 +195,31 @@ def _no_cycles(path: str | Path) -> RecordingError:
     return RecordingError(f"{path}: holds no radar cycles ({ADC_TOPIC} has no readable message)")
 
 
+def _write_cycles(
+    pipeline: Pipeline,
+    rec: Any,
+    out: Any,
+    on_cycle: Callable[[int, int | None], None] | None,
+) -> tuple[int, int, PipelineState | None]:
+    """Run ``pipeline`` over the cycles of the recording ``rec`` into the writer ``out``
+    (Ctrl-C / SIGTERM stop between cycles); cycles and targets written, the last state."""
+    from radarcli import interrupts
+
+    n_cycles = n_targets = 0
+    state: PipelineState | None = None
+    with interrupts.deferred():
+        cycles = rec.cycles(truth=True)  # both outputs carry the ground truth
+        for result, truth, st in run_pipeline(pipeline, cycles):
+            interrupts.check()
+            state = st
+            out.write(result, truth)
+            n_cycles += 1
+            n_targets += len(result.targets)
+            if on_cycle is not None:
+                on_cycle(n_cycles, rec.num_cycles)
+    return n_cycles, n_targets, state
+
+
 def process_recording(
     input_path: str | Path,
     output_path: str | Path,
@@ -226,7 +251,6 @@ def process_recording(
     RecordingError
         Among others: the recording holds no radar cycles (nothing is written).
     """
-    from radarcli import interrupts
     from radarcli.io.atomic import check_not_input
     from radarcli.io.recording import open_recording
 
@@ -237,15 +261,8 @@ def process_recording(
         if rec.recovered_cycles == 0:  # an output of no cycles is one info and plot refuse
             raise _no_cycles(input_path)
         _warn_zero_filled(input_path, rec.metadata)
-        # A pipeline this radar cannot run is the pipeline's (TOML file's) error first.
-        config.check_for_radar(rec.config, recording=str(input_path))
-        try:
-            pipeline = Pipeline(rec.config, config, image=image)
-        except RadarcliError as err:
-            raise with_context(err, str(input_path)) from None
+        pipeline = Pipeline.for_recording(rec.config, config, str(input_path), image=image)
         writer_cls, extra = _writer(kind, rec.metadata, image_db_range)
-        n_cycles = n_targets = 0
-        state: PipelineState | None = None
         with writer_cls(
             output_path,
             range_m=pipeline.range_m,
@@ -257,16 +274,7 @@ def process_recording(
             force=force,
             **extra,
         ) as out:
-            with interrupts.deferred():
-                cycles = rec.cycles(truth=True)  # both outputs carry the ground truth
-                for result, truth, st in run_pipeline(pipeline, cycles):
-                    interrupts.check()  # Ctrl-C / SIGTERM stop here, between cycles
-                    state = st
-                    out.write(result, truth)
-                    n_cycles += 1
-                    n_targets += len(result.targets)
-                    if on_cycle is not None:
-                        on_cycle(n_cycles, rec.num_cycles)
+            n_cycles, n_targets, state = _write_cycles(pipeline, rec, out, on_cycle)
             if n_cycles == 0:  # every chunk skipped as unreadable: the output is discarded
                 raise _no_cycles(input_path)
         truncated = rec.num_cycles is None

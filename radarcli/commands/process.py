@@ -271,13 +271,7 @@ def command(
     """
     import json
 
-    from radarcli.batch import (
-        BatchOptions,
-        check_dask_scheduler,
-        default_jobs,
-        read_list,
-        run_batch,
-    )
+    from radarcli.batch import BatchOptions, check_dask_scheduler, default_jobs, read_list
     from radarcli.errors import UsageError
 
     cfg = resolve_config(pipeline_spec, alpha, sources)
@@ -298,18 +292,36 @@ def command(
     options = BatchOptions(
         cfg, image=not no_image, force=force, strict=strict, image_db_range=db_range
     )
-    single = len(items) == 1
     # every usage check is above: only now are folders created
-    with _made_folders(folders, output_arg), contextlib.ExitStack() as stack:
+    with _made_folders(folders, output_arg):
+        _run(ctx, items, options, report, jobs=jobs, skip_existing=skip_existing,
+             dask_scheduler=dask_scheduler)  # fmt: skip
+
+
+def _run(
+    ctx: click.Context,
+    items: list[Any],
+    options: Any,
+    report: str | None,
+    *,
+    jobs: int,
+    skip_existing: bool,
+    dask_scheduler: str | None,
+) -> None:
+    """Run the batch with its terminal feedback and ``--report``; then the summary line and
+    the exit code."""
+    from radarcli.batch import run_batch
+
+    with contextlib.ExitStack() as stack:
         feedback = _Feedback(stack, items, _open_report(stack, report))
         results = run_batch(
             items,
             options,
+            on_result=feedback.on_result,
+            on_cycle=feedback.on_cycle if len(items) == 1 else None,
             jobs=jobs,
             skip_existing=skip_existing,
             dask_scheduler=dask_scheduler,
-            on_result=feedback.on_result,
-            on_cycle=feedback.on_cycle if single else None,
             reraise=bool(ctx.obj and ctx.obj.get("debug")),
         )
         _finish(ctx, results, len(items), time.perf_counter() - feedback.t0)

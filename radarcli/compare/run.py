@@ -282,12 +282,7 @@ def _runs(
 ) -> list[_Run]:
     from radarcli.pipeline import Pipeline
 
-    for c in configs:  # a pipeline this radar cannot run is the pipeline's (TOML file's) error
-        c.check_for_radar(radar, recording=str(path))
-    try:
-        pipes = [Pipeline(radar, c, image=images) for c in configs]
-    except RadarcliError as err:
-        raise with_context(err, str(path)) from None
+    pipes = [Pipeline.for_recording(radar, c, str(path), image=images) for c in configs]
     return [_Run(p, p.initial_state(), TrackScorer(gate)) for p in pipes]
 
 

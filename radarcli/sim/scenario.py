@@ -164,10 +164,9 @@ class _Ctx:
         self, data: dict[str, Any], key: str, default: int, minimum: int, maximum: int | None = None
     ) -> int:
         v = data.get(key, default)
-        if maximum is None and not int_in(minimum)(v):
-            raise self.invalid(key, v, f"must be an integer >= {minimum}")
-        if maximum is not None and not int_in(minimum, maximum)(v):
-            raise self.invalid(key, v, f"must be an integer in {minimum}..{maximum}")
+        if not int_in(minimum, math.inf if maximum is None else maximum)(v):
+            want = f">= {minimum}" if maximum is None else f"in {minimum}..{maximum}"
+            raise self.invalid(key, v, f"must be an integer {want}")
         return int(v)
 
     def str_(self, data: dict[str, Any], key: str, default: str | None = None) -> str:

@@ -262,8 +262,10 @@ class GuardRail:
 
     def __post_init__(self) -> None:
         owner = f"guard rail {self.structure_id!r}"
-        _check_bounded(owner, y_m=self.y_m, x_start_m=self.x_start_m, x_end_m=self.x_end_m)
-        _check_bounded(owner, rcs_dbsm=self.rcs_dbsm)
+        _check_bounded(
+            owner, y_m=self.y_m, x_start_m=self.x_start_m, x_end_m=self.x_end_m,
+            rcs_dbsm=self.rcs_dbsm,
+        )  # fmt: skip
         if not self.x_end_m > self.x_start_m:
             limit = f"must be > x_start_m ({self.x_start_m})"
             raise invalid(ScenarioError, owner, "x_end_m", self.x_end_m, limit)
